@@ -1,0 +1,19 @@
+"""`gcs-plan`: the command line, a thin shell over the library.
+
+Each stage registers its commands from its own module below (``from . import margins`` …), so the
+command modules stay next to nothing but Typer and the library call they wrap.
+Exit codes: 0 success, 1 the work ran and failed (infeasible, not verified), 2 bad input.
+"""
+
+from __future__ import annotations
+
+from gcs_planner.cli._app import app, console, err_console
+
+# Command modules register themselves on import; keep this list in data-flow order.
+from gcs_planner.cli import scenario as _scenario  # noqa: E402,F401
+
+__all__ = ["app", "console", "err_console", "main"]
+
+
+def main() -> None:
+    app()

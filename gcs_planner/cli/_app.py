@@ -1,0 +1,70 @@
+"""The Typer application and the shared error handling every command uses."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import typer
+from rich.console import Console
+
+from gcs_planner.errors import GcsPlannerError, InputError, LinkError, ScenarioError
+
+app = typer.Typer(
+    name="gcs-plan",
+    help="Plan robust multi-UAV relief deliveries and put them on the vehicles over MAVLink.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+@contextmanager
+def cli_errors() -> Iterator[None]:
+    """Map the project's error tree to messages and exit codes (2 bad input, 1 failure)."""
+    try:
+        yield
+    except (ScenarioError, InputError) as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    except LinkError as exc:
+        err_console.print(f"[bold red]link error:[/] {exc}", markup=True, highlight=False)
+        raise typer.Exit(EXIT_FAILED) from None
+    except GcsPlannerError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+        raise typer.Exit(EXIT_FAILED) from None
+
+
+def print_json(obj: Any) -> None:
+    """Machine-readable output: plain JSON on stdout, nothing else."""
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def parse_float_list(text: str | None, what: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(t) for t in text.replace(" ", "").split(",") if t]
+    except ValueError:
+        raise InputError(f"{what} must be comma-separated numbers, got {text!r}") from None
+
+
+Command = Callable[..., Any]

@@ -1,0 +1,180 @@
+"""The numerical core's view of a planning problem: frozen dataclasses of plain numbers.
+
+Built once from a validated :class:`~gcs_planner.scenario.Scenario` by :func:`problem_from_scenario`;
+nothing below this layer sees pydantic. Conventions: ``xy`` is local east/north metres, headings are
+from east counter-clockwise (the paper's), units are in the names.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from gcs_planner.scenario.schema import Scenario
+
+Terminal = Literal["position", "state"]
+Autopilot = Literal["generic", "px4", "ardupilot"]
+
+
+@dataclass(frozen=True)
+class Site:
+    id: str
+    xy_m: tuple[float, float]
+    demand_type: str
+    value: float
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Wind ξ: mean μ (m/s), white-noise intensity Σc (m²/s), support box [lo, hi] per axis (m/s)."""
+
+    mean_m_s: tuple[float, float]
+    covariance_m2_s: tuple[tuple[float, float], tuple[float, float]]
+    support_lo_m_s: tuple[float, float]
+    support_hi_m_s: tuple[float, float]
+    correlation_time_s: float = 0.0
+
+    @classmethod
+    def calm(cls) -> Disturbance:
+        return cls((0.0, 0.0), ((0.0, 0.0), (0.0, 0.0)), (0.0, 0.0), (0.0, 0.0))
+
+    @property
+    def is_calm(self) -> bool:
+        return not np.any(self.sigma) and self.mean_m_s == (0.0, 0.0)
+
+    @property
+    def mu(self) -> np.ndarray:
+        return np.array(self.mean_m_s, dtype=float)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.array(self.covariance_m2_s, dtype=float)
+
+    @property
+    def radius_m_s(self) -> tuple[float, float]:
+        """Paper eq. 76: r = max(|ξmin − μ|, |ξmax − μ|) per axis, the deviation's box half-width per second."""
+        return tuple(  # type: ignore[return-value]
+            max(abs(lo - m), abs(hi - m))
+            for lo, hi, m in zip(self.support_lo_m_s, self.support_hi_m_s, self.mean_m_s, strict=True)
+        )
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    id: str
+    system_id: int
+    start_xy_m: tuple[float, float]
+    start_speed_m_s: float
+    start_heading_rad: float
+    speed_bounds_m_s: tuple[float, float]
+    accel_bounds_m_s2: tuple[float, float]
+    turn_rate_bounds_rad_s: tuple[float, float]
+    capacity: tuple[tuple[str, int], ...]
+    max_duration_s: float = math.inf
+    success_rate: tuple[tuple[str, float], ...] = ()
+    success_rate_default: float = 1.0
+    cruise_alt_m: float = 100.0
+    delivery_radius_m: float = 50.0
+    autopilot: Autopilot = "generic"
+
+    @property
+    def start_velocity_m_s(self) -> tuple[float, float]:
+        return (
+            self.start_speed_m_s * math.cos(self.start_heading_rad),
+            self.start_speed_m_s * math.sin(self.start_heading_rad),
+        )
+
+    def capacity_for(self, demand_type: str) -> int:
+        return dict(self.capacity).get(demand_type, 0)
+
+    def can_serve(self, site: Site) -> bool:
+        return self.capacity_for(site.demand_type) > 0
+
+    def success_rate_at(self, site_id: str) -> float:
+        return dict(self.success_rate).get(site_id, self.success_rate_default)
+
+
+@dataclass(frozen=True)
+class Problem:
+    name: str
+    origin: tuple[float, float, float]  # lat_deg, lon_deg, alt_m (AMSL)
+    sites: tuple[Site, ...]
+    vehicles: tuple[Vehicle, ...]
+    disturbance: Disturbance
+    delta: float
+    terminal: Terminal
+    required_demand: float = 0.0
+    _site_index: dict[str, Site] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._site_index.update({s.id: s for s in self.sites})
+
+    def site(self, site_id: str) -> Site:
+        try:
+            return self._site_index[str(site_id)]
+        except KeyError:
+            from gcs_planner.errors import InputError
+
+            raise InputError(f"unknown site {site_id!r}; sites: {', '.join(s.id for s in self.sites)}") from None
+
+    def vehicle(self, vehicle_id: str) -> Vehicle:
+        for v in self.vehicles:
+            if v.id == str(vehicle_id):
+                return v
+        from gcs_planner.errors import InputError
+
+        raise InputError(f"unknown UAV {vehicle_id!r}; fleet: {', '.join(v.id for v in self.vehicles)}")
+
+    def deterministic(self) -> Problem:
+        """The same problem with no disturbance: margins 0, mean wind 0."""
+        return replace(self, disturbance=Disturbance.calm(), _site_index={})
+
+
+def problem_from_scenario(sc: Scenario) -> Problem:
+    dist = Disturbance.calm()
+    if sc.disturbance is not None:
+        d = sc.disturbance
+        dist = Disturbance(
+            mean_m_s=(float(d.mean_m_s[0]), float(d.mean_m_s[1])),
+            covariance_m2_s=(
+                (float(d.covariance_m2_s[0][0]), float(d.covariance_m2_s[0][1])),
+                (float(d.covariance_m2_s[1][0]), float(d.covariance_m2_s[1][1])),
+            ),
+            support_lo_m_s=(d.support_m_s.x.min, d.support_m_s.y.min),
+            support_hi_m_s=(d.support_m_s.x.max, d.support_m_s.y.max),
+            correlation_time_s=d.correlation_time_s,
+        )
+    vehicles = tuple(
+        Vehicle(
+            id=v.id,
+            system_id=v.system_id,
+            start_xy_m=(v.start.x_m, v.start.y_m),
+            start_speed_m_s=v.start.speed_m_s,
+            start_heading_rad=v.start.heading_rad,
+            speed_bounds_m_s=(v.airspeed_m_s.min, v.airspeed_m_s.max),
+            accel_bounds_m_s2=(v.tangential_accel_m_s2.min, v.tangential_accel_m_s2.max),
+            turn_rate_bounds_rad_s=(v.turn_rate_rad_s.min, v.turn_rate_rad_s.max),
+            capacity=tuple(sorted(v.capacity.items())),
+            max_duration_s=v.max_duration_s if v.max_duration_s is not None else math.inf,
+            success_rate=tuple(sorted(v.success_rate.items())),
+            success_rate_default=v.success_rate_default,
+            cruise_alt_m=v.cruise_alt_m,
+            delivery_radius_m=v.delivery_radius_m if v.delivery_radius_m is not None else sc.delivery_radius_m,
+            autopilot=v.autopilot,
+        )
+        for v in sc.fleet
+    )
+    return Problem(
+        name=sc.name,
+        origin=(sc.origin.lat_deg, sc.origin.lon_deg, sc.origin.alt_m),
+        sites=tuple(Site(s.id, (s.x_m, s.y_m), s.type, s.value) for s in sc.sites),
+        vehicles=vehicles,
+        disturbance=dist,
+        delta=sc.violation_probability,
+        terminal=sc.terminal,
+        required_demand=sc.required_demand(),
+    )

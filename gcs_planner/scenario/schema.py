@@ -1,0 +1,248 @@
+"""The scenario format: what an operator writes, what the REST API takes (pydantic v2).
+
+Field names carry units. Positions are local east/north metres about ``origin``; headings are the
+paper's convention (from east, counter-clockwise, radians). Cross-field rules (capacities, demand
+reachability, ids) live in :mod:`gcs_planner.scenario.rules` so that every problem is reported at once
+with the path of the field to fix.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Identifier = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+
+
+def _coerce_id(value: object) -> object:
+    # YAML writes site 1 as an int; ids are strings everywhere else (JSON keys, CLI, MAVLink metadata).
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return str(value)
+    return value
+
+
+class StrictModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, populate_by_name=True)
+
+
+class Interval(StrictModel):
+    """A closed interval ``[min, max]``; written as a two-element list in files."""
+
+    min: Finite
+    max: Finite
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_pair(cls, data: object) -> object:
+        if isinstance(data, list | tuple):
+            if len(data) != 2:
+                raise ValueError(f"expected [min, max], got {len(data)} numbers")
+            return {"min": data[0], "max": data[1]}
+        return data
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Interval:
+        if self.min >= self.max:
+            raise ValueError(f"lower bound {self.min:g} must be below upper bound {self.max:g}")
+        return self
+
+    def contains(self, value: float) -> bool:
+        return self.min <= value <= self.max
+
+
+class Origin(StrictModel):
+    """Geodetic origin of the local east/north frame (WGS-84; altitude above mean sea level)."""
+
+    lat_deg: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
+    lon_deg: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
+    alt_m: Finite = 0.0
+
+
+class SiteSpec(StrictModel):
+    id: Identifier
+    x_m: Finite = Field(description="east of the origin, metres")
+    y_m: Finite = Field(description="north of the origin, metres")
+    type: Identifier = Field(description="demand type, one of the scenario's demand_types")
+    value: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
+        1.0, description="urgency / demand value V_n"
+    )
+
+    _id = field_validator("id", mode="before")(_coerce_id)
+
+
+class SupportBox(StrictModel):
+    """Support set Λ of the disturbance (m/s), a box."""
+
+    x: Interval
+    y: Interval
+
+
+class DisturbanceSpec(StrictModel):
+    """Wind disturbance ξ: mean, white-noise intensity Σc, support box Λ (paper eq. 19–21)."""
+
+    mean_m_s: tuple[Finite, Finite] = (0.0, 0.0)
+    covariance_m2_s: tuple[tuple[Finite, Finite], tuple[Finite, Finite]] = Field(
+        description="continuous-time intensity Σc: Cov of the deviation after T seconds is T·Σc (m²)"
+    )
+    support_m_s: SupportBox
+    correlation_time_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
+        0.0, description="gust correlation time for emulation and correlated Monte Carlo (0 = white)"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> DisturbanceSpec:
+        (sxx, sxy), (syx, syy) = self.covariance_m2_s
+        if not math.isclose(sxy, syx, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"covariance_m2_s must be symmetric, got off-diagonal {sxy:g} and {syx:g}")
+        eig = np.linalg.eigvalsh(np.array(self.covariance_m2_s, dtype=float))
+        if eig.min() < -1e-12 * max(1.0, abs(eig.max())):
+            raise ValueError(
+                f"covariance_m2_s must be positive semi-definite, its eigenvalues are "
+                f"{eig[0]:.4g} and {eig[1]:.4g}"
+            )
+        mx, my = self.mean_m_s
+        if not self.support_m_s.x.contains(mx) or not self.support_m_s.y.contains(my):
+            raise ValueError(
+                f"mean_m_s ({mx:g}, {my:g}) lies outside the support box "
+                f"x∈[{self.support_m_s.x.min:g}, {self.support_m_s.x.max:g}], "
+                f"y∈[{self.support_m_s.y.min:g}, {self.support_m_s.y.max:g}]"
+            )
+        return self
+
+
+class StartState(StrictModel):
+    x_m: Finite = 0.0
+    y_m: Finite = 0.0
+    speed_m_s: Positive = Field(description="airspeed at the start")
+    heading_rad: Finite = Field(0.0, description="from east, counter-clockwise (paper convention)")
+
+
+class VehicleSpec(StrictModel):
+    id: Identifier
+    system_id: Annotated[int, Field(ge=1, le=255)] = Field(description="MAVLink system id")
+    start: StartState
+    airspeed_m_s: Interval
+    tangential_accel_m_s2: Interval
+    turn_rate_rad_s: Interval
+    capacity: dict[Identifier, Annotated[int, Field(ge=0)]] = Field(
+        description="how many sites of each demand type this UAV can serve (0 = cannot serve)"
+    )
+    max_duration_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = Field(
+        None, description="endurance t_max; none = unlimited"
+    )
+    success_rate: dict[Identifier, Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]] = Field(
+        default_factory=dict, description="per-site service success rate λ_mn; sites not listed use the default"
+    )
+    success_rate_default: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 1.0
+    cruise_alt_m: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 100.0
+    delivery_radius_m: Positive | None = Field(None, description="overrides the scenario's ε for this UAV")
+    autopilot: Literal["generic", "px4", "ardupilot"] = "generic"
+
+    _id = field_validator("id", mode="before")(_coerce_id)
+
+    @field_validator("success_rate", mode="before")
+    @classmethod
+    def _site_keys(cls, value: object) -> object:
+        if isinstance(value, dict):
+            return {_coerce_id(k): v for k, v in value.items()}
+        return value
+
+    @model_validator(mode="after")
+    def _bounds(self) -> VehicleSpec:
+        if self.airspeed_m_s.min <= 0:
+            raise ValueError(
+                f"airspeed_m_s lower bound must be positive (a fixed-wing UAV stalls), got {self.airspeed_m_s.min:g}"
+            )
+        a = self.tangential_accel_m_s2
+        if not (a.min < 0 < a.max):
+            raise ValueError(
+                f"tangential_accel_m_s2 must allow both braking and accelerating (min < 0 < max), "
+                f"got [{a.min:g}, {a.max:g}]"
+            )
+        w = self.turn_rate_rad_s
+        if not (w.min < 0 < w.max):
+            raise ValueError(f"turn_rate_rad_s must allow turning both ways (min < 0 < max), got [{w.min:g}, {w.max:g}]")
+        if not self.airspeed_m_s.contains(self.start.speed_m_s):
+            raise ValueError(
+                f"start.speed_m_s {self.start.speed_m_s:g} is outside airspeed_m_s "
+                f"[{self.airspeed_m_s.min:g}, {self.airspeed_m_s.max:g}]"
+            )
+        return self
+
+
+class MinDemand(StrictModel):
+    """Minimum demand fulfilment V_min: an absolute value or a fraction of ΣV."""
+
+    value: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> MinDemand:
+        if (self.value is None) == (self.fraction is None):
+            raise ValueError("give exactly one of value or fraction")
+        return self
+
+
+class Scenario(StrictModel):
+    """A complete planning problem."""
+
+    name: Identifier
+    description: str = ""
+    origin: Origin
+    delivery_radius_m: Positive = Field(description="ε: a delivery lands within this distance of the site")
+    violation_probability: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = Field(
+        0.1, description="δ: allowed probability of missing a site, for every wind distribution in the set"
+    )
+    min_demand: MinDemand | None = None
+    demand_types: list[Identifier] = Field(min_length=1)
+    sites: list[SiteSpec] = Field(min_length=1)
+    disturbance: DisturbanceSpec | None = Field(None, description="none = calm (deterministic planning)")
+    terminal: Literal["position", "state"] = Field(
+        "position", description="return to the start position, or to the whole start state (also its velocity)"
+    )
+    fleet: list[VehicleSpec] = Field(min_length=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _presets(cls, data: object) -> object:
+        # A disturbance may be named (``paper-table7/8``) instead of written out.
+        if isinstance(data, dict) and isinstance(data.get("disturbance"), str):
+            from gcs_planner.scenario.presets import disturbance_preset
+
+            data = {**data, "disturbance": disturbance_preset(data["disturbance"]).model_dump()}
+        return data
+
+    @model_validator(mode="after")
+    def _cross_field(self) -> Scenario:
+        from gcs_planner.scenario.rules import cross_field_problems
+
+        problems = cross_field_problems(self)
+        if problems:
+            # One validator cannot raise several located errors, so the problems travel in ctx and the
+            # loader (and the REST error handler) unpack them into one entry per field.
+            raise PydanticCustomError(
+                "scenario_rules",
+                "{summary}",
+                {"summary": "; ".join(str(p) for p in problems), "problems": [(p.path, p.message) for p in problems]},
+            )
+        return self
+
+    def site_value_total(self) -> float:
+        return float(sum(s.value for s in self.sites))
+
+    def required_demand(self) -> float:
+        """V_min in absolute terms (0 when the scenario sets none)."""
+        if self.min_demand is None:
+            return 0.0
+        if self.min_demand.value is not None:
+            return self.min_demand.value
+        assert self.min_demand.fraction is not None
+        return self.min_demand.fraction * self.site_value_total()
