@@ -10,7 +10,7 @@ from __future__ import annotations
 from gcs_planner.cli._app import app, console, err_console
 
 # Command modules register themselves on import; keep this list in data-flow order.
-from gcs_planner.cli import scenario as _scenario  # noqa: E402,F401
+from gcs_planner.cli import scenario as _scenario
 
 __all__ = ["app", "console", "err_console", "main"]
 
