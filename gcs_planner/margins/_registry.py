@@ -1,0 +1,146 @@
+"""The open registry of margin methods and the one entry point, :func:`margin`, that checks inputs.
+
+A method is a function ``f(time_s, delta, disturbance, *, option=default, ...) -> float`` returning γ in
+metres. Modules of this package register theirs on import; a name that is not registered yet is looked
+up as a module of the same name (``grid-sdp`` → ``grid_sdp.py``) so a new model only has to live in
+this package and call :func:`register_method` — nothing else needs editing.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import math
+import numbers
+import pkgutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from gcs_planner.errors import ConflictError, InputError, SolverError
+from gcs_planner.model import Disturbance
+
+
+class MarginMethod(Protocol):
+    def __call__(self, time_s: float, delta: float, disturbance: Disturbance, /, **options: Any) -> float: ...
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    name: str
+    function: Callable[..., float]
+    options: tuple[str, ...]
+    takes_any_option: bool
+    summary: str
+
+
+METHODS: dict[str, MethodInfo] = {}
+
+_PACKAGE = __name__.rsplit(".", 1)[0]
+_NOT_METHODS = frozenset({"table"})
+
+
+def register_method(name: str, function: Callable[..., float] | None = None, *, summary: str = "") -> Any:
+    """Register ``function`` as margin method ``name``; usable as ``@register_method("name")`` too.
+
+    The method's keyword parameters (after the three positional ones) are its options; callers passing
+    anything else get an error naming the options it does take.
+    """
+
+    def _register(fn: Callable[..., float]) -> Callable[..., float]:
+        if not name or not isinstance(name, str):
+            raise InputError(f"a margin method needs a non-empty name, got {name!r}")
+        old = METHODS.get(name)
+        # Re-importing a module (reload, importlib mode in tests) registers the same function again.
+        if old is not None and _identity(old.function) != _identity(fn):
+            raise ConflictError(
+                f"margin method {name!r} is already registered by {_identity(old.function)}; "
+                f"pick another name for {_identity(fn)}"
+            )
+        params = list(inspect.signature(fn).parameters.values())
+        if len(params) < 3:
+            raise InputError(f"margin method {name!r} must take (time_s, delta, disturbance, ...)")
+        rest = params[3:]
+        doc = summary or (inspect.getdoc(fn) or "").split("\n", 1)[0]
+        METHODS[name] = MethodInfo(
+            name=name,
+            function=fn,
+            options=tuple(p.name for p in rest if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)),
+            takes_any_option=any(p.kind is p.VAR_KEYWORD for p in rest),
+            summary=doc,
+        )
+        return fn
+
+    return _register if function is None else _register(function)
+
+
+def _identity(fn: Callable[..., Any]) -> str:
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', repr(fn))}"
+
+
+def method_names() -> list[str]:
+    """Every method this package provides, importing the modules that define them."""
+    import gcs_planner.margins as pkg
+
+    for mod in pkgutil.iter_modules(pkg.__path__):
+        if not mod.name.startswith("_") and mod.name not in _NOT_METHODS:
+            importlib.import_module(f"{_PACKAGE}.{mod.name}")
+    return sorted(METHODS)
+
+
+def method_info(method: str) -> MethodInfo:
+    info = METHODS.get(method)
+    if info is None and isinstance(method, str) and method.replace("-", "_").isidentifier():
+        module = f"{_PACKAGE}.{method.replace('-', '_')}"
+        if importlib.util.find_spec(module) is not None:
+            importlib.import_module(module)
+            info = METHODS.get(method)
+    if info is None:
+        raise InputError(f"unknown margin method {method!r}; known methods: {', '.join(method_names())}")
+    return info
+
+
+def check_margin_inputs(time_s: float, delta: float, disturbance: Disturbance) -> None:
+    """Raise :class:`InputError` naming the first thing wrong with a margin request."""
+    if not isinstance(disturbance, Disturbance):
+        raise InputError(f"disturbance must be a gcs_planner.model.Disturbance, got {type(disturbance).__name__}")
+    if not _is_real(time_s) or not math.isfinite(time_s):
+        raise InputError(f"time_s must be a finite number of seconds, got {time_s!r}")
+    if not _is_real(delta) or not (0.0 < delta < 1.0):
+        raise InputError(f"delta (violation probability) must lie strictly between 0 and 1, got {delta!r}")
+    (sxx, sxy), (syx, syy) = disturbance.covariance_m2_s
+    values = (sxx, sxy, syx, syy, *disturbance.radius_m_s)
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(f"disturbance covariance and support must be finite, got Σc={disturbance.covariance_m2_s}")
+    scale = max(abs(sxx), abs(syy), abs(sxy), 1e-300)
+    if abs(sxy - syx) > 1e-9 * scale:
+        raise InputError(f"disturbance covariance Σc must be symmetric, got {disturbance.covariance_m2_s}")
+    if sxx < 0 or syy < 0 or sxx * syy - sxy * sxy < -1e-12 * scale * scale:
+        raise InputError(f"disturbance covariance Σc must be positive semi-definite, got {disturbance.covariance_m2_s}")
+
+
+def _is_real(x: object) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def margin(time_s: float, delta: float, disturbance: Disturbance, method: str = "exact", **options: Any) -> float:
+    """Safety margin γ (m): the smallest γ with sup over the ambiguity set of P(‖η‖ > γ) ≤ δ.
+
+    The ambiguity set for accumulated time ``time_s``: zero mean, second moment ⪯ time_s·Σc, support in
+    the box of half-widths time_s·r (paper eq. 74–80). 0.0 when ``time_s <= 0`` or the wind is calm.
+    ``method`` picks the model (see :func:`method_names`); ``options`` go to that method.
+    """
+    info = method_info(method)
+    check_margin_inputs(time_s, delta, disturbance)
+    if not info.takes_any_option:
+        unknown = sorted(set(options) - set(info.options))
+        if unknown:
+            takes = ", ".join(info.options) if info.options else "no options"
+            raise InputError(f"margin method {method!r} has no option {', '.join(map(repr, unknown))}; it takes {takes}")
+    if time_s <= 0 or disturbance.is_calm:
+        return 0.0
+    value = float(info.function(float(time_s), float(delta), disturbance, **options))
+    if not (math.isfinite(value) and value >= 0.0):
+        raise SolverError(f"margin method {method!r} returned {value!r} for T={time_s:g} s, δ={delta:g}")
+    return value
