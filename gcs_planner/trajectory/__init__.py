@@ -1,5 +1,20 @@
 """Lower level: minimum-time robust trajectories for one UAV and one site sequence."""
 
+from gcs_planner.trajectory.check import check_route
+from gcs_planner.trajectory.options import DEFAULT_K, TrajectoryOptions
+from gcs_planner.trajectory.planner import RoutePlanner, plan_route
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
 
-__all__ = ["Arrival", "RouteResult", "RouteStatus", "SolverStats", "StepGrid", "Trajectory"]
+__all__ = [
+    "DEFAULT_K",
+    "Arrival",
+    "RoutePlanner",
+    "RouteResult",
+    "RouteStatus",
+    "SolverStats",
+    "StepGrid",
+    "Trajectory",
+    "TrajectoryOptions",
+    "check_route",
+    "plan_route",
+]

@@ -1,0 +1,164 @@
+"""The transcription: multiple shooting of the unicycle model with piecewise-constant controls.
+
+The paper's flat double integrator (eq. 39–41) is the same continuous problem written in (vx, vy, ax,
+ay); with piecewise-constant (ax, ay) and its quadratic limits imposed at the nodes only, the speed can
+dip and the turn rate (v × a)/|v|² can exceed its bound between nodes. Here the states are
+(x, y, v, θ) and the controls are the tangential acceleration a and the turn rate ω, both constant over
+an interval: |a| and |ω| then hold everywhere by construction, v is linear in time within an interval
+so its node bounds hold everywhere, and θ is linear too, so only the position needs integrating
+(RK4 with substeps; speed and heading come out exact). Every segment i has K intervals of free
+length T_i/K.
+
+Only the structure (number of segments, K, terminal kind, solver options) goes into the compiled
+solver; sites, mean wind and start heading are parameters, and start state, radii and limits are
+bounds, so one ``nlpsol`` serves every route of that shape in a process.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+NX = 4  # x, y, v, θ
+NU = 2  # a, ω
+
+
+@dataclass(frozen=True)
+class Structure:
+    segments: int  # sites + 1 (the return leg)
+    k: int
+    terminal: str  # "position" | "state"
+    substeps: int
+    solver_options: tuple[tuple[str, Any], ...]
+
+    @property
+    def sites(self) -> int:
+        return self.segments - 1
+
+    @property
+    def intervals(self) -> int:
+        return self.segments * self.k
+
+    @property
+    def n_w(self) -> int:
+        return self.segments + NX * (self.intervals + 1) + NU * self.intervals + 2 * self.sites
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each block of the decision vector w lives (T | X column-major | U column-major | D)."""
+
+    s: Structure
+
+    @property
+    def t0(self) -> int:
+        return 0
+
+    @property
+    def x0(self) -> int:
+        return self.s.segments
+
+    @property
+    def u0(self) -> int:
+        return self.x0 + NX * (self.s.intervals + 1)
+
+    @property
+    def d0(self) -> int:
+        return self.u0 + NU * self.s.intervals
+
+    def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        w = np.asarray(w, dtype=float).ravel()
+        t = w[: self.x0]
+        x = w[self.x0 : self.u0].reshape(self.s.intervals + 1, NX).T
+        u = w[self.u0 : self.d0].reshape(self.s.intervals, NU).T
+        d = w[self.d0 :].reshape(self.s.sites, 2).T
+        return t, x, u, d
+
+    def join(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+        return np.concatenate(
+            [np.ravel(t), np.asarray(x).T.ravel(), np.asarray(u).T.ravel(), np.asarray(d).T.ravel()]
+        )
+
+
+@dataclass(frozen=True)
+class BuiltNlp:
+    structure: Structure
+    layout: Layout
+    solver: ca.Function
+    n_g_dyn: int
+    n_g_wp_offset: int
+    n_g_wp_radius: int
+    n_g_term: int
+
+
+def _interval_map(substeps: int) -> ca.Function:
+    s = ca.SX.sym("s", NX)
+    u = ca.SX.sym("u", NU)
+    dt = ca.SX.sym("dt")
+    mu = ca.SX.sym("mu", 2)
+
+    def f(z: ca.SX) -> ca.SX:
+        return ca.vertcat(z[2] * ca.cos(z[3]) + mu[0], z[2] * ca.sin(z[3]) + mu[1], u[0], u[1])
+
+    h = dt / substeps
+    z = s
+    for _ in range(substeps):
+        k1 = f(z)
+        k2 = f(z + h / 2 * k1)
+        k3 = f(z + h / 2 * k2)
+        k4 = f(z + h * k3)
+        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("interval", [s, u, dt, mu], [z])
+
+
+def _build(st: Structure) -> BuiltNlp:
+    lay = Layout(st)
+    w = ca.SX.sym("w", st.n_w)
+    n_sites = st.sites
+    p = ca.SX.sym("p", 2 * n_sites + 3)  # site xy…, μx, μy, θ0
+    mu = p[2 * n_sites : 2 * n_sites + 2]
+    theta0 = p[2 * n_sites + 2]
+    seg_t = w[: st.segments]
+    xs = ca.reshape(w[lay.x0 : lay.u0], NX, st.intervals + 1)
+    us = ca.reshape(w[lay.u0 : lay.d0], NU, st.intervals)
+    ds = ca.reshape(w[lay.d0 :], 2, n_sites) if n_sites else ca.SX(2, 0)
+    step = _interval_map(st.substeps).map(st.intervals)
+    dt_row = ca.repmat(seg_t.T / st.k, st.k, 1)  # K × S, column-major = segment by segment
+    dt_row = ca.reshape(dt_row, 1, st.intervals)
+    nxt = step(xs[:, :-1], us, dt_row, ca.repmat(mu, 1, st.intervals))
+    g_dyn = ca.reshape(xs[:, 1:] - nxt, -1, 1)
+    g_off = []
+    g_rad = []
+    for i in range(n_sites):
+        node = (i + 1) * st.k
+        g_off.append(xs[0:2, node] - p[2 * i : 2 * i + 2] - ds[:, i])
+        g_rad.append(ca.sumsqr(ds[:, i]))
+    g_term = []
+    if st.terminal == "state":
+        g_term = [ca.cos(xs[3, -1]) - ca.cos(theta0), ca.sin(xs[3, -1]) - ca.sin(theta0)]
+    g = ca.vertcat(g_dyn, *g_off, *g_rad, *g_term)
+    opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
+    opts.update(dict(st.solver_options))
+    solver = ca.nlpsol("route", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, opts)
+    return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites, len(g_term))
+
+
+_CACHE: dict[Structure, BuiltNlp] = {}
+_LOCK = threading.Lock()
+
+
+def get_nlp(st: Structure) -> BuiltNlp:
+    """The compiled solver for this structure, built on first use and kept for the process's life."""
+    with _LOCK:
+        built = _CACHE.get(st)
+        if built is None:
+            built = _CACHE[st] = _build(st)
+        return built
+
+
+def cache_size() -> int:
+    return len(_CACHE)

@@ -1,0 +1,182 @@
+"""An independent check of a route: re-fly the sampled trajectory and test every promise it makes.
+
+Nothing here uses the transcription's expressions. Speed and heading are recovered from the sampled
+airspeed vector, tangential acceleration and turn rate by finite differences of those, and the
+ground track is re-integrated from the start position (Simpson, airspeed + mean wind), so a bound
+violated between nodes, a waypoint missed, or a position that does not follow from the velocities all
+show up as findings.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_planner.model import Problem
+from gcs_planner.trajectory.result import RouteResult
+
+
+def _bound_findings(
+    name: str, values: np.ndarray, times: np.ndarray, lo: float, hi: float, rel_tol: float, unit: str
+) -> list[str]:
+    span = max(abs(lo), abs(hi), 1e-9)
+    out = []
+    low = values < lo - rel_tol * max(abs(lo), 1e-3 * span)
+    high = values > hi + rel_tol * max(abs(hi), 1e-3 * span)
+    for mask, word, bound in ((low, "below", lo), (high, "above", hi)):
+        if mask.any():
+            idx = np.flatnonzero(mask)
+            worst = idx[np.argmax(np.abs(values[idx] - bound))]
+            out.append(
+                f"{name} {word} its bound {bound:g} {unit} at {idx.size} samples "
+                f"(worst {values[worst]:.4g} {unit} at t = {times[worst]:.2f} s)"
+            )
+    return out
+
+
+def check_route(
+    problem: Problem, vehicle_id: str, result: RouteResult, *, rel_tol: float = 0.01
+) -> list[str]:
+    """Every violated limit, waypoint, start or terminal condition of ``result``; [] when it is sound.
+
+    Tolerances: limits within ``rel_tol`` of their bound, positions within ``rel_tol`` × ε.
+    """
+    veh = problem.vehicle(vehicle_id)
+    eps_m = veh.delivery_radius_m
+    pos_tol_m = rel_tol * eps_m
+    findings: list[str] = []
+    if result.vehicle_id != veh.id:
+        findings.append(f"result is for UAV {result.vehicle_id!r}, checked against {veh.id!r}")
+    if len(result.arrivals) != len(result.sequence) or any(
+        a.site != s for a, s in zip(result.arrivals, result.sequence, strict=False)
+    ):
+        findings.append(
+            f"arrivals {[a.site for a in result.arrivals]} do not match the sequence {list(result.sequence)}"
+        )
+    if not result.sequence:
+        if result.total_time_s != 0.0:
+            findings.append(f"empty sequence but total time {result.total_time_s} s")
+        return findings
+    traj, steps = result.trajectory, result.steps
+    if traj is None or steps is None:
+        return [*findings, "no trajectory or step grid to check"]
+
+    t = np.asarray(traj.t_s, dtype=float)
+    h = np.diff(t)
+    if t.size < 2 or np.any(h <= 0.0) or abs(t[0]) > 1e-9:
+        return [*findings, "sample times must start at 0 and strictly increase"]
+    if abs(t[-1] - result.total_time_s) > 1e-6 * max(1.0, t[-1]):
+        findings.append(
+            f"total time {result.total_time_s:.4f} s differs from the trajectory's end {t[-1]:.4f} s"
+        )
+    node_t = np.asarray(steps.node_t_s, dtype=float)
+    if (
+        abs(node_t[0]) > 1e-9
+        or abs(node_t[-1] - t[-1]) > 1e-6 * max(1.0, t[-1])
+        or np.any(np.diff(node_t) <= 0)
+    ):
+        findings.append("the step grid does not span the trajectory with increasing node times")
+
+    vx, vy = np.asarray(traj.vx_m_s, float), np.asarray(traj.vy_m_s, float)
+    speed = np.hypot(vx, vy)
+    heading = np.unwrap(np.arctan2(vy, vx))
+    if np.max(np.abs(speed - np.asarray(traj.speed_m_s, float))) > 1e-6 * max(1.0, float(np.max(speed))):
+        findings.append("speed_m_s does not equal the norm of the airspeed vector")
+    vmin, vmax = veh.speed_bounds_m_s
+    amin, amax = veh.accel_bounds_m_s2
+    wmin, wmax = veh.turn_rate_bounds_rad_s
+    findings += _bound_findings("airspeed", speed, t, vmin, vmax, rel_tol, "m/s")
+    accel_fd = np.diff(speed) / h
+    turn_fd = np.diff(heading) / h
+    findings += _bound_findings("tangential acceleration", accel_fd, t[:-1], amin, amax, rel_tol, "m/s²")
+    findings += _bound_findings("turn rate", turn_fd, t[:-1], wmin, wmax, rel_tol, "rad/s")
+    findings += _bound_findings(
+        "reported tangential acceleration",
+        np.asarray(traj.tangential_accel_m_s2, float),
+        t,
+        amin,
+        amax,
+        rel_tol,
+        "m/s²",
+    )
+    findings += _bound_findings(
+        "reported turn rate", np.asarray(traj.turn_rate_rad_s, float), t, wmin, wmax, rel_tol, "rad/s"
+    )
+
+    # Re-fly the ground track: Simpson on airspeed + μ, with speed and heading interpolated linearly.
+    mu = problem.disturbance.mu
+    v_mid, th_mid = 0.5 * (speed[:-1] + speed[1:]), 0.5 * (heading[:-1] + heading[1:])
+    gx = speed * np.cos(heading) + mu[0]
+    gy = speed * np.sin(heading) + mu[1]
+    gx_mid = v_mid * np.cos(th_mid) + mu[0]
+    gy_mid = v_mid * np.sin(th_mid) + mu[1]
+    x0, y0 = veh.start_xy_m
+    x = x0 + np.concatenate([[0.0], np.cumsum(h / 6 * (gx[:-1] + 4 * gx_mid + gx[1:]))])
+    y = y0 + np.concatenate([[0.0], np.cumsum(h / 6 * (gy[:-1] + 4 * gy_mid + gy[1:]))])
+    drift = np.hypot(x - np.asarray(traj.x_m, float), y - np.asarray(traj.y_m, float))
+    if drift.max() > pos_tol_m:
+        k = int(np.argmax(drift))
+        findings.append(
+            f"positions do not follow from the airspeed and mean wind: {drift[k]:.2f} m off at t = {t[k]:.2f} s"
+        )
+
+    # Start state.
+    if math.hypot(traj.x_m[0] - x0, traj.y_m[0] - y0) > 1e-3:
+        findings.append(
+            f"starts at ({traj.x_m[0]:.2f}, {traj.y_m[0]:.2f}) m, not at the UAV's start {veh.start_xy_m}"
+        )
+    if abs(speed[0] - veh.start_speed_m_s) > 1e-6 * max(1.0, vmax):
+        findings.append(f"start airspeed {speed[0]:.4f} m/s, not {veh.start_speed_m_s} m/s")
+    if abs(math.remainder(heading[0] - veh.start_heading_rad, 2 * math.pi)) > 1e-6:
+        findings.append(f"start heading {heading[0]:.4f} rad, not {veh.start_heading_rad} rad")
+
+    # Waypoints at the arrival nodes.
+    if len(steps.arrival_node) != len(result.sequence):
+        findings.append("the step grid has no arrival node for every site")
+    else:
+        for i, (site_id, node) in enumerate(zip(result.sequence, steps.arrival_node, strict=True)):
+            if not 0 < node < node_t.size:
+                findings.append(f"site {site_id}: arrival node {node} outside the grid")
+                continue
+            t_arr = node_t[node]
+            j = int(np.argmin(np.abs(t - t_arr)))
+            if abs(t[j] - t_arr) > 1e-6 * max(1.0, t_arr):
+                findings.append(f"site {site_id}: the arrival node at {t_arr:.3f} s is not a sample")
+                continue
+            site = problem.site(site_id)
+            dist = math.hypot(x[j] - site.xy_m[0], y[j] - site.xy_m[1])
+            arr = result.arrivals[i] if i < len(result.arrivals) else None
+            if arr is None:
+                continue
+            radius = arr.radius_m
+            if radius > eps_m - arr.margin_m + 1e-9 and not arr.fallback:
+                findings.append(
+                    f"site {site_id}: radius {radius:.3f} m exceeds ε − γ = {eps_m - arr.margin_m:.3f} m"
+                )
+            if dist > max(radius, 0.0) + pos_tol_m:
+                findings.append(
+                    f"site {site_id}: nominal arrival {dist:.2f} m from the site, allowed {max(radius, 0.0):.2f} m"
+                )
+            if abs(arr.time_s - t_arr) > 1e-6 * max(1.0, t_arr):
+                findings.append(
+                    f"site {site_id}: arrival time {arr.time_s:.3f} s but its node is at {t_arr:.3f} s"
+                )
+            if abs(arr.distance_m - dist) > pos_tol_m:
+                findings.append(
+                    f"site {site_id}: reported distance {arr.distance_m:.2f} m, re-flown {dist:.2f} m"
+                )
+
+    # Terminal condition.
+    end_off = math.hypot(x[-1] - x0, y[-1] - y0)
+    if end_off > pos_tol_m:
+        findings.append(f"ends {end_off:.2f} m from the start position (terminal condition)")
+    if problem.terminal == "state":
+        if abs(speed[-1] - veh.start_speed_m_s) > rel_tol * max(veh.start_speed_m_s, 1.0):
+            findings.append(f"ends at {speed[-1]:.3f} m/s, the start state has {veh.start_speed_m_s} m/s")
+        if abs(math.remainder(heading[-1] - veh.start_heading_rad, 2 * math.pi)) > rel_tol:
+            findings.append(
+                f"ends heading {math.remainder(heading[-1], 2 * math.pi):.4f} rad, "
+                f"the start state has {veh.start_heading_rad:.4f} rad"
+            )
+    return findings

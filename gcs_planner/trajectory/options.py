@@ -1,0 +1,53 @@
+"""Options of the lower level (frozen and hashable, so worker processes can key caches on them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+# Chosen by the K study in docs/trajectory.md: the 5-site robust total time changes by < 0.2 % past it.
+DEFAULT_K = 16
+
+
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    """How one route is planned.
+
+    ``deterministic`` plans with γ = 0 but keeps the mean wind μ in the nominal dynamics (the paper's
+    deterministic baseline). ``refine`` runs the damped time–margin iteration of §4.3 after the
+    single pass. ``K`` is the number of control intervals per segment (None: :data:`DEFAULT_K`).
+    """
+
+    deterministic: bool = False
+    refine: bool = False
+    K: int | None = None
+    margin_method: str = "exact"
+    margin_options: tuple[tuple[str, Any], ...] = ()
+    # §4.3: damping κ, the cap on the initial margins and the cap kept during the iteration (× ε)
+    kappa: float = 0.5
+    caps: tuple[float, float] = (0.9, 0.95)
+    refine_tol_margin_m: float = 0.1
+    refine_tol_time_s: float = 0.05
+    refine_max_iterations: int = 10
+    # Runge–Kutta substeps per control interval; heading and speed are exact whatever this is
+    rk4_substeps: int = 1
+    sample_dt_s: float = 0.5  # spacing of the dense trajectory samples (nodes are always included)
+    ipopt_tol: float = 1e-7
+    ipopt_max_iter: int = 600
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+    max_wall_time_s: float | None = None
+    check_rel_tol: float = 0.01
+
+    @property
+    def k(self) -> int:
+        return DEFAULT_K if self.K is None else int(self.K)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "deterministic": self.deterministic,
+            "refine": self.refine,
+            "K": self.k,
+            "margin_method": self.margin_method,
+            "kappa": self.kappa,
+            "caps": list(self.caps),
+        }
