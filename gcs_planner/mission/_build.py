@@ -1,0 +1,478 @@
+"""Plan → MAVLink mission for one UAV: a pure function of the plan and the options.
+
+The path is shaped by pass-through waypoints sampled from the nominal (ground-track) trajectory, the
+planned airspeed by DO_CHANGE_SPEED, and each delivery is a waypoint at the site whose acceptance
+radius is the margin-adjusted delivery radius ε − γ_i the planner met, followed by a payload release.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import pymap3d
+
+from gcs_planner.errors import InputError
+from gcs_planner.mission._items import (
+    CMD_DO_CHANGE_SPEED,
+    CMD_DO_GRIPPER,
+    CMD_DO_SET_SERVO,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_MISSION,
+    MissionItem,
+    deg_to_e7,
+)
+from gcs_planner.model import Autopilot, Problem, Vehicle
+from gcs_planner.plan import Plan
+from gcs_planner.trajectory.result import Arrival, RouteResult
+
+VehicleKind = Literal["plane", "copter"]
+Release = Literal["gripper", "servo"]
+MissionEnd = Literal["loiter", "rtl"]
+
+ARDUPLANE_MAX_RADIUS_M = 255  # ArduPlane packs p2/p3 of NAV_WAYPOINT into one byte each
+
+
+@dataclass(frozen=True)
+class MissionOptions:
+    """How a route becomes mission items. Distances in metres, speeds in m/s, angles in degrees."""
+
+    waypoint_spacing_m: float = 200.0  # path length between pass-through waypoints
+    heading_change_deg: float = 30.0  # a turn this large since the last waypoint also places one
+    pass_radius_m: float = 60.0  # acceptance radius of pass-through waypoints (generous: not a target)
+    speed_change_m_s: float = 2.0  # DO_CHANGE_SPEED when the planned airspeed moves by more than this
+    release: Release = "gripper"
+    gripper_instance: int = 1
+    servo_number: int = 9
+    servo_release_pwm: int = 1900
+    end: MissionEnd = "loiter"
+    loiter_radius_m: float = 80.0  # positive: clockwise, as MAVLink's NAV_LOITER_UNLIM param3
+    vehicle_kind: VehicleKind = "plane"
+    autopilot: Autopilot | None = None  # None: the scenario's autopilot for this UAV
+    min_delivery_radius_m: float = 1.0  # p2 = 0 can make a waypoint unreachable on some autopilots
+    yaw_at_deliveries: bool = False  # p4 = planned course at the site (copters); NaN keeps the autopilot's
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("waypoint_spacing_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                problems.append(f"{name} must be a positive number, got {value!r}")
+        if not (0 < self.heading_change_deg <= 180):
+            problems.append(f"heading_change_deg must be in (0, 180], got {self.heading_change_deg!r}")
+        if not (math.isfinite(self.speed_change_m_s) and self.speed_change_m_s >= 0):
+            problems.append(f"speed_change_m_s must be >= 0, got {self.speed_change_m_s!r}")
+        if self.release not in ("gripper", "servo"):
+            problems.append(f"release must be 'gripper' or 'servo', got {self.release!r}")
+        if self.end not in ("loiter", "rtl"):
+            problems.append(f"end must be 'loiter' or 'rtl', got {self.end!r}")
+        if self.vehicle_kind not in ("plane", "copter"):
+            problems.append(f"vehicle_kind must be 'plane' or 'copter', got {self.vehicle_kind!r}")
+        if self.autopilot not in (None, "generic", "px4", "ardupilot"):
+            problems.append(f"autopilot must be generic, px4 or ardupilot, got {self.autopilot!r}")
+        if not 800 <= self.servo_release_pwm <= 2200:
+            problems.append(f"servo_release_pwm must be 800..2200 µs, got {self.servo_release_pwm!r}")
+        if self.servo_number < 1 or self.gripper_instance < 1:
+            problems.append("servo_number and gripper_instance start at 1")
+        if problems:
+            raise InputError("mission options: " + "; ".join(problems))
+
+
+@dataclass(frozen=True)
+class DeliveryNote:
+    """What the mission does at one site, and why its acceptance radius is what it is."""
+
+    site: str
+    seq: int  # the delivery waypoint's seq
+    release_seq: int  # the payload release command's seq
+    lat_deg: float
+    lon_deg: float
+    radius_m: float  # param2 as sent
+    planned_radius_m: float  # ε − γ_i from the plan
+    margin_m: float  # γ_i
+    arrival_time_s: float
+    nominal_distance_m: float
+    course_from_north_deg: float  # planned course over ground at arrival, MAVLink convention
+    fallback: bool = False
+    fallback_reason: str = ""
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DeliveryNote:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """The items one vehicle receives, with what a person needs to trust them."""
+
+    vehicle_id: str
+    system_id: int
+    autopilot: Autopilot
+    vehicle_kind: VehicleKind
+    items: tuple[MissionItem, ...]
+    home: tuple[float, float, float]  # lat_deg, lon_deg, alt_m AMSL of the start point
+    deliveries: tuple[DeliveryNote, ...] = ()
+    warnings: tuple[str, ...] = ()
+    cruise_speed_m_s: float = 0.0
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def has_home_item(self) -> bool:
+        """ArduPilot keeps home in seq 0; its own items start at 1."""
+        return self.autopilot == "ardupilot"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": "gcs-planner/mission",
+            "version": 1,
+            "vehicle_id": self.vehicle_id,
+            "system_id": self.system_id,
+            "autopilot": self.autopilot,
+            "vehicle_kind": self.vehicle_kind,
+            "home": list(self.home),
+            "cruise_speed_m_s": self.cruise_speed_m_s,
+            "items": [it.to_dict() for it in self.items],
+            "deliveries": [d.to_dict() for d in self.deliveries],
+            "warnings": list(self.warnings),
+            "metadata": self.metadata,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Mission:
+        if not isinstance(d, dict) or d.get("format") != "gcs-planner/mission":
+            raise InputError('not a gcs-planner mission (expected "format": "gcs-planner/mission")')
+        try:
+            return cls(
+                vehicle_id=str(d["vehicle_id"]),
+                system_id=int(d["system_id"]),
+                autopilot=d["autopilot"],
+                vehicle_kind=d.get("vehicle_kind", "plane"),
+                items=tuple(MissionItem.from_dict(it) for it in d["items"]),
+                home=(float(d["home"][0]), float(d["home"][1]), float(d["home"][2])),
+                deliveries=tuple(DeliveryNote.from_dict(x) for x in d.get("deliveries", ())),
+                warnings=tuple(str(w) for w in d.get("warnings", ())),
+                cruise_speed_m_s=float(d.get("cruise_speed_m_s", 0.0)),
+                metadata=dict(d.get("metadata", {})),
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise InputError(f"malformed mission: {exc!r}") from exc
+
+
+def heading_from_north_deg(heading_from_east_rad: float) -> float:
+    """The paper's heading (from east, counter-clockwise, rad) as MAVLink's (from north, clockwise, °)."""
+    return (90.0 - math.degrees(heading_from_east_rad)) % 360.0
+
+
+class _Items:
+    """Accumulates items, numbering them in order."""
+
+    def __init__(self, first_seq: int) -> None:
+        self.items: list[MissionItem] = []
+        self.first_seq = first_seq
+
+    @property
+    def next_seq(self) -> int:
+        return self.first_seq + len(self.items)
+
+    def add(self, **kw: Any) -> int:
+        seq = self.next_seq
+        self.items.append(MissionItem(seq=seq, **kw))
+        return seq
+
+
+def _geodetic(problem: Problem, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    lat0, lon0, h0 = problem.origin
+    # Positions are ground footprints (the sites are on the ground), so lat/lon come from the
+    # tangent plane at height 0; the flying height travels separately as relative altitude.
+    lat, lon, _ = pymap3d.enu2geodetic(xy_m[:, 0], xy_m[:, 1], np.zeros(len(xy_m)), lat0, lon0, h0)
+    return np.atleast_1d(lat), np.atleast_1d(lon)
+
+
+def _radius_for_autopilot(
+    planned_m: float, vehicle: Vehicle, autopilot: Autopilot, options: MissionOptions
+) -> tuple[float, str]:
+    """param2 for a delivery waypoint and a note on what changed it."""
+    notes = []
+    radius = planned_m
+    if not math.isfinite(radius) or radius < options.min_delivery_radius_m:
+        notes.append(
+            f"planned radius {planned_m:.2f} m is below the minimum acceptance radius; "
+            f"sent {options.min_delivery_radius_m:g} m (a zero radius can make the waypoint unreachable)"
+        )
+        radius = options.min_delivery_radius_m
+    # Down to whole centimetres so that float32's rounding cannot push it above ε − γ_i.
+    radius = math.floor(radius * 100.0) / 100.0
+    if autopilot == "ardupilot" and options.vehicle_kind == "plane":
+        if radius > ARDUPLANE_MAX_RADIUS_M:
+            notes.append(f"ArduPlane stores at most {ARDUPLANE_MAX_RADIUS_M} m; {radius:.2f} m clipped")
+            radius = float(ARDUPLANE_MAX_RADIUS_M)
+        whole = float(max(1, math.floor(radius)))
+        if whole != radius:
+            # Down, not to nearest: the radius must never exceed ε − γ_i.
+            notes.append(f"ArduPlane stores whole metres; {radius:.2f} m rounded down to {whole:g} m")
+            radius = whole
+    return radius, "; ".join(notes)
+
+
+def _autopilot_warnings(vehicle_id: str, autopilot: Autopilot, kind: VehicleKind) -> list[str]:
+    if autopilot == "px4" and kind == "plane":
+        return [
+            f"{vehicle_id}: PX4 fixed-wing treats a waypoint's acceptance radius as a lower bound (it "
+            "raises it to its own turn distance / NAV_ACC_RAD), so the delivery radius ε − γ_i is not "
+            "guaranteed to be honoured"
+        ]
+    if autopilot == "ardupilot" and kind == "copter":
+        return [
+            f"{vehicle_id}: ArduCopter ignores a waypoint's acceptance radius (it uses WPNAV_RADIUS), so "
+            "the delivery radius ε − γ_i will not be honoured; set WPNAV_RADIUS at or below the smallest "
+            "delivery radius"
+        ]
+    if autopilot == "ardupilot" and kind == "plane":
+        return [
+            f"{vehicle_id}: ArduPlane also completes a waypoint when it crosses the waypoint's finish line, "
+            "which can release a payload outside the acceptance radius if the vehicle is blown off track"
+        ]
+    return []
+
+
+def _course_deg(traj_x: np.ndarray, traj_y: np.ndarray, i: int) -> float:
+    # backward difference: the course flown *into* the site, not the turn after it
+    j0, j1 = (i - 1, i) if i > 0 else (0, min(1, len(traj_x) - 1))
+    dx, dy = traj_x[j1] - traj_x[j0], traj_y[j1] - traj_y[j0]
+    if dx == 0 and dy == 0:
+        return float("nan")
+    return heading_from_north_deg(math.atan2(dy, dx))
+
+
+def _sample_indices(
+    x: np.ndarray, y: np.ndarray, lo: int, hi: int, options: MissionOptions
+) -> list[int]:
+    """Indices strictly between lo and hi where pass-through waypoints go (by spacing or by turn)."""
+    if hi - lo < 2:
+        return []
+    seg = np.hypot(np.diff(x[lo : hi + 1]), np.diff(y[lo : hi + 1]))
+    s = np.concatenate([[0.0], np.cumsum(seg)])  # path length from index lo
+    total = s[-1]
+    heading = np.unwrap(np.arctan2(np.diff(y[lo : hi + 1]), np.diff(x[lo : hi + 1])))
+    spacing = options.waypoint_spacing_m
+    turn = math.radians(options.heading_change_deg)
+    out: list[int] = []
+    last_s, last_heading = 0.0, heading[0]
+    for k in range(1, hi - lo):
+        travelled = s[k] - last_s
+        if total - s[k] < 0.5 * spacing:
+            break  # the segment's end (a delivery or the return) is its own waypoint
+        by_spacing = travelled >= spacing
+        by_turn = abs(heading[k] - last_heading) >= turn and travelled >= 0.25 * spacing
+        if by_spacing or by_turn:
+            out.append(lo + k)
+            last_s, last_heading = s[k], heading[k]
+    return out
+
+
+def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = None) -> Mission:
+    """The mission for one UAV of a plan.
+
+    Raises InputError when the plan has no usable route for that UAV (nothing safe to fly).
+    """
+    options = options or MissionOptions()
+    problem = plan.problem()
+    vehicle = problem.vehicle(vehicle_id)
+    vplan = plan.vehicle(vehicle_id)
+    route: RouteResult = vplan.route
+    if not route.ok:
+        raise InputError(f"UAV {vehicle_id}'s route is {route.status.value}: {route.reason or 'no reason given'}; no mission to build")
+    if len(route.arrivals) != len(route.sequence):
+        raise InputError(
+            f"UAV {vehicle_id}'s route has {len(route.arrivals)} arrivals for {len(route.sequence)} sites"
+        )
+    autopilot: Autopilot = options.autopilot or vehicle.autopilot
+    kind = options.vehicle_kind
+    alt_rel_m = vehicle.cruise_alt_m
+    warnings = _autopilot_warnings(vehicle_id, autopilot, kind)
+
+    traj = route.trajectory
+    if traj is not None and len(traj.t_s) >= 2:
+        tx, ty = np.asarray(traj.x_m, float), np.asarray(traj.y_m, float)
+        tt, tv = np.asarray(traj.t_s, float), np.asarray(traj.speed_m_s, float)
+    else:
+        warnings.append(
+            f"{vehicle_id}: the plan carries no trajectory, so the mission flies straight legs between the "
+            "sites at the start airspeed; the planned path and speeds are not reproduced"
+        )
+        pts = [vehicle.start_xy_m, *(problem.site(s).xy_m for s in route.sequence), vehicle.start_xy_m]
+        tx = np.array([p[0] for p in pts], float)
+        ty = np.array([p[1] for p in pts], float)
+        tt = np.concatenate([[0.0], [a.time_s for a in route.arrivals], [route.total_time_s]])
+        tv = np.full(len(pts), vehicle.start_speed_m_s)
+
+    # Segment ends: index of each arrival on the trajectory's time grid, then the final sample.
+    arrival_idx = [int(np.argmin(np.abs(tt - a.time_s))) for a in route.arrivals]
+    ends = [*arrival_idx, len(tt) - 1]
+
+    start_xy = np.array([vehicle.start_xy_m], float)
+    home_lat, home_lon = _geodetic(problem, start_xy)
+    home = (float(home_lat[0]), float(home_lon[0]), float(problem.origin[2]))
+
+    out = _Items(first_seq=0)
+    if autopilot == "ardupilot":
+        # ArduPilot overwrites seq 0 with its own home; we send the planned start so files agree.
+        out.add(frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
+
+    def nav(xy: tuple[float, float], radius_m: float, yaw_deg: float = math.nan) -> int:
+        lat, lon = _geodetic(problem, np.array([xy], float))
+        return out.add(
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_WAYPOINT,
+            param1=0.0,
+            param2=radius_m,
+            param3=0.0,
+            param4=yaw_deg,
+            x=deg_to_e7(float(lat[0])),
+            y=deg_to_e7(float(lon[0])),
+            z=alt_rel_m,
+        )
+
+    commanded_speed: list[float] = []
+
+    def speed_for(i0: int, i1: int) -> None:
+        """DO_CHANGE_SPEED for the stretch of trajectory between samples i0 and i1, if it changed."""
+        span = tv[i0 + 1 : i1 + 1] if i1 > i0 else tv[i0 : i0 + 1]
+        speed = round(float(np.mean(span)), 1)
+        if commanded_speed and abs(speed - commanded_speed[-1]) <= options.speed_change_m_s:
+            return
+        commanded_speed.append(speed)
+        out.add(frame=FRAME_MISSION, command=CMD_DO_CHANGE_SPEED, param1=0.0, param2=speed, param3=-1.0, param4=0.0)
+
+    deliveries: list[DeliveryNote] = []
+    lo = 0
+    for k, hi in enumerate(ends):
+        for idx in [*_sample_indices(tx, ty, lo, hi, options), hi]:
+            speed_for(lo, idx)
+            if k < len(route.arrivals) and idx == hi:
+                arrival: Arrival = route.arrivals[k]
+                site = problem.site(arrival.site)
+                radius, note = _radius_for_autopilot(arrival.radius_m, vehicle, autopilot, options)
+                course = _course_deg(tx, ty, hi)
+                yaw = course if options.yaw_at_deliveries else math.nan
+                seq = nav(site.xy_m, radius, yaw)
+                if options.release == "gripper":
+                    rseq = out.add(frame=FRAME_MISSION, command=CMD_DO_GRIPPER, param1=options.gripper_instance, param2=0.0)
+                else:
+                    rseq = out.add(
+                        frame=FRAME_MISSION, command=CMD_DO_SET_SERVO, param1=options.servo_number, param2=options.servo_release_pwm
+                    )
+                item = out.items[-2]
+                deliveries.append(
+                    DeliveryNote(
+                        site=site.id,
+                        seq=seq,
+                        release_seq=rseq,
+                        lat_deg=item.lat_deg,
+                        lon_deg=item.lon_deg,
+                        radius_m=item.param2,
+                        planned_radius_m=arrival.radius_m,
+                        margin_m=arrival.margin_m,
+                        arrival_time_s=arrival.time_s,
+                        nominal_distance_m=arrival.distance_m,
+                        course_from_north_deg=course,
+                        fallback=arrival.fallback,
+                        fallback_reason=arrival.fallback_reason,
+                        note=note,
+                    )
+                )
+                if arrival.fallback:
+                    warnings.append(
+                        f"{vehicle_id}: site {site.id}: the margin fell back ({arrival.fallback_reason or 'no reason given'}); "
+                        f"delivery radius {item.param2:g} m"
+                    )
+            elif idx == hi:
+                nav(vehicle.start_xy_m, options.pass_radius_m)  # back at the start
+            else:
+                nav((float(tx[idx]), float(ty[idx])), options.pass_radius_m)
+            lo = idx
+
+    lat, lon = _geodetic(problem, start_xy)
+    if options.end == "loiter":
+        out.add(
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_LOITER_UNLIM,
+            param3=options.loiter_radius_m,
+            param4=math.nan,
+            x=deg_to_e7(float(lat[0])),
+            y=deg_to_e7(float(lon[0])),
+            z=alt_rel_m,
+        )
+    else:
+        out.add(frame=FRAME_MISSION, command=CMD_NAV_RETURN_TO_LAUNCH)
+
+    if autopilot == "ardupilot" and kind == "plane" and options.pass_radius_m > ARDUPLANE_MAX_RADIUS_M:
+        warnings.append(f"{vehicle_id}: pass radius {options.pass_radius_m:g} m exceeds ArduPlane's 255 m")
+    return Mission(
+        vehicle_id=vehicle.id,
+        system_id=vehicle.system_id,
+        autopilot=autopilot,
+        vehicle_kind=kind,
+        items=tuple(out.items),
+        home=home,
+        deliveries=tuple(deliveries),
+        warnings=tuple(warnings),
+        cruise_speed_m_s=float(np.median(tv)),
+        metadata={
+            "plan_status": plan.status.value,
+            "route_status": route.status.value,
+            "sequence": list(route.sequence),
+            "total_time_s": route.total_time_s,
+            "robust": route.robust,
+            "delta": route.delta,
+            "cruise_alt_m": alt_rel_m,
+            "options": asdict(options),
+        },
+    )
+
+
+def check_mission(plan: Plan, mission: Mission) -> list[str]:
+    """Independent check of a built mission against its plan; [] when every delivery is sound.
+
+    Each delivery waypoint must lie within the plan's ε − γ_i of the nominal arrival point (so a
+    vehicle flying the nominal path reaches its acceptance circle), and its radius must not exceed it.
+    """
+    problem = plan.problem()
+    route = plan.vehicle(mission.vehicle_id).route
+    lat0, lon0, h0 = problem.origin
+    problems: list[str] = []
+    by_seq = {it.seq: it for it in mission.items}
+    if [d.site for d in mission.deliveries] != list(route.sequence):
+        problems.append(f"deliveries {[d.site for d in mission.deliveries]} do not follow the sequence {list(route.sequence)}")
+    for note, arrival in zip(mission.deliveries, route.arrivals, strict=False):
+        item = by_seq.get(note.seq)
+        if item is None or item.command != CMD_NAV_WAYPOINT:
+            problems.append(f"site {note.site}: seq {note.seq} is not a NAV_WAYPOINT")
+            continue
+        e, n, _ = pymap3d.geodetic2enu(item.lat_deg, item.lon_deg, h0, lat0, lon0, h0)
+        off = math.hypot(float(e) - arrival.nominal_xy_m[0], float(n) - arrival.nominal_xy_m[1])
+        # 1e-7° is about 1.1 cm: the integer encoding may move the point by that much
+        if off > arrival.radius_m + 0.02:
+            problems.append(
+                f"site {note.site}: the nominal arrival point is {off:.2f} m from the delivery waypoint, "
+                f"more than ε − γ = {arrival.radius_m:.2f} m"
+            )
+        if not arrival.fallback and item.param2 > arrival.radius_m + 1e-4 and arrival.radius_m >= 1.0:
+            problems.append(f"site {note.site}: acceptance radius {item.param2:g} m exceeds ε − γ = {arrival.radius_m:.2f} m")
+        follow = by_seq.get(note.seq + 1)
+        if follow is None or follow.command not in (CMD_DO_GRIPPER, CMD_DO_SET_SERVO):
+            problems.append(f"site {note.site}: no payload release follows the delivery waypoint")
+    seqs = [it.seq for it in mission.items]
+    if seqs != list(range(len(seqs))):
+        problems.append("items are not numbered 0, 1, 2, …")
+    return problems

@@ -1,0 +1,222 @@
+"""Files a ground station opens: QGroundControl ``.plan`` (JSON) and ``QGC WPL 110`` (text).
+
+Both carry the wire items exactly (x/y as degrees, params as float32 values), so export → import gives
+the same items back. The QGC file keeps ArduPilot's home out of its item list (QGC puts it in
+``plannedHomePosition`` and inserts seq 0 itself); the WPL file, like Mission Planner's, lists it first.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from gcs_planner.errors import InputError
+from gcs_planner.mission._build import DeliveryNote, Mission
+from gcs_planner.mission._items import (
+    AUTOPILOT_CODES,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    MAV_TYPE_FIXED_WING,
+    MAV_TYPE_QUADROTOR,
+    MissionItem,
+    deg_to_e7,
+)
+
+WPL_HEADER = "QGC WPL 110"
+_AUTOPILOT_BY_CODE = {v: k for k, v in AUTOPILOT_CODES.items()}
+_RELATIVE_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT)
+
+
+def _num(value: float) -> float | None:
+    return None if math.isnan(value) else value
+
+
+def _item_to_qgc(item: MissionItem) -> dict[str, Any]:
+    lat, lon = (item.lat_deg, item.lon_deg) if item.has_position else (0.0, 0.0)
+    alt = item.z if item.has_position else 0.0
+    out: dict[str, Any] = {
+        "type": "SimpleItem",
+        "autoContinue": bool(item.autocontinue),
+        "command": item.command,
+        "doJumpId": item.seq + 1,
+        "frame": item.frame,
+        "params": [_num(p) for p in item.params] + [lat, lon, alt],
+    }
+    if item.has_position:
+        out["Altitude"] = alt
+        out["AltitudeMode"] = 1 if item.frame in _RELATIVE_FRAMES else 2  # 1 relative, 2 AMSL
+        out["AMSLAltAboveTerrain"] = None
+    return out
+
+
+def to_qgc_plan(mission: Mission) -> dict[str, Any]:
+    """The mission as a QGroundControl ``.plan`` document (``json.dumps`` it to write the file)."""
+    items = mission.items[1:] if mission.has_home_item else mission.items
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "gcs-planner",
+        "mission": {
+            "version": 2,
+            "firmwareType": AUTOPILOT_CODES[mission.autopilot],
+            "vehicleType": MAV_TYPE_FIXED_WING if mission.vehicle_kind == "plane" else MAV_TYPE_QUADROTOR,
+            "cruiseSpeed": mission.cruise_speed_m_s,
+            "hoverSpeed": 5,
+            "plannedHomePosition": list(mission.home),
+            "items": [_item_to_qgc(it) for it in items],
+        },
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "rallyPoints": {"points": [], "version": 2},
+        # QGC ignores keys it does not know; ours bring the delivery notes back on import.
+        "gcsPlanner": {
+            "vehicle_id": mission.vehicle_id,
+            "system_id": mission.system_id,
+            "deliveries": [d.to_dict() for d in mission.deliveries],
+            "warnings": list(mission.warnings),
+            "metadata": mission.metadata,
+        },
+    }
+
+
+def from_qgc_plan(doc: dict[str, Any] | str) -> Mission:
+    """Read a QGroundControl ``.plan`` (its text or parsed JSON)."""
+    if isinstance(doc, str):
+        try:
+            doc = json.loads(doc)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"QGC plan is not JSON: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise InputError('not a QGroundControl plan (expected "fileType": "Plan")')
+    try:
+        m = doc["mission"]
+        if m.get("version") != 2:
+            raise InputError(f"QGC mission version {m.get('version')!r} is not supported (expected 2)")
+        autopilot = _AUTOPILOT_BY_CODE.get(int(m.get("firmwareType", 0)), "generic")
+        home = tuple(float(v) for v in m["plannedHomePosition"])
+        if len(home) != 3:
+            raise InputError("plannedHomePosition must be [lat, lon, alt]")
+        items: list[MissionItem] = []
+        if autopilot == "ardupilot":
+            items.append(
+                MissionItem(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
+            )
+        for i, q in enumerate(m["items"]):
+            if q.get("type") != "SimpleItem":
+                raise InputError(f"mission.items[{i}]: only SimpleItem is supported, got {q.get('type')!r}")
+            p = [math.nan if v is None else float(v) for v in q["params"]]
+            if len(p) != 7:
+                raise InputError(f"mission.items[{i}].params must hold 7 values, got {len(p)}")
+            seq = len(items)
+            items.append(
+                MissionItem(
+                    seq=seq,
+                    frame=int(q["frame"]),
+                    command=int(q["command"]),
+                    param1=p[0],
+                    param2=p[1],
+                    param3=p[2],
+                    param4=p[3],
+                    x=deg_to_e7(p[4]),
+                    y=deg_to_e7(p[5]),
+                    z=p[6],
+                    autocontinue=int(bool(q.get("autoContinue", True))),
+                )
+            )
+        extra = doc.get("gcsPlanner", {})
+        return Mission(
+            vehicle_id=str(extra.get("vehicle_id", "")),
+            system_id=int(extra.get("system_id", 1)),
+            autopilot=autopilot,  # type: ignore[arg-type]
+            vehicle_kind="copter" if int(m.get("vehicleType", MAV_TYPE_FIXED_WING)) == MAV_TYPE_QUADROTOR else "plane",
+            items=tuple(items),
+            home=(home[0], home[1], home[2]),
+            deliveries=tuple(DeliveryNote.from_dict(d) for d in extra.get("deliveries", ())),
+            warnings=tuple(extra.get("warnings", ())),
+            cruise_speed_m_s=float(m.get("cruiseSpeed", 0.0)),
+            metadata=dict(extra.get("metadata", {})),
+        )
+    except InputError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InputError(f"malformed QGC plan: {exc!r}") from exc
+
+
+def _fmt(value: float) -> str:
+    # repr of a float32-valued double is short and reads back to the same float32
+    return "nan" if math.isnan(value) else repr(value)
+
+
+def to_wpl(mission: Mission) -> str:
+    """The mission as ``QGC WPL 110`` text, one tab-separated line per wire item."""
+    lines = [WPL_HEADER]
+    for it in mission.items:
+        fields = [
+            str(it.seq),
+            str(it.current),
+            str(it.frame),
+            str(it.command),
+            *(_fmt(p) for p in it.params),
+            f"{it.x / 1e7:.7f}",
+            f"{it.y / 1e7:.7f}",
+            _fmt(it.z),
+            str(it.autocontinue),
+        ]
+        lines.append("\t".join(fields))
+    return "\n".join(lines) + "\n"
+
+
+def from_wpl(
+    text: str,
+    *,
+    vehicle_id: str = "",
+    system_id: int = 1,
+    autopilot: str | None = None,
+    vehicle_kind: str = "plane",
+) -> Mission:
+    """Read ``QGC WPL 110`` text. ``autopilot`` None: ArduPilot when line 0 is an absolute-altitude home."""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if not lines or lines[0].strip() != WPL_HEADER:
+        raise InputError(f"not a waypoint file: the first line must be {WPL_HEADER!r}")
+    items: list[MissionItem] = []
+    for n, line in enumerate(lines[1:], start=2):
+        parts = line.split("\t") if "\t" in line else line.split()
+        if len(parts) != 12:
+            raise InputError(f"waypoint file line {n}: expected 12 fields, got {len(parts)}")
+        try:
+            seq, current, frame, command = (int(v) for v in parts[:4])
+            p = [float(v) for v in parts[4:8]]
+            lat, lon, alt = (float(v) for v in parts[8:11])
+            autocontinue = int(parts[11])
+        except ValueError as exc:
+            raise InputError(f"waypoint file line {n}: {exc}") from None
+        if seq != len(items):
+            raise InputError(f"waypoint file line {n}: seq {seq} out of order (expected {len(items)})")
+        items.append(
+            MissionItem(
+                seq=seq, frame=frame, command=command, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                x=deg_to_e7(lat), y=deg_to_e7(lon), z=alt, current=current, autocontinue=autocontinue,
+            )
+        )
+    if not items:
+        raise InputError("waypoint file holds no items")
+    first = items[0]
+    if autopilot is None:
+        autopilot = "ardupilot" if first.frame == FRAME_GLOBAL and first.command == CMD_NAV_WAYPOINT else "generic"
+    if autopilot not in AUTOPILOT_CODES:
+        raise InputError(f"autopilot must be generic, px4 or ardupilot, got {autopilot!r}")
+    if autopilot == "ardupilot":
+        home = (first.lat_deg, first.lon_deg, first.z)
+    else:
+        pos = next((it for it in items if it.has_position), first)
+        home = (pos.lat_deg, pos.lon_deg, 0.0)
+    return Mission(
+        vehicle_id=vehicle_id,
+        system_id=system_id,
+        autopilot=autopilot,  # type: ignore[arg-type]
+        vehicle_kind=vehicle_kind,  # type: ignore[arg-type]
+        items=tuple(items),
+        home=home,
+    )

@@ -1,0 +1,207 @@
+"""Mission items from plans: geometry, radii, autopilot rules, and the delivery check."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import pymap3d
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).parent))
+from plans import make_plan  # noqa: E402
+
+from gcs_planner.errors import InputError  # noqa: E402
+from gcs_planner.mission import (  # noqa: E402
+    MissionOptions,
+    build_mission,
+    check_mission,
+    heading_from_north_deg,
+)
+from gcs_planner.mission._items import (  # noqa: E402
+    CMD_DO_CHANGE_SPEED,
+    CMD_DO_GRIPPER,
+    CMD_DO_SET_SERVO,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+)
+from gcs_planner.plan import Plan  # noqa: E402
+from gcs_planner.trajectory.result import RouteResult, RouteStatus  # noqa: E402
+
+
+def _enu(mission, plan, item):
+    lat0, lon0, h0 = plan.problem().origin
+    e, n, _ = pymap3d.geodetic2enu(item.lat_deg, item.lon_deg, h0, lat0, lon0, h0)
+    return float(e), float(n)
+
+
+def test_delivery_waypoints_sit_on_the_sites_with_the_plan_radius():
+    plan = make_plan()
+    mission = build_mission(plan, "uav1")
+    pb = plan.problem()
+    by_seq = {it.seq: it for it in mission.items}
+    assert [d.site for d in mission.deliveries] == ["1", "2", "3", "4", "5"]
+    for note, arrival in zip(mission.deliveries, plan.vehicle("uav1").route.arrivals, strict=True):
+        item = by_seq[note.seq]
+        assert item.command == CMD_NAV_WAYPOINT and item.frame == FRAME_GLOBAL_RELATIVE_ALT_INT
+        e, n = _enu(mission, plan, item)
+        sx, sy = pb.site(note.site).xy_m
+        assert math.hypot(e - sx, n - sy) < 0.02  # 1e-7° encoding
+        assert item.z == pytest.approx(120.0)
+        assert arrival.radius_m - 0.011 <= item.param2 <= arrival.radius_m
+        assert by_seq[note.seq + 1].command == CMD_DO_GRIPPER
+        assert by_seq[note.seq + 1].param1 == 1 and by_seq[note.seq + 1].param2 == 0
+    assert check_mission(plan, mission) == []
+
+
+def test_margins_shrink_the_radius_along_the_route():
+    # γ grows with accumulated time, so later deliveries get smaller acceptance circles
+    mission = build_mission(make_plan(), "uav1")
+    radii = [d.radius_m for d in mission.deliveries]
+    assert radii == sorted(radii, reverse=True)
+    assert radii[0] < 100.0
+
+
+def test_mission_returns_to_start_and_loiters_or_rtl():
+    plan = make_plan()
+    m = build_mission(plan, "uav1")
+    assert m.items[-1].command == CMD_NAV_LOITER_UNLIM and m.items[-1].param3 == 80.0
+    last_wp = m.items[-2]
+    assert math.hypot(*_enu(m, plan, last_wp)) < 0.02
+    assert math.hypot(*_enu(m, plan, m.items[-1])) < 0.02
+    rtl = build_mission(plan, "uav1", MissionOptions(end="rtl"))
+    assert rtl.items[-1].command == CMD_NAV_RETURN_TO_LAUNCH
+
+
+def test_pass_through_spacing_follows_the_option():
+    plan = make_plan()
+    sparse = build_mission(plan, "uav1", MissionOptions(waypoint_spacing_m=400.0))
+    dense = build_mission(plan, "uav1", MissionOptions(waypoint_spacing_m=150.0))
+    delivery_seqs = {d.seq for d in dense.deliveries}
+    n_pass = lambda m: sum(1 for it in m.items if it.command == CMD_NAV_WAYPOINT and it.seq not in {d.seq for d in m.deliveries})  # noqa: E731
+    assert n_pass(dense) > 2 * n_pass(sparse)
+    # consecutive waypoints on the dense mission are never much further apart than the spacing
+    navs = [it for it in dense.items if it.command == CMD_NAV_WAYPOINT]
+    for a, b in zip(navs, navs[1:], strict=False):
+        d = math.dist(_enu(dense, plan, a), _enu(dense, plan, b))
+        assert d <= 150.0 * 1.6, (a.seq, b.seq, d, delivery_seqs)
+
+
+def test_speed_changes_follow_the_planned_airspeed():
+    plan = make_plan(speeds_m_s=(20.0, 20.5, 30.0, 30.0, 15.0, 15.0))
+    m = build_mission(plan, "uav1", MissionOptions(speed_change_m_s=2.0))
+    speeds = [it.param2 for it in m.items if it.command == CMD_DO_CHANGE_SPEED]
+    assert speeds == [20.0, 30.0, 15.0]  # 20 → 20.5 is below the threshold
+    for it in m.items:
+        if it.command == CMD_DO_CHANGE_SPEED:
+            assert it.param1 == 0 and it.param3 == -1
+
+
+def test_ardupilot_flavour_puts_home_first_and_whole_metre_radii():
+    plan = make_plan(autopilot="ardupilot")
+    m = build_mission(plan, "uav1")
+    home = m.items[0]
+    assert home.seq == 0 and home.frame == FRAME_GLOBAL and home.z == pytest.approx(400.0)
+    assert (home.lat_deg, home.lon_deg) == pytest.approx((34.25, 108.95))
+    for d in m.deliveries:
+        assert d.radius_m == math.floor(d.planned_radius_m)
+        assert "rounded down" in d.note
+    assert any("finish line" in w for w in m.warnings)
+    assert check_mission(plan, m) == []
+
+
+@pytest.mark.parametrize(
+    ("autopilot", "kind", "fragment"),
+    [("px4", "plane", "lower bound"), ("ardupilot", "copter", "WPNAV_RADIUS")],
+)
+def test_warns_when_the_autopilot_will_not_honour_the_radius(autopilot, kind, fragment):
+    m = build_mission(make_plan(autopilot=autopilot), "uav1", MissionOptions(vehicle_kind=kind))
+    assert any(fragment in w for w in m.warnings)
+
+
+def test_generic_plane_has_no_radius_warning():
+    assert build_mission(make_plan(), "uav1").warnings == ()
+
+
+def test_fallback_is_recorded_with_its_reason():
+    plan = make_plan(fallback_site="3")
+    m = build_mission(plan, "uav1")
+    note = next(d for d in m.deliveries if d.site == "3")
+    assert note.fallback and "0.5ε" in note.fallback_reason
+    assert note.radius_m == pytest.approx(50.0)
+    assert any("site 3" in w and "fell back" in w for w in m.warnings)
+
+
+def test_servo_release_option():
+    m = build_mission(make_plan(), "uav1", MissionOptions(release="servo", servo_number=7, servo_release_pwm=1100))
+    releases = [it for it in m.items if it.command == CMD_DO_SET_SERVO]
+    assert len(releases) == 5 and all(r.param1 == 7 and r.param2 == 1100 for r in releases)
+
+
+def test_yaw_uses_mavlink_heading_convention():
+    assert heading_from_north_deg(0.0) == pytest.approx(90.0)  # east
+    assert heading_from_north_deg(math.pi / 2) == pytest.approx(0.0)  # north
+    assert heading_from_north_deg(math.pi) == pytest.approx(270.0)  # west
+    assert heading_from_north_deg(-math.pi / 2) == pytest.approx(180.0)  # south
+    m = build_mission(make_plan(), "uav1", MissionOptions(yaw_at_deliveries=True, vehicle_kind="copter"))
+    first = next(it for it in m.items if it.seq == m.deliveries[0].seq)
+    # site 1 is reached flying north-north-east from (0, 0) to (1000, 2000)
+    assert first.param4 == pytest.approx(math.degrees(math.atan2(1000, 2000)), abs=0.5)
+
+
+def test_tiny_radius_is_raised_to_the_minimum_and_noted():
+    plan = make_plan(offset_m=0.2)
+    data = plan.to_dict()
+    data["vehicles"][0]["arrivals"][0]["radius_m"] = 0.3
+    m = build_mission(Plan.from_dict(data), "uav1", MissionOptions(min_delivery_radius_m=1.0))
+    assert m.deliveries[0].radius_m == 1.0 and "minimum" in m.deliveries[0].note
+
+
+def test_check_mission_catches_a_misplaced_delivery():
+    plan = make_plan()
+    m = build_mission(plan, "uav1")
+    seq = m.deliveries[1].seq
+    moved = tuple(it if it.seq != seq else type(it)(**{**it.__dict__, "x": it.x + 20000}) for it in m.items)
+    from dataclasses import replace
+
+    problems = check_mission(plan, replace(m, items=moved))
+    assert len(problems) == 1 and "site 2" in problems[0]
+
+
+def test_a_failed_route_has_no_mission():
+    plan = make_plan()
+    vp = plan.vehicles[0]
+    bad = RouteResult(RouteStatus.INFEASIBLE, "turn rate too low for site 2", "uav1", vp.route.sequence, math.inf)
+    from dataclasses import replace
+
+    broken = replace(plan, vehicles=(replace(vp, route=bad),))
+    with pytest.raises(InputError, match="INFEASIBLE: turn rate too low"):
+        build_mission(broken, "uav1")
+    with pytest.raises(InputError, match="uav9"):
+        build_mission(plan, "uav9")
+
+
+def test_bad_options_are_named():
+    with pytest.raises(InputError, match="waypoint_spacing_m"):
+        MissionOptions(waypoint_spacing_m=-5)
+    with pytest.raises(InputError, match="release"):
+        MissionOptions(release="drop")  # type: ignore[arg-type]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    offset=st.floats(0.0, 20.0),  # the last site's ε − γ is about 29 m
+    spacing=st.floats(80.0, 600.0),
+    autopilot=st.sampled_from(["generic", "px4", "ardupilot"]),
+)
+def test_every_delivery_is_within_its_radius_of_the_nominal_arrival(offset, spacing, autopilot):
+    plan = make_plan(offset_m=offset, autopilot=autopilot)
+    m = build_mission(plan, "uav1", MissionOptions(waypoint_spacing_m=spacing))
+    assert check_mission(plan, m) == []
+    assert [it.seq for it in m.items] == list(range(len(m.items)))

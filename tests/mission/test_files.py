@@ -1,0 +1,106 @@
+"""Ground-station files: export → import gives the same items; malformed files are named."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from plans import make_plan  # noqa: E402
+
+from gcs_planner.errors import InputError  # noqa: E402
+from gcs_planner.mission import (  # noqa: E402
+    Mission,
+    MissionOptions,
+    build_mission,
+    first_mismatch,
+    from_qgc_plan,
+    from_wpl,
+    to_qgc_plan,
+    to_wpl,
+)
+
+
+@pytest.fixture(params=["generic", "px4", "ardupilot"])
+def mission(request) -> Mission:
+    return build_mission(make_plan(autopilot=request.param), "uav1", MissionOptions(release="servo"))
+
+
+def test_qgc_round_trip(mission):
+    doc = json.loads(json.dumps(to_qgc_plan(mission), allow_nan=False))
+    back = from_qgc_plan(doc)
+    assert first_mismatch(mission.items, back.items) is None
+    assert back.items == mission.items
+    assert back.autopilot == mission.autopilot and back.home == mission.home
+    assert back.deliveries == mission.deliveries
+
+
+def test_qgc_document_shape(mission):
+    doc = to_qgc_plan(mission)
+    assert doc["fileType"] == "Plan" and doc["version"] == 1 and doc["mission"]["version"] == 2
+    assert doc["mission"]["plannedHomePosition"] == list(mission.home)
+    items = doc["mission"]["items"]
+    assert all(len(it["params"]) == 7 for it in items)
+    # NaN yaw is null in the file; ArduPilot's home lives in plannedHomePosition, not in items
+    assert any(it["params"][3] is None for it in items)
+    assert len(items) == len(mission.items) - (1 if mission.autopilot == "ardupilot" else 0)
+
+
+def test_wpl_round_trip(mission):
+    text = to_wpl(mission)
+    assert text.splitlines()[0] == "QGC WPL 110"
+    back = from_wpl(text)
+    assert back.items == mission.items
+    assert back.autopilot == ("ardupilot" if mission.autopilot == "ardupilot" else "generic")
+
+
+def test_json_round_trip(mission):
+    back = Mission.from_dict(json.loads(json.dumps(mission.to_dict(), allow_nan=False)))
+    assert back.items == mission.items and back.deliveries == mission.deliveries
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("", "QGC WPL 110"),
+        ("QGC WPL 110\n0\t1\t0\t16\n", "12 fields"),
+        ("QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t1\t2\t3\t1\n", "out of order"),
+        ("QGC WPL 110\n0\t0\t3\t16\t0\tx\t0\t0\t1\t2\t3\t1\n", "line 2"),
+    ],
+)
+def test_bad_wpl_is_named(text, fragment):
+    with pytest.raises(InputError, match=fragment):
+        from_wpl(text)
+
+
+def test_bad_qgc_is_named():
+    with pytest.raises(InputError, match="fileType"):
+        from_qgc_plan({"fileType": "Nope"})
+    with pytest.raises(InputError, match="not JSON"):
+        from_qgc_plan("{")
+    doc = to_qgc_plan(build_mission(make_plan(), "uav1"))
+    doc["mission"]["items"][0]["params"] = [0, 1]
+    with pytest.raises(InputError, match=r"items\[0\].params"):
+        from_qgc_plan(doc)
+
+
+def test_first_mismatch_names_the_field():
+    m = build_mission(make_plan(), "uav1")
+    items = list(m.items)
+    assert first_mismatch(items, items) is None
+    from dataclasses import replace
+
+    off_by_one_unit = [replace(it, x=it.x + 1) if it.seq == 3 else it for it in items]
+    assert first_mismatch(items, off_by_one_unit) is None  # within the wire's 1e-7°
+    moved = [replace(it, x=it.x + 2) if it.seq == 3 else it for it in items]
+    assert "item 3" in first_mismatch(items, moved)
+    radius = [replace(it, param2=it.param2 + 1) if it.seq == m.deliveries[0].seq else it for it in items]
+    assert f"item {m.deliveries[0].seq}" in first_mismatch(items, radius) and "param2" in first_mismatch(items, radius)
+    assert "count" in first_mismatch(items, items[:-1])
+    nan_yaw = [replace(it, param4=0.0) if it.seq == m.deliveries[0].seq else it for it in items]
+    assert "param4" in first_mismatch(items, nan_yaw)
+    assert math.isnan(items[m.deliveries[0].seq].param4)
