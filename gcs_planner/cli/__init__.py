@@ -12,6 +12,7 @@ from gcs_planner.cli._app import app, console, err_console
 # Command modules register themselves on import; keep this list in data-flow order.
 from gcs_planner.cli import scenario as _scenario
 from gcs_planner.cli import margins as _margins
+from gcs_planner.cli import validate as _validate
 
 __all__ = ["app", "console", "err_console", "main"]
 
