@@ -1,0 +1,101 @@
+"""The FastAPI application factory: settings → engine → job manager → routes, error handler, page."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request, Response
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from gcs_planner.scenario import Scenario
+from gcs_planner.service import logs
+from gcs_planner.service.db import init_db, make_engine, new_id
+from gcs_planner.service.errors import install_error_handlers
+from gcs_planner.service.jobs import JobManager
+from gcs_planner.service.settings import Settings, get_settings
+
+STATIC_DIR = Path(__file__).with_name("static")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the service. ``settings=None`` reads them from the environment (``GCS_…``)."""
+    settings = settings or get_settings()
+    logs.configure_logging(settings.log_level, json_lines=settings.log_json)
+    engine = make_engine(settings.database_url)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        interrupted = init_db(engine)
+        if interrupted:
+            logs.warning("plan jobs interrupted by the last stop", count=interrupted)
+        app.state.jobs = JobManager(engine, settings)
+        from gcs_planner.service.fleet import Fleet
+
+        app.state.fleet = Fleet(engine, settings)
+        logs.info("service started", database=engine.url.render_as_string(hide_password=True))
+        try:
+            yield
+        finally:
+            app.state.fleet.close()
+            app.state.jobs.shutdown()
+            engine.dispose()
+            logs.info("service stopped")
+
+    app = FastAPI(
+        title="gcs-planner",
+        version="0.1.0",
+        summary="Robust multi-UAV relief delivery plans, put on the vehicles over MAVLink.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    install_error_handlers(app)
+
+    @app.middleware("http")
+    async def request_ids(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
+        rid = new_id()[:8]
+        with logs.log_ids(request_id=rid):
+            t0 = time.perf_counter()
+            response = await call_next(request)
+            response.headers["X-Request-Id"] = rid
+            if not request.url.path.startswith("/static"):
+                logs.info(
+                    f"{request.method} {request.url.path}",
+                    status=response.status_code,
+                    ms=round(1000 * (time.perf_counter() - t0), 1),
+                )
+            return response
+
+    from gcs_planner.service.api import router as api_router
+    from gcs_planner.service.fleet_api import router as fleet_router
+
+    app.include_router(api_router)
+    app.include_router(fleet_router)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def page() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
+        # The scenario endpoints read their body themselves (JSON or YAML), so FastAPI does not see the
+        # model: put the scenario schema into the components for their request bodies to refer to.
+        scen = Scenario.model_json_schema(ref_template="#/components/schemas/{model}")
+        comps = schema.setdefault("components", {}).setdefault("schemas", {})
+        for name, sub in scen.pop("$defs", {}).items():
+            comps.setdefault(name, sub)
+        comps["Scenario"] = scen
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app

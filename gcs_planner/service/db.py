@@ -1,0 +1,163 @@
+"""Persistence: SQLModel tables and the engine (SQLite file by default, PostgreSQL by URL).
+
+Every row the API answers 201 for is committed before the answer goes out. Documents that other
+stages define (scenario, plan, upload results) are stored whole as JSON, so a stored plan is exactly
+``Plan.to_dict()`` and can be read back with ``Plan.from_dict``.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import JSON, Column, event, update
+from sqlalchemy.engine import Engine
+from sqlmodel import Field, Session, SQLModel, create_engine
+
+
+def new_id() -> str:
+    return uuid.uuid4().hex[:16]
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class JobState(StrEnum):
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"  # the planner returned a plan (its own status may still be INFEASIBLE)
+    FAILED = "failed"  # the planner raised: bad input or a broken solver (error says which)
+    CANCELLED = "cancelled"
+    INTERRUPTED = "interrupted"  # the service stopped while the job ran; POST …/rerun starts it again
+
+    @property
+    def finished(self) -> bool:
+        return self not in (JobState.QUEUED, JobState.RUNNING)
+
+
+class ScenarioRow(SQLModel, table=True):
+    __tablename__ = "scenarios"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    name: str = Field(index=True, max_length=64)
+    created_at: datetime = Field(default_factory=utcnow)
+    body: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+
+
+class PlanJobRow(SQLModel, table=True):
+    __tablename__ = "plan_jobs"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    scenario_id: str = Field(foreign_key="scenarios.id", index=True, max_length=32)
+    state: str = Field(default=JobState.QUEUED.value, index=True, max_length=16)
+    options: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    progress: float = 0.0
+    best_makespan_s: float | None = None
+    exact_solves: int = 0
+    message: str = ""
+    error: str | None = None
+    plan_id: str | None = Field(default=None, max_length=32)
+    rerun_of: str | None = Field(default=None, max_length=32)
+    created_at: datetime = Field(default_factory=utcnow)
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+
+
+class PlanRow(SQLModel, table=True):
+    __tablename__ = "plans"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    job_id: str | None = Field(default=None, index=True, max_length=32)
+    scenario_id: str | None = Field(default=None, index=True, max_length=32)
+    status: str = Field(max_length=16)
+    makespan_s: float | None = None
+    created_at: datetime = Field(default_factory=utcnow)
+    body: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+
+
+class VehicleRow(SQLModel, table=True):
+    __tablename__ = "vehicles"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    name: str = Field(max_length=64)
+    connection: str = Field(max_length=256)
+    system_id: int
+    backend: str = Field(default="pymavlink", max_length=16)
+    # Only where the key lives (``file:/path`` or ``env:NAME``); the key itself is never stored.
+    signing_key_ref: str | None = Field(default=None, max_length=256)
+    created_at: datetime = Field(default_factory=utcnow)
+
+
+class UploadRow(SQLModel, table=True):
+    __tablename__ = "uploads"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    plan_id: str = Field(foreign_key="plans.id", index=True, max_length=32)
+    verified: bool = False
+    started: bool = False
+    created_at: datetime = Field(default_factory=utcnow)
+    results: list[dict[str, Any]] = Field(sa_column=Column(JSON, nullable=False))
+
+
+class DeliveryRow(SQLModel, table=True):
+    __tablename__ = "deliveries"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    upload_id: str = Field(foreign_key="uploads.id", index=True, max_length=32)
+    plan_id: str = Field(index=True, max_length=32)
+    vehicle_id: str = Field(index=True, max_length=32)  # the registered vehicle
+    uav_id: str = Field(max_length=64)  # the plan's UAV id
+    site_id: str = Field(max_length=64)
+    source: str = Field(max_length=16)  # "release" (payload-release report) or "reached" (closest approach)
+    planned_time_s: float | None = None
+    margin_m: float | None = None
+    radius_m: float  # ε, the delivery radius the release had to land within
+    x_m: float
+    y_m: float
+    lat_deg: float
+    lon_deg: float
+    miss_distance_m: float
+    within_radius: bool
+    created_at: datetime = Field(default_factory=utcnow)
+
+
+def make_engine(url: str) -> Engine:
+    if url.startswith("sqlite"):
+        engine = create_engine(url, connect_args={"check_same_thread": False})
+
+        @event.listens_for(engine, "connect")
+        def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
+            # WAL lets the page read while a job thread writes; foreign keys are off by default in SQLite.
+            cur = dbapi_conn.cursor()
+            cur.execute("PRAGMA journal_mode=WAL")
+            cur.execute("PRAGMA foreign_keys=ON")
+            cur.execute("PRAGMA busy_timeout=5000")
+            cur.close()
+
+        return engine
+    return create_engine(url, pool_pre_ping=True)
+
+
+def init_db(engine: Engine) -> int:
+    """Create missing tables; mark jobs left queued/running by a stopped service as interrupted.
+
+    Returns how many jobs were marked.
+    """
+    SQLModel.metadata.create_all(engine)
+    with Session(engine) as session:
+        res = session.execute(
+            update(PlanJobRow)
+            .where(PlanJobRow.state.in_([JobState.QUEUED.value, JobState.RUNNING.value]))  # type: ignore[attr-defined]
+            .values(state=JobState.INTERRUPTED.value, finished_at=utcnow(), message="the service stopped while this job ran")
+        )
+        session.commit()
+        return int(res.rowcount or 0)  # type: ignore[attr-defined]
+
+
+def sessions(engine: Engine) -> Iterator[Session]:
+    with Session(engine) as session:
+        yield session

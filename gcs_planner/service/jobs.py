@@ -1,0 +1,223 @@
+"""Plan jobs: each runs the bi-level planner in a service thread; the heavy solves go to its executor.
+
+Live progress is kept in memory (and written to the database at most once a second, and on every
+state change), so ``GET`` and the event stream see the best makespan while the search runs, and a
+restarted service still knows how far a job had got before it was interrupted.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+from sqlalchemy.engine import Engine
+from sqlmodel import Session
+
+from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
+from gcs_planner.service import logs
+from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, utcnow
+from gcs_planner.service.settings import Settings
+
+_DB_WRITE_INTERVAL_S = 1.0
+
+
+@dataclass
+class LiveJob:
+    """What the job thread reports; readers wait on ``changed`` for the next version."""
+
+    id: str
+    cancel: threading.Event = field(default_factory=threading.Event)
+    state: JobState = JobState.QUEUED
+    progress: float = 0.0
+    best_makespan_s: float | None = None
+    exact_solves: int = 0
+    message: str = ""
+    version: int = 0
+    changed: threading.Condition = field(default_factory=threading.Condition)
+
+    def snapshot(self) -> dict[str, Any]:
+        return {
+            "state": self.state.value,
+            "progress": self.progress,
+            "best_makespan_s": self.best_makespan_s,
+            "exact_solves": self.exact_solves,
+            "message": self.message,
+        }
+
+    def bump(self) -> None:
+        with self.changed:
+            self.version += 1
+            self.changed.notify_all()
+
+
+def planner_options(options: dict[str, Any], settings: Settings) -> Any:
+    from gcs_planner.assignment import PlannerOptions
+
+    kw: dict[str, Any] = {
+        "method": options.get("method", "bilevel"),
+        "deterministic": bool(options.get("deterministic", False)),
+        "refine": bool(options.get("refine", False)),
+        "budget_s": float(options.get("budget_s") or settings.planner_budget_s),
+        "seed": int(options.get("seed", 0)),
+        "executor": settings.executor,
+    }
+    seqs = options.get("sequences") or {}
+    if seqs:
+        kw["fixed_sequences"] = {str(k): tuple(str(s) for s in v) for k, v in seqs.items()}
+    return PlannerOptions(**kw)
+
+
+class JobManager:
+    def __init__(self, engine: Engine, settings: Settings):
+        self._engine = engine
+        self._settings = settings
+        self._pool = ThreadPoolExecutor(max_workers=settings.max_concurrent_jobs, thread_name_prefix="plan-job")
+        self._live: dict[str, LiveJob] = {}
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def live(self, job_id: str) -> LiveJob | None:
+        with self._lock:
+            return self._live.get(job_id)
+
+    def submit(self, job_id: str) -> LiveJob:
+        live = LiveJob(job_id)
+        with self._lock:
+            if self._closed:
+                raise ConflictError("the service is shutting down; no new plan jobs")
+            self._live[job_id] = live
+        self._pool.submit(self._run, live)
+        return live
+
+    def cancel(self, job_id: str) -> None:
+        live = self.live(job_id)
+        if live is None or live.state.finished:
+            with Session(self._engine) as s:
+                row = s.get(PlanJobRow, job_id)
+                if row is None:
+                    raise NotFoundError(f"no plan job {job_id!r}")
+                raise ConflictError(f"plan job {job_id} is {row.state}; only queued or running jobs can be cancelled")
+        live.cancel.set()
+        live.message = "cancelling"
+        live.bump()
+        logs.info("cancel requested", job_id=job_id)
+
+    def shutdown(self, wait_s: float = 5.0) -> None:
+        """Ask every job to stop; a job stopped this way is `interrupted` and can be re-run."""
+        with self._lock:
+            self._closed = True
+            lives = list(self._live.values())
+        for live in lives:
+            live.cancel.set()
+        deadline = time.monotonic() + wait_s
+        for live in lives:
+            with live.changed:
+                while not live.state.finished and time.monotonic() < deadline:
+                    live.changed.wait(0.1)
+        # Jobs still running after the wait stay `running` in the database; the next start marks them
+        # interrupted (init_db), exactly as after a crash.
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    # -- the job thread ------------------------------------------------------------------------
+
+    def _write(self, live: LiveJob, **fields: Any) -> None:
+        with Session(self._engine) as s:
+            row = s.get(PlanJobRow, live.id)
+            if row is None:
+                return
+            for k, v in {**live.snapshot(), **fields}.items():
+                setattr(row, k, v)
+            s.add(row)
+            s.commit()
+
+    def _run(self, live: LiveJob) -> None:
+        with logs.log_ids(job_id=live.id):
+            try:
+                self._run_inner(live)
+            except Exception as exc:  # a job thread must always leave its job in a final state
+                logs.log.exception("plan job crashed")
+                live.state = JobState.FAILED
+                live.message = "internal error"
+                self._write(live, error=f"internal error: {type(exc).__name__}: {exc}", finished_at=utcnow())
+                live.bump()
+
+    def _run_inner(self, live: LiveJob) -> None:
+        with Session(self._engine) as s:
+            job = s.get(PlanJobRow, live.id)
+            if job is None:
+                return
+            scenario_row = s.get(ScenarioRow, job.scenario_id)
+            options = dict(job.options)
+            body = dict(scenario_row.body) if scenario_row else None
+        if live.cancel.is_set():
+            live.state = JobState.INTERRUPTED if self._closed else JobState.CANCELLED
+            live.message = "stopped by service shutdown" if self._closed else "cancelled before it started"
+            self._write(live, finished_at=utcnow())
+            live.bump()
+            return
+        live.state = JobState.RUNNING
+        live.message = "planning"
+        self._write(live, started_at=utcnow())
+        live.bump()
+        logs.info("plan job started", scenario_id=job.scenario_id, options=options)
+
+        last_write = [time.monotonic()]
+
+        def on_progress(ev: Any) -> None:
+            live.progress = float(min(max(getattr(ev, "fraction", 0.0), 0.0), 1.0))
+            best = getattr(ev, "best_makespan_s", None)
+            live.best_makespan_s = float(best) if best is not None and best == best and best != float("inf") else None
+            live.exact_solves = int(getattr(ev, "exact_solves", 0) or 0)
+            live.message = str(getattr(ev, "message", "") or "")
+            live.bump()
+            now = time.monotonic()
+            if now - last_write[0] >= _DB_WRITE_INTERVAL_S:
+                last_write[0] = now
+                self._write(live)
+
+        try:
+            from gcs_planner.assignment import plan_problem
+            from gcs_planner.model import problem_from_scenario
+            from gcs_planner.scenario import parse_scenario
+
+            if body is None:
+                raise NotFoundError(f"the job's scenario {job.scenario_id!r} is gone")
+            scenario = parse_scenario(body, source=f"scenario {job.scenario_id}")
+            problem = problem_from_scenario(scenario)
+            opts = planner_options(options, self._settings)
+            plan = plan_problem(problem, opts, scenario=scenario, progress=on_progress, cancel=live.cancel)
+        except GcsPlannerError as exc:
+            live.state = JobState.FAILED
+            live.message = "failed"
+            self._write(live, error=str(exc), finished_at=utcnow())
+            live.bump()
+            logs.warning("plan job failed", error=str(exc))
+            return
+
+        with Session(self._engine) as s:
+            row = PlanRow(
+                job_id=live.id,
+                scenario_id=job.scenario_id,
+                status=plan.status.value,
+                makespan_s=plan.makespan_s if plan.ok else None,
+                body=plan.to_dict(),
+            )
+            s.add(row)
+            s.commit()
+            plan_id = row.id
+        if live.cancel.is_set():
+            live.state = JobState.INTERRUPTED if self._closed else JobState.CANCELLED
+            live.message = "stopped by service shutdown" if self._closed else f"cancelled; best plan so far: {plan.status.value}"
+        else:
+            live.state = JobState.SUCCEEDED
+            live.message = f"{plan.status.value}: {plan.reason}" if plan.reason else plan.status.value
+            live.progress = 1.0
+        if plan.ok:
+            live.best_makespan_s = plan.makespan_s
+        self._write(live, plan_id=plan_id, finished_at=utcnow())
+        live.bump()
+        with logs.log_ids(plan_id=plan_id):
+            logs.info("plan job finished", state=live.state.value, status=plan.status.value, makespan_s=plan.makespan_s)

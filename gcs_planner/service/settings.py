@@ -1,0 +1,57 @@
+"""Service settings, read once from the environment (``GCS_`` prefix) or a ``.env`` file.
+
+Tests build their own :class:`Settings` and hand it to ``create_app``; nothing reads a module-level
+instance, so two apps with different databases can live in one process.
+"""
+
+from __future__ import annotations
+
+import secrets
+from functools import lru_cache
+from typing import Annotated
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GCS_", env_file=".env", extra="ignore")
+
+    database_url: str = Field(
+        default="sqlite:///gcs-planner.db",
+        description="SQLAlchemy URL: a SQLite file by default, postgresql+psycopg://… for PostgreSQL",
+    )
+    api_keys: Annotated[tuple[SecretStr, ...], NoDecode] = Field(
+        default=(), description="comma-separated keys accepted in the API-key header on every mutating request"
+    )
+    api_key_header: str = "X-API-Key"
+    executor: str | None = Field(
+        default=None, description="where the planner's lower-level solves run: local, dask://HOST:PORT, or in-thread"
+    )
+    planner_budget_s: float = Field(default=60.0, gt=0, description="default search budget of a plan job")
+    max_concurrent_jobs: int = Field(default=2, ge=1, description="plan jobs running at once; more wait queued")
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    log_level: str = "INFO"
+    log_json: bool = Field(default=True, description="one JSON object per log line (ids as fields)")
+    telemetry_timeout_s: float = Field(default=5.0, gt=0, description="heartbeat silence after which a vehicle is lost")
+    link_timeout_s: float = Field(default=10.0, gt=0, description="time allowed for one mission upload")
+
+    @field_validator("api_keys", mode="before")
+    @classmethod
+    def _split_keys(cls, value: object) -> object:
+        if isinstance(value, str):
+            return tuple(k.strip() for k in value.split(",") if k.strip())
+        return value
+
+    def key_accepted(self, candidate: str | None) -> bool:
+        if not candidate:
+            return False
+        # compare_digest on every key: the time taken does not tell which prefix matched
+        return any(secrets.compare_digest(candidate, k.get_secret_value()) for k in self.api_keys)
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process's settings, built on first use (tests pass their own to ``create_app`` instead)."""
+    return Settings()

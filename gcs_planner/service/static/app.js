@@ -1,0 +1,406 @@
+// gcs-planner operator page: plain DOM + SVG, no external assets (the field has no internet).
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const SVGNS = "http://www.w3.org/2000/svg";
+const UAV_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
+const TYPE_COLOURS = ["#e4572e", "#29335c", "#f3a712", "#669bbc", "#a8c686", "#7d5ba6"];
+
+const state = {
+  scenario: null,   // the scenario JSON currently on the map
+  plan: null,       // the plan currently shown (GET /api/plans/{id})
+  job: null,
+  events: null,
+  vehicles: new Map(),  // id -> {row, stream, trail: [[x, y]], last}
+  deliveries: new Map(),
+};
+
+// ---- API --------------------------------------------------------------------------------
+
+function apiKey() { return $("api-key").value.trim(); }
+
+async function api(method, path, body, contentType) {
+  const headers = {};
+  if (method !== "GET") headers["X-API-Key"] = apiKey();
+  let data = body;
+  if (body !== undefined && contentType === undefined) {
+    headers["content-type"] = "application/json";
+    data = JSON.stringify(body);
+  } else if (contentType) {
+    headers["content-type"] = contentType;
+  }
+  const r = await fetch(path, { method, headers, body: data });
+  const text = await r.text();
+  let json = null;
+  try { json = text ? JSON.parse(text) : null; } catch (e) { json = { detail: text }; }
+  if (!r.ok) {
+    const err = new Error(json && json.detail ? json.detail : `${r.status} ${r.statusText}`);
+    err.status = r.status; err.body = json;
+    throw err;
+  }
+  return json;
+}
+
+function say(id, msg, isError) {
+  const el = $(id);
+  el.textContent = msg;
+  el.classList.toggle("err", !!isError);
+}
+
+// ---- scenario ---------------------------------------------------------------------------
+
+async function loadTemplates() {
+  const names = await api("GET", "/api/templates");
+  const sel = $("template");
+  sel.innerHTML = "";
+  for (const n of names) {
+    const o = document.createElement("option");
+    o.value = o.textContent = n;
+    if (n === "paper-two-uav-12-sites") o.selected = true;
+    sel.appendChild(o);
+  }
+}
+
+async function loadTemplate() {
+  const sc = await api("GET", `/api/templates/${encodeURIComponent($("template").value)}`);
+  $("scenario-text").value = JSON.stringify(sc, null, 1);
+  state.scenario = sc;
+  state.plan = null;
+  say("scenario-status", `template ${sc.name}: ${sc.sites.length} sites, ${sc.fleet.length} UAVs`);
+  renderMap();
+  renderUavTable();
+}
+
+function scenarioBody() {
+  const text = $("scenario-text").value;
+  const t = text.trimStart();
+  return { text, type: t.startsWith("{") ? "application/json" : "application/yaml" };
+}
+
+async function validateScenario() {
+  const { text, type } = scenarioBody();
+  const v = await api("POST", "/api/scenarios/validate", text, type);
+  if (v.valid) say("scenario-status", `valid: ${v.name}`);
+  else say("scenario-status", v.problems.map((p) => `${p.path || "(scenario)"}: ${p.message}`).join("\n"), true);
+  return v.valid;
+}
+
+// ---- planning ---------------------------------------------------------------------------
+
+async function startPlan() {
+  say("job-status", "");
+  let stored;
+  try {
+    const { text, type } = scenarioBody();
+    stored = await api("POST", "/api/scenarios", text, type);
+  } catch (e) {
+    const probs = e.body && e.body.problems ? e.body.problems.map((p) => `${p.path}: ${p.message}`).join("\n") : e.message;
+    say("scenario-status", probs, true);
+    return;
+  }
+  state.scenario = stored.body;
+  state.plan = null;
+  renderMap();
+  const options = {
+    method: $("opt-method").value,
+    deterministic: $("opt-deterministic").checked,
+    refine: $("opt-refine").checked,
+    budget_s: Number($("opt-budget").value) || 60,
+  };
+  let job;
+  try {
+    job = await api("POST", "/api/plan-jobs", { scenario_id: stored.id, options });
+  } catch (e) { say("job-status", e.message, true); return; }
+  followJob(job);
+}
+
+function followJob(job) {
+  state.job = job;
+  $("plan").disabled = true;
+  $("cancel").disabled = false;
+  $("progress").value = 0;
+  if (state.events) state.events.close();
+  const es = new EventSource(`/api/plan-jobs/${job.id}/events`);
+  state.events = es;
+  es.addEventListener("progress", (ev) => showJob(JSON.parse(ev.data)));
+  es.addEventListener("done", async (ev) => {
+    es.close();
+    const j = JSON.parse(ev.data);
+    showJob(j);
+    $("plan").disabled = false;
+    $("cancel").disabled = true;
+    if (j.plan_id) await showPlan(j.plan_id);
+  });
+  es.onerror = () => { /* the browser reconnects by itself; the job keeps running server-side */ };
+}
+
+function showJob(j) {
+  $("progress").value = j.state === "succeeded" ? 1 : j.progress;
+  const best = j.best_makespan_s != null ? `, best makespan ${j.best_makespan_s.toFixed(2)} s` : "";
+  say("job-status", `job ${j.id}: ${j.state} ${(100 * j.progress).toFixed(0)} %${best}` +
+      `${j.exact_solves ? `, ${j.exact_solves} solves` : ""}\n${j.error || j.message || ""}`, j.state === "failed");
+}
+
+async function cancelJob() {
+  if (!state.job) return;
+  try { await api("POST", `/api/plan-jobs/${state.job.id}/cancel`); }
+  catch (e) { say("job-status", e.message, true); }
+}
+
+async function showPlan(planId) {
+  const plan = await api("GET", `/api/plans/${planId}`);
+  state.plan = plan;
+  state.scenario = plan.scenario;
+  const ms = plan.makespan_s != null ? `${plan.makespan_s.toFixed(2)} s` : "—";
+  say("plan-summary", `plan ${plan.id}: ${plan.status} — makespan ${ms}, demand ${plan.demand_fulfilled.toFixed(2)} ≥ ${plan.demand_required.toFixed(2)}` +
+      (plan.reason ? `\n${plan.reason}` : ""), !["OPTIMAL", "FEASIBLE"].includes(plan.status));
+  $("upload").disabled = !["OPTIMAL", "FEASIBLE"].includes(plan.status);
+  renderMap();
+  renderUavTable();
+  renderExports();
+}
+
+// ---- the map (local metres: x east, y north; the SVG's y axis points down, so y is negated) ----
+
+function el(name, attrs, parent) {
+  const e = document.createElementNS(SVGNS, name);
+  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+  if (parent) parent.appendChild(e);
+  return e;
+}
+
+function uavColour(id) {
+  const fleet = state.scenario ? state.scenario.fleet.map((v) => v.id) : [];
+  const i = Math.max(0, fleet.indexOf(id));
+  return UAV_COLOURS[i % UAV_COLOURS.length];
+}
+
+function epsilonFor(uavId) {
+  const sc = state.scenario;
+  const v = sc.fleet.find((f) => f.id === uavId);
+  return v && v.delivery_radius_m ? v.delivery_radius_m : sc.delivery_radius_m;
+}
+
+function renderMap() {
+  const svg = $("map");
+  svg.innerHTML = "";
+  const sc = state.scenario;
+  if (!sc) return;
+  const xs = [], ys = [];
+  for (const s of sc.sites) { xs.push(s.x_m); ys.push(s.y_m); }
+  for (const v of sc.fleet) { xs.push(v.start.x_m); ys.push(v.start.y_m); }
+  const plan = state.plan;
+  if (plan) for (const v of plan.vehicles) if (v.trajectory) { xs.push(...v.trajectory.x_m); ys.push(...v.trajectory.y_m); }
+  const pad = 2 * sc.delivery_radius_m + 40;
+  const x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad;
+  const y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
+  svg.setAttribute("viewBox", `${x0} ${-y1} ${x1 - x0} ${y1 - y0}`);
+  const px = (x1 - x0) / 800;  // about one screen pixel, in metres
+  svg.dataset.px = px;
+  const g = el("g", { id: "layer-base" }, svg);
+  // grid every 100/500 m for scale
+  const step = (x1 - x0) > 3000 ? 500 : 100;
+  for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) el("line", { x1: x, x2: x, y1: -y1, y2: -y0, stroke: "#eef1f5", "stroke-width": px }, g);
+  for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) el("line", { y1: -y, y2: -y, x1: x0, x2: x1, stroke: "#eef1f5", "stroke-width": px }, g);
+  el("text", { x: x0 + 6 * px, y: -y0 - 6 * px, "font-size": 11 * px, fill: "#8893a7" }, g).textContent = `grid ${step} m`;
+
+  const types = sc.demand_types;
+  for (const s of sc.sites) {
+    const colour = TYPE_COLOURS[types.indexOf(s.type) % TYPE_COLOURS.length];
+    el("circle", { cx: s.x_m, cy: -s.y_m, r: sc.delivery_radius_m, fill: colour, "fill-opacity": 0.08, stroke: colour,
+      "stroke-dasharray": `${4 * px} ${3 * px}`, "stroke-width": px, class: "delivery-circle" }, g);
+    el("circle", { cx: s.x_m, cy: -s.y_m, r: 4 * px, fill: colour, class: "site", "data-site": s.id, "data-type": s.type }, g);
+    el("text", { x: s.x_m + 6 * px, y: -s.y_m - 6 * px, "font-size": 12 * px, fill: "#1d2433" }, g).textContent = s.id;
+  }
+  for (const v of sc.fleet) {
+    const c = uavColour(v.id);
+    el("rect", { x: v.start.x_m - 5 * px, y: -v.start.y_m - 5 * px, width: 10 * px, height: 10 * px, fill: c }, g);
+    el("text", { x: v.start.x_m + 8 * px, y: -v.start.y_m + 14 * px, "font-size": 11 * px, fill: c }, g).textContent = v.id;
+  }
+  if (plan) {
+    const pg = el("g", { id: "layer-plan" }, svg);
+    for (const v of plan.vehicles) {
+      const c = uavColour(v.id);
+      if (v.trajectory) {
+        const pts = v.trajectory.x_m.map((x, i) => `${x.toFixed(1)},${(-v.trajectory.y_m[i]).toFixed(1)}`).join(" ");
+        el("polyline", { points: pts, fill: "none", stroke: c, "stroke-width": 2 * px, class: "trajectory", "data-uav": v.id }, pg);
+      }
+      for (const a of v.arrivals) {
+        const site = sc.sites.find((s) => s.id === a.site);
+        if (!site || a.radius_m <= 0) continue;
+        el("circle", { cx: site.x_m, cy: -site.y_m, r: a.radius_m, fill: "none", stroke: c, "stroke-width": 1.2 * px,
+          class: "margin-circle", "data-uav": v.id }, pg);
+        el("circle", { cx: a.x_m, cy: -a.y_m, r: 2.5 * px, fill: c }, pg);
+      }
+    }
+  }
+  el("g", { id: "layer-live" }, svg);
+  renderLive();
+  const legend = $("legend");
+  legend.innerHTML = types.map((t, i) => `<span style="background:${TYPE_COLOURS[i % TYPE_COLOURS.length]}"></span>${t}`).join("") +
+    " · dashed: ε · solid: ε−γ";
+}
+
+function renderLive() {
+  const layer = document.getElementById("layer-live");
+  if (!layer) return;
+  layer.innerHTML = "";
+  const px = Number($("map").dataset.px || 1);
+  for (const d of state.deliveries.values()) {
+    const c = d.within_radius ? "#17803d" : "#b3261e";
+    el("path", { d: `M${d.x_m - 5 * px},${-d.y_m - 5 * px}l${10 * px},${10 * px}m0,${-10 * px}l${-10 * px},${10 * px}`,
+      stroke: c, "stroke-width": 2 * px, class: "release-mark" }, layer);
+  }
+  for (const [id, v] of state.vehicles) {
+    if (!v.last || v.last.x_m == null) continue;
+    const c = v.uav ? uavColour(v.uav) : "#333";
+    if (v.trail.length > 1) el("polyline", { points: v.trail.map(([x, y]) => `${x},${-y}`).join(" "), fill: "none",
+      stroke: c, "stroke-opacity": 0.5, "stroke-dasharray": `${2 * px} ${2 * px}`, "stroke-width": 1.5 * px }, layer);
+    el("circle", { cx: v.last.x_m, cy: -v.last.y_m, r: 6 * px, fill: "#fff", stroke: c, "stroke-width": 3 * px,
+      class: "vehicle-marker", "data-vehicle": id }, layer);
+  }
+}
+
+// ---- tables and exports -------------------------------------------------------------------
+
+function renderUavTable() {
+  const tb = document.querySelector("#uavs tbody");
+  tb.innerHTML = "";
+  if (!state.plan) return;
+  for (const v of state.plan.vehicles) {
+    const tr = document.createElement("tr");
+    tr.dataset.uav = v.id;
+    const arr = v.arrivals.map((a) => `${a.site}@${a.time_s.toFixed(1)}`).join(", ");
+    const mar = v.arrivals.map((a) => a.margin_m.toFixed(1) + (a.fallback ? "*" : "")).join(", ");
+    const exp = ["json", "qgc", "wpl"].map((f) =>
+      `<a href="/api/plans/${state.plan.id}/missions/${encodeURIComponent(v.id)}?format=${f}" download>${f}</a>`).join(" ");
+    tr.innerHTML = `<td style="color:${uavColour(v.id)}">${v.id}</td><td>${v.status}</td><td>${v.sequence.join(" → ")}</td>` +
+      `<td>${arr}</td><td>${mar}</td><td>${v.total_time_s != null ? v.total_time_s.toFixed(2) : "—"}</td><td>${exp}</td>`;
+    tb.appendChild(tr);
+  }
+}
+
+function renderExports() {
+  const box = $("exports");
+  if (!state.plan) { box.innerHTML = ""; return; }
+  const id = state.plan.id;
+  box.innerHTML = `<a href="/api/plans/${id}" download="plan-${id}.json"><button type="button">Plan JSON</button></a>` +
+    `<a href="/api/plans/${id}/check" target="_blank"><button type="button">Constraint check</button></a>` +
+    `<a href="/api/plans/${id}/montecarlo?samples=20000" target="_blank"><button type="button">Monte Carlo</button></a>` +
+    `<a href="/api/plans/${id}/figures/trajectories" target="_blank"><button type="button">Figure</button></a>`;
+}
+
+function renderDeliveries() {
+  const tb = document.querySelector("#deliveries tbody");
+  tb.innerHTML = "";
+  const rows = [...state.deliveries.values()].sort((a, b) => (a.planned_time_s || 0) - (b.planned_time_s || 0));
+  for (const d of rows) {
+    const tr = document.createElement("tr");
+    tr.innerHTML = `<td style="color:${uavColour(d.uav_id)}">${d.uav_id}</td><td>${d.site_id}</td>` +
+      `<td>${d.planned_time_s != null ? d.planned_time_s.toFixed(1) : "—"}</td><td>${d.margin_m != null ? d.margin_m.toFixed(1) : "—"}</td>` +
+      `<td>${d.miss_distance_m.toFixed(1)}</td><td class="${d.within_radius ? "ok" : "bad"}">${d.within_radius ? "yes" : "no"}</td><td>${d.source}</td>`;
+    tb.appendChild(tr);
+  }
+}
+
+// ---- vehicles ---------------------------------------------------------------------------
+
+async function refreshVehicles() {
+  const rows = await api("GET", "/api/vehicles");
+  for (const row of rows) {
+    if (!state.vehicles.has(row.id)) {
+      const v = { row, trail: [], last: null, uav: null, stream: null };
+      state.vehicles.set(row.id, v);
+      watchVehicle(row.id, v);
+    } else {
+      state.vehicles.get(row.id).row = row;
+    }
+  }
+  renderVehicles();
+}
+
+function watchVehicle(id, v) {
+  const es = new EventSource(`/api/vehicles/${id}/telemetry`);
+  v.stream = es;
+  es.addEventListener("state", (ev) => {
+    const s = JSON.parse(ev.data);
+    v.last = s;
+    if (s.uav_id) v.uav = s.uav_id;
+    if (s.x_m != null) {
+      const tail = v.trail[v.trail.length - 1];
+      if (!tail || Math.hypot(tail[0] - s.x_m, tail[1] - s.y_m) > 3) v.trail.push([s.x_m, s.y_m]);
+      if (v.trail.length > 4000) v.trail.shift();
+    }
+    renderVehicles();
+    renderLive();
+  });
+  es.addEventListener("delivery", (ev) => {
+    const d = JSON.parse(ev.data);
+    state.deliveries.set(d.id, d);
+    renderDeliveries();
+    renderLive();
+  });
+}
+
+function renderVehicles() {
+  const tb = document.querySelector("#vehicles tbody");
+  tb.innerHTML = "";
+  for (const [id, v] of state.vehicles) {
+    const s = v.last || {};
+    const tr = document.createElement("tr");
+    tr.dataset.vehicle = id;
+    const link = s.alive ? `<span class="alive">alive</span>` : `<span class="lost">${s.alive === false ? "lost" : "…"}</span>`;
+    tr.innerHTML = `<td>${v.row.name}</td><td>${v.row.system_id}</td><td>${link}</td><td>${s.armed ? "armed " : ""}${s.mode || ""}</td>` +
+      `<td>${s.mission_seq != null ? s.mission_seq : ""}</td>`;
+    tb.appendChild(tr);
+  }
+}
+
+async function addVehicle() {
+  try {
+    await api("POST", "/api/vehicles", {
+      name: $("veh-name").value.trim(), connection: $("veh-conn").value.trim(),
+      system_id: Number($("veh-sysid").value), backend: $("veh-backend").value,
+    });
+    say("upload-status", "");
+    await refreshVehicles();
+  } catch (e) { say("upload-status", e.message, true); }
+}
+
+async function upload() {
+  if (!state.plan) return;
+  say("upload-status", "uploading…");
+  try {
+    const up = await api("POST", "/api/uploads", { plan_id: state.plan.id, start: $("upload-start").checked });
+    say("upload-status", up.results.map((r) => `${r.uav_id} → ${r.vehicle_name}: ${r.verified ? "verified" : "NOT verified"}` +
+      ` (${r.items_sent} items, ${r.elapsed_s.toFixed(2)} s)${r.started ? ", started" : ""}`).join("\n"), !up.verified);
+  } catch (e) {
+    const res = e.body && e.body.results ? "\n" + e.body.results.map((r) => `${r.uav_id}: ${r.error || "ok"}`).join("\n") : "";
+    say("upload-status", e.message + res, true);
+  }
+}
+
+// ---- start ------------------------------------------------------------------------------
+
+async function main() {
+  const hash = new URLSearchParams(location.hash.slice(1));
+  const key = hash.get("key") || localStorage.getItem("gcs-api-key") || "";
+  $("api-key").value = key;
+  if (hash.get("key")) history.replaceState(null, "", location.pathname);  // keep the key out of the address bar
+  $("api-key").addEventListener("change", () => localStorage.setItem("gcs-api-key", apiKey()));
+  if (key) localStorage.setItem("gcs-api-key", key);
+  $("load-template").addEventListener("click", () => loadTemplate().catch((e) => say("scenario-status", e.message, true)));
+  $("validate").addEventListener("click", () => validateScenario().catch((e) => say("scenario-status", e.message, true)));
+  $("plan").addEventListener("click", () => startPlan().catch((e) => say("job-status", e.message, true)));
+  $("cancel").addEventListener("click", cancelJob);
+  $("veh-add").addEventListener("click", addVehicle);
+  $("upload").addEventListener("click", upload);
+  await loadTemplates();
+  await loadTemplate();
+  await refreshVehicles();
+  const planId = hash.get("plan");
+  if (planId) await showPlan(planId);
+  setInterval(() => refreshVehicles().catch(() => {}), 5000);
+}
+
+main().catch((e) => say("job-status", e.message, true));

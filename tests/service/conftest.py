@@ -1,0 +1,86 @@
+"""A real service: uvicorn serving ``create_app`` on a loopback socket in a thread, per database."""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+import uvicorn
+from sqlmodel import SQLModel
+
+from gcs_planner.service import Settings, create_app
+from gcs_planner.service.db import make_engine
+
+API_KEY = "test-key-0123456789abcdef"
+
+
+@dataclass
+class LiveService:
+    settings: Settings
+    base_url: str
+    server: uvicorn.Server
+    thread: threading.Thread
+
+    def client(self, *, key: bool = True) -> httpx.Client:
+        headers = {"X-API-Key": API_KEY} if key else {}
+        return httpx.Client(base_url=self.base_url, headers=headers, timeout=60.0)
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=30)
+
+
+def start_service(settings: Settings) -> LiveService:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    config = uvicorn.Config(create_app(settings), log_level="warning", lifespan="on")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True, name="uvicorn")
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            raise RuntimeError("the service did not start")
+        time.sleep(0.02)
+    return LiveService(settings, f"http://127.0.0.1:{port}", server, thread)
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)])
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'gcs.db'}"
+        return
+    url = os.environ.get("GCS_TEST_POSTGRES_URL")
+    if not url:
+        pytest.skip("GCS_TEST_POSTGRES_URL is not set (the CI script starts a PostgreSQL server and sets it)")
+    engine = make_engine(url)
+    SQLModel.metadata.drop_all(engine)  # every test starts from an empty database, as on SQLite
+    engine.dispose()
+    yield url
+
+
+@pytest.fixture
+def settings(database_url: str) -> Settings:
+    return Settings(database_url=database_url, api_keys=(API_KEY,), log_json=True, planner_budget_s=30.0)
+
+
+@pytest.fixture
+def service(settings: Settings) -> Iterator[LiveService]:
+    svc = start_service(settings)
+    yield svc
+    svc.stop()
+
+
+@pytest.fixture
+def client(service: LiveService) -> Iterator[httpx.Client]:
+    with service.client() as c:
+        yield c
