@@ -32,6 +32,9 @@ import math
 from gcs_planner.margins._registry import register_method
 from gcs_planner.model import Disturbance
 
+# Rescaling by √T rounds; a few ulps up keep the result at or above the true margin.
+_ROUND_UP = 1.0 + 8 * 2.0**-52
+
 
 def _max_trace_on_ray(sxx: float, sxy: float, syy: float, m: float) -> float:
     """max tr N s.t. 0 ⪯ N ⪯ S and N_xx = m·tr N (step 3 of the module docstring)."""
@@ -51,9 +54,9 @@ def _max_trace_on_ray(sxx: float, sxy: float, syy: float, m: float) -> float:
 def _violation(gamma_m: float, sxx: float, sxy: float, syy: float, hx_m: float, hy_m: float) -> float:
     if gamma_m <= 0.0:
         return 1.0
-    g2 = gamma_m * gamma_m
-    m_hi = min(1.0, hx_m * hx_m / g2)
-    m_lo = max(0.0, 1.0 - hy_m * hy_m / g2)
+    # Ratios before squares: at very short times γ² and h² underflow while h/γ stays of order one.
+    m_hi = min(1.0, (hx_m / gamma_m) ** 2)
+    m_lo = max(0.0, 1.0 - (hy_m / gamma_m) ** 2)
     tr = sxx + syy
     if m_lo > m_hi or tr <= 0.0:
         return 0.0
@@ -64,7 +67,7 @@ def _violation(gamma_m: float, sxx: float, sxy: float, syy: float, hx_m: float, 
         t = _max_trace_on_ray(sxx, sxy, syy, m_lo)
     else:
         t = tr
-    return min(1.0, t / g2)
+    return min(1.0, t / gamma_m / gamma_m)
 
 
 def worst_case_violation(gamma_m: float, time_s: float, disturbance: Disturbance) -> float:
@@ -92,9 +95,8 @@ def _free_at(gamma_m: float, sxx: float, syy: float, hx_m: float, hy_m: float) -
     tr = sxx + syy
     if tr <= 0.0 or gamma_m <= 0.0:
         return True
-    g2 = gamma_m * gamma_m
     f = sxx / tr
-    return max(0.0, 1.0 - hy_m * hy_m / g2) <= f <= min(1.0, hx_m * hx_m / g2)
+    return max(0.0, 1.0 - (hy_m / gamma_m) ** 2) <= f <= min(1.0, (hx_m / gamma_m) ** 2)
 
 
 def exact_margin(time_s: float, delta: float, disturbance: Disturbance, *, tol_rel: float = 1e-9) -> float:
@@ -103,23 +105,27 @@ def exact_margin(time_s: float, delta: float, disturbance: Disturbance, *, tol_r
         return 0.0
     (sxx, sxy), (_, syy) = disturbance.covariance_m2_s
     rx, ry = disturbance.radius_m_s
-    sxx, sxy, syy = time_s * sxx, time_s * sxy, time_s * syy
-    hx, hy = time_s * rx, time_s * ry
+    # Work in units of √T metres: the second-moment bound becomes Σc itself and the box √T·r, so
+    # nothing under- or overflows however short or long T is. γ = √T · (margin in those units).
+    root_t = math.sqrt(time_s)
+    hx, hy = root_t * rx, root_t * ry
     tr = sxx + syy
     if tr <= 0.0:
         return 0.0
-    gamma_cheb = math.sqrt(tr / delta)
-    if _free_at(gamma_cheb, sxx, syy, hx, hy):
-        return gamma_cheb
+    g_cheb = math.sqrt(tr / delta)
+    if _free_at(g_cheb, sxx, syy, hx, hy):
+        return root_t * g_cheb * _ROUND_UP
     # Invariant: p(lo) > δ and the true margin is ≤ hi (p(γ_cheb) ≤ δ; nothing exceeds the box corner).
-    lo, hi = 0.0, min(gamma_cheb, math.hypot(hx, hy))
+    lo, hi = 0.0, min(g_cheb, math.hypot(hx, hy))
     while hi - lo > tol_rel * hi:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
         if _violation(mid, sxx, sxy, syy, hx, hy) <= delta:
             hi = mid
         else:
             lo = mid
-    return hi
+    return root_t * hi * _ROUND_UP
 
 
 register_method("exact", exact_margin, summary="exact worst case for mean, second moment and support box")
