@@ -277,3 +277,59 @@ class Rates:
     position_hz: float = 4.0
     status_hz: float = 1.0
     log_interval_s: float = 1.0  # flight-log position samples, in simulated seconds
+
+
+_RULE_KEYS = {"drop": "drop_probability", "dup": "duplicate_probability", "delay": "delay_s", "jitter": "jitter_s"}
+
+
+def parse_fault_spec(text: str) -> FaultConfig:
+    """Faults from a command-line spec, clauses separated by ``;``.
+
+    ``up:drop=0.05,dup=0.02,delay=0.05,jitter=0.1,types=MISSION_ITEM_INT+MISSION_COUNT`` (``up`` = to
+    the vehicle, ``down`` = from it, ``both``), ``nack=0.1``, ``reboot-after=3``, ``reboot=keep|lose``.
+    """
+    to_v: list[LinkFaults] = []
+    from_v: list[LinkFaults] = []
+    top: dict[str, object] = {}
+    for clause in (c.strip() for c in text.split(";")):
+        if not clause:
+            continue
+        head, _, rest = clause.partition(":")
+        if head in ("up", "down", "both"):
+            kw: dict[str, object] = {}
+            for part in (p.strip() for p in rest.split(",") if p.strip()):
+                key, eq, value = part.partition("=")
+                if not eq:
+                    raise EmulatorConfigError(f"fault clause {clause!r}: expected key=value, got {part!r}")
+                if key == "types":
+                    kw["message_types"] = frozenset(t for t in value.split("+") if t)
+                elif key in _RULE_KEYS:
+                    try:
+                        kw[_RULE_KEYS[key]] = float(value)
+                    except ValueError:
+                        raise EmulatorConfigError(f"fault clause {clause!r}: {key} must be a number, got {value!r}") from None
+                else:
+                    raise EmulatorConfigError(
+                        f"fault clause {clause!r}: unknown key {key!r}; use drop, dup, delay, jitter, types"
+                    )
+            rule = LinkFaults(**kw)  # type: ignore[arg-type]
+            if head in ("up", "both"):
+                to_v.append(rule)
+            if head in ("down", "both"):
+                from_v.append(rule)
+            continue
+        key, eq, value = clause.partition("=")
+        try:
+            if key == "nack":
+                top["nack_probability"] = float(value)
+            elif key == "reboot-after":
+                top["reboot_after_items"] = int(value)
+            elif key == "reboot" and value in ("keep", "lose"):
+                top["reboot_keeps_mission"] = value == "keep"
+            else:
+                raise EmulatorConfigError(
+                    f"unknown fault clause {clause!r}; use up:/down:/both: rules, nack=P, reboot-after=N, reboot=keep|lose"
+                )
+        except ValueError:
+            raise EmulatorConfigError(f"fault clause {clause!r}: {value!r} is not a number") from None
+    return FaultConfig(to_vehicle=tuple(to_v), from_vehicle=tuple(from_v), **top)  # type: ignore[arg-type]
