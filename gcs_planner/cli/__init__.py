@@ -12,7 +12,9 @@ from gcs_planner.cli._app import app, console, err_console
 # Command modules register themselves on import; keep this list in data-flow order.
 from gcs_planner.cli import scenario as _scenario
 from gcs_planner.cli import margins as _margins
+from gcs_planner.cli import trajectory as _trajectory
 from gcs_planner.cli import validate as _validate
+from gcs_planner.cli import emulate as _emulate
 
 __all__ = ["app", "console", "err_console", "main"]
 
