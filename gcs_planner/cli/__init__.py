@@ -15,6 +15,7 @@ from gcs_planner.cli import margins as _margins
 from gcs_planner.cli import trajectory as _trajectory
 from gcs_planner.cli import validate as _validate
 from gcs_planner.cli import emulate as _emulate
+from gcs_planner.cli import serve as _serve
 
 __all__ = ["app", "console", "err_console", "main"]
 

@@ -92,7 +92,6 @@ class BuiltNlp:
     n_g_dyn: int
     n_g_wp_offset: int
     n_g_wp_radius: int
-    n_g_term: int
 
 
 def _interval_map(substeps: int) -> ca.Function:
@@ -119,9 +118,8 @@ def _build(st: Structure) -> BuiltNlp:
     lay = Layout(st)
     w = ca.SX.sym("w", st.n_w)
     n_sites = st.sites
-    p = ca.SX.sym("p", 2 * n_sites + 3)  # site xy…, μx, μy, θ0
+    p = ca.SX.sym("p", 2 * n_sites + 2)  # site xy…, μx, μy
     mu = p[2 * n_sites : 2 * n_sites + 2]
-    theta0 = p[2 * n_sites + 2]
     seg_t = w[: st.segments]
     xs = ca.reshape(w[lay.x0 : lay.u0], NX, st.intervals + 1)
     us = ca.reshape(w[lay.u0 : lay.d0], NU, st.intervals)
@@ -137,14 +135,13 @@ def _build(st: Structure) -> BuiltNlp:
         node = (i + 1) * st.k
         g_off.append(xs[0:2, node] - p[2 * i : 2 * i + 2] - ds[:, i])
         g_rad.append(ca.sumsqr(ds[:, i]))
-    g_term = []
-    if st.terminal == "state":
-        g_term = [ca.cos(xs[3, -1]) - ca.cos(theta0), ca.sin(xs[3, -1]) - ca.sin(theta0)]
-    g = ca.vertcat(g_dyn, *g_off, *g_rad, *g_term)
+    # The terminal state's heading is a bound θ0 + 2πn on the last node (n from the initial guess),
+    # not cos/sin equalities: those two rows depend on one variable and break IPOPT's LICQ.
+    g = ca.vertcat(g_dyn, *g_off, *g_rad)
     opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
     opts.update(dict(st.solver_options))
     solver = ca.nlpsol("route", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, opts)
-    return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites, len(g_term))
+    return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites)
 
 
 _CACHE: dict[Structure, BuiltNlp] = {}

@@ -29,8 +29,9 @@ class TrajectoryOptions:
     refine_tol_margin_m: float = 0.1
     refine_tol_time_s: float = 0.05
     refine_max_iterations: int = 10
-    # Runge–Kutta substeps per control interval; heading and speed are exact whatever this is
-    rk4_substeps: int = 1
+    # Runge–Kutta substeps per control interval (None: enough that no substep turns more than
+    # ~0.2 rad at the turn-rate limit on the initial guess's grid); heading and speed are exact anyway
+    rk4_substeps: int | None = None
     sample_dt_s: float = 0.5  # spacing of the dense trajectory samples (nodes are always included)
     ipopt_tol: float = 1e-7
     ipopt_max_iter: int = 600

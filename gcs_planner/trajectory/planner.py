@@ -54,6 +54,8 @@ class _Route:
 
     def __post_init__(self) -> None:
         solver_options: dict[str, Any] = {
+            # the monotone barrier update stalls in restoration on short turn-limited legs
+            "ipopt.mu_strategy": "adaptive",
             "ipopt.tol": self.options.ipopt_tol,
             "ipopt.max_iter": self.options.ipopt_max_iter,
         }
@@ -64,9 +66,20 @@ class _Route:
             segments=len(self.sequence) + 1,
             k=self.options.k,
             terminal=self.problem.terminal,
-            substeps=self.options.rk4_substeps,
+            substeps=self.options.rk4_substeps or self._auto_substeps(),
             solver_options=tuple(sorted(solver_options.items())),
         )
+
+    def _auto_substeps(self) -> int:
+        veh = self.vehicle
+        pts = np.column_stack([veh.start_xy_m, self.sites_xy_m, veh.start_xy_m])
+        longest_leg_m = float(np.max(np.hypot(*np.diff(pts, axis=1)))) if pts.shape[1] > 1 else 0.0
+        w_max = max(abs(w) for w in veh.turn_rate_bounds_rad_s)
+        # the slowest plausible interval: the longest leg at mid speed, plus a half turn
+        dt_s = (
+            longest_leg_m / max(0.5 * sum(veh.speed_bounds_m_s), 1e-3) + math.pi / max(w_max, 1e-6)
+        ) / self.options.k
+        return int(np.clip(math.ceil(w_max * dt_s / 0.2), 1, 16))
 
     @property
     def eps_m(self) -> float:
@@ -77,9 +90,9 @@ class _Route:
         return self.problem.disturbance.mu
 
     def params(self) -> np.ndarray:
-        return np.concatenate([self.sites_xy_m.T.ravel(), self.mu, [self.vehicle.start_heading_rad]])
+        return np.concatenate([self.sites_xy_m.T.ravel(), self.mu])
 
-    def bounds(self, radii_m: np.ndarray) -> tuple[np.ndarray, ...]:
+    def bounds(self, radii_m: np.ndarray, end_heading_rad: float) -> tuple[np.ndarray, ...]:
         st, veh = self.structure, self.vehicle
         lay = _nlp.Layout(st)
         inf = np.inf
@@ -94,6 +107,7 @@ class _Route:
         x_lo[0:2, -1] = x_hi[0:2, -1] = (x0, y0)
         if st.terminal == "state":
             x_lo[2, -1] = x_hi[2, -1] = veh.start_speed_m_s
+            x_lo[3, -1] = x_hi[3, -1] = end_heading_rad
         u_lo = np.tile([[veh.accel_bounds_m_s2[0]], [veh.turn_rate_bounds_rad_s[0]]], (1, st.intervals))
         u_hi = np.tile([[veh.accel_bounds_m_s2[1]], [veh.turn_rate_bounds_rad_s[1]]], (1, st.intervals))
         r = np.maximum(np.asarray(radii_m, dtype=float), 0.0)
@@ -104,14 +118,8 @@ class _Route:
         # A zero radius (exact pass) is carried by the offset bounds alone; its quadratic row is
         # released so that IPOPT never sees a degenerate active constraint.
         rad_ub = np.where(r > 0.0, r**2, np.inf)
-        lbg = np.concatenate(
-            [
-                np.zeros(nb.n_g_dyn + nb.n_g_wp_offset),
-                np.full(nb.n_g_wp_radius, -np.inf),
-                np.zeros(nb.n_g_term),
-            ]
-        )
-        ubg = np.concatenate([np.zeros(nb.n_g_dyn + nb.n_g_wp_offset), rad_ub, np.zeros(nb.n_g_term)])
+        lbg = np.concatenate([np.zeros(nb.n_g_dyn + nb.n_g_wp_offset), np.full(nb.n_g_wp_radius, -np.inf)])
+        ubg = np.concatenate([np.zeros(nb.n_g_dyn + nb.n_g_wp_offset), rad_ub])
         return lbx, ubx, lbg, ubg
 
     def polygon_guess(self, speed_m_s: float, k: int | None = None) -> np.ndarray:
@@ -146,6 +154,86 @@ class _Route:
         u = np.zeros((_nlp.NU, st.intervals))
         return lay.join(t, xs, u, np.zeros((2, st.sites)))
 
+    def pursuit_guess(self, speed_m_s: float, capture: float = 0.5) -> np.ndarray | None:
+        """A dynamically consistent start: fly the route with a saturated pursuit law, then resample.
+
+        At one airspeed the vehicle turns at most at its rate limit toward the next site until it is
+        within ``capture`` × ε (the start position at the end); a site inside the current turning
+        circle is first left behind on a straight line, so the law cannot orbit it. The flown
+        states, resampled onto the K-step grid of each segment, satisfy the dynamics up to the
+        integration error, which is what IPOPT converges from best on short, turn-limited legs.
+        """
+        veh = self.vehicle
+        vmin, vmax = veh.speed_bounds_m_s
+        v = float(np.clip(speed_m_s, vmin, vmax))
+        w_lo, w_hi = veh.turn_rate_bounds_rad_s
+        w_turn = min(abs(w_lo), abs(w_hi))
+        if w_turn <= 0.0:
+            return None
+        radius_m = v / w_turn
+        eps = self.eps_m
+        mu = self.mu
+        targets = [*self.sites_xy_m.T, np.array(veh.start_xy_m, dtype=float)]
+        tols = [capture * eps] * (len(targets) - 1) + [max(0.02 * eps, 0.5)]
+        dt = min(0.1, 0.05 / w_turn)
+        x, y = veh.start_xy_m
+        speed, th = veh.start_speed_m_s, veh.start_heading_rad
+        a_max = max(veh.accel_bounds_m_s2[1], 1e-3)
+        a_min = min(veh.accel_bounds_m_s2[0], -1e-3)
+        ts, xs, ys, vs, ths = [0.0], [x], [y], [speed], [th]
+        marks = []
+        t = 0.0
+        limit_s = (
+            20.0
+            * (
+                sum(
+                    float(np.hypot(*(b - a)))
+                    for a, b in zip([targets[-1], *targets[:-1]], targets, strict=True)
+                )
+                / v
+                + 2 * math.pi / w_turn
+            )
+            + 60.0
+        )
+        for target, tol in zip(targets, tols, strict=True):
+            while math.hypot(target[0] - x, target[1] - y) > tol:
+                if t > limit_s:
+                    return None
+                bearing = math.atan2(target[1] - y, target[0] - x)
+                err = math.remainder(bearing - th, 2 * math.pi)
+                side = 1.0 if err > 0 else -1.0
+                cx, cy = x - side * radius_m * math.sin(th), y + side * radius_m * math.cos(th)
+                inside = math.hypot(target[0] - cx, target[1] - cy) < radius_m * 1.05
+                om = 0.0 if inside else float(np.clip(2.0 * err, w_lo, w_hi))
+                acc = float(np.clip((v - speed) / dt, a_min, a_max))
+                x += (speed * math.cos(th) + mu[0]) * dt
+                y += (speed * math.sin(th) + mu[1]) * dt
+                speed += acc * dt
+                th += om * dt
+                t += dt
+                ts.append(t)
+                xs.append(x)
+                ys.append(y)
+                vs.append(speed)
+                ths.append(th)
+            marks.append(t)
+        k = self.structure.k
+        lay = _nlp.Layout(self.structure)
+        seg_edges = np.array([0.0, *marks])
+        seg_t = np.maximum(np.diff(seg_edges), 0.02 * k)
+        seg_edges = np.concatenate([[0.0], np.cumsum(seg_t)])
+        node_t = np.concatenate(
+            [[0.0], *[np.linspace(seg_edges[j], seg_edges[j + 1], k + 1)[1:] for j in range(len(seg_t))]]
+        )
+        tt = np.asarray(ts)
+        states = np.vstack([np.interp(node_t, tt, np.asarray(c)) for c in (xs, ys, vs, ths)])
+        dts = np.diff(node_t)
+        u = np.vstack([np.diff(states[2]) / dts, np.diff(states[3]) / dts])
+        u[0] = np.clip(u[0], veh.accel_bounds_m_s2[0], veh.accel_bounds_m_s2[1])
+        u[1] = np.clip(u[1], w_lo, w_hi)
+        d = states[0:2, [(i + 1) * k for i in range(len(self.sequence))]] - self.sites_xy_m
+        return lay.join(seg_t, states, u, d)
+
     def interpolate(self, w: np.ndarray, k_from: int) -> np.ndarray:
         """A solution on K = ``k_from`` resampled onto this route's K (mesh refinement start)."""
         src = _nlp.Layout(_nlp.Structure(self.structure.segments, k_from, self.structure.terminal, 1, ()))
@@ -170,13 +258,17 @@ def _solve(
     route: _Route, radii_m: np.ndarray, guesses: Sequence[Callable[[], tuple[np.ndarray, Any, Any]]]
 ) -> _Solve:
     nb = _nlp.get_nlp(route.structure)
-    lbx, ubx, lbg, ubg = route.bounds(radii_m)
     p = route.params()
+    theta0 = route.vehicle.start_heading_rad
     statuses: list[str] = []
     iters = 0
     wall = 0.0
     for n, make in enumerate(guesses, start=1):
         w0, lam_x, lam_g = make()
+        # the terminal heading's winding is the one nearest the guess's final heading
+        guess_end = float(w0[nb.layout.u0 - 1])
+        end_heading = theta0 + 2 * math.pi * round((guess_end - theta0) / (2 * math.pi))
+        lbx, ubx, lbg, ubg = route.bounds(radii_m, end_heading)
         w0 = np.clip(w0, lbx, ubx)
         args: dict[str, Any] = {"x0": w0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if lam_x is not None:
@@ -217,9 +309,18 @@ def _solve(
 def _cold_starts(route: _Route) -> list[Callable[[], tuple[np.ndarray, Any, Any]]]:
     vmin, vmax = route.vehicle.speed_bounds_m_s
     k = route.structure.k
+
+    def pursuit(speed_m_s: float) -> Callable[[], tuple[np.ndarray, Any, Any]]:
+        def make() -> tuple[np.ndarray, Any, Any]:
+            w = route.pursuit_guess(speed_m_s)
+            return (route.polygon_guess(speed_m_s) if w is None else w), None, None
+
+        return make
+
     starts: list[Callable[[], tuple[np.ndarray, Any, Any]]] = [
         lambda: (route.polygon_guess(0.5 * (vmin + vmax)), None, None),
-        lambda: (route.polygon_guess(vmin + 0.2 * (vmax - vmin)), None, None),
+        pursuit(vmin + 0.25 * (vmax - vmin)),
+        pursuit(vmin),
     ]
     if k > 6:
 
