@@ -8,10 +8,20 @@ from __future__ import annotations
 
 import secrets
 from functools import lru_cache
-from typing import Annotated
+from typing import Annotated, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+class VehicleSetting(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(min_length=1, max_length=64)
+    connection: str = Field(min_length=1, max_length=256)
+    system_id: int = Field(ge=1, le=255)
+    backend: Literal["pymavlink", "mavsdk"] = "pymavlink"
+    signing_key_ref: str | None = None
 
 
 class Settings(BaseSettings):
@@ -24,7 +34,6 @@ class Settings(BaseSettings):
     api_keys: Annotated[tuple[SecretStr, ...], NoDecode] = Field(
         default=(), description="comma-separated keys accepted in the API-key header on every mutating request"
     )
-    api_key_header: str = "X-API-Key"
     executor: str | None = Field(
         default=None, description="where the planner's lower-level solves run: local, dask://HOST:PORT, or in-thread"
     )
@@ -36,6 +45,13 @@ class Settings(BaseSettings):
     log_json: bool = Field(default=True, description="one JSON object per log line (ids as fields)")
     telemetry_timeout_s: float = Field(default=5.0, gt=0, description="heartbeat silence after which a vehicle is lost")
     link_timeout_s: float = Field(default=10.0, gt=0, description="time allowed for one mission upload")
+    vehicles: list[VehicleSetting] = Field(
+        default_factory=list,
+        description='vehicles registered at start (JSON): [{"name": "uav1", "connection": "udpout:HOST:PORT", "system_id": 1}]',
+    )
+    key_file: str = Field(
+        default=".gcs-api-key", description="where `gcs-plan serve` writes the key it makes when GCS_API_KEYS is empty"
+    )
 
     @field_validator("api_keys", mode="before")
     @classmethod
