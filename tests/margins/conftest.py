@@ -26,18 +26,18 @@ def _random_disturbance(rng: np.random.Generator) -> Disturbance:
     return Disturbance((float(mean[0]), float(mean[1])), cov, (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])))
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def set3() -> Disturbance:
     return paper_set3()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def set3_from_template() -> Disturbance:
     sc = load_scenario("paper-single-uav-5-sites", disturbance="paper-table4/3")
     return problem_from_scenario(sc).disturbance
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def random_disturbance() -> Callable[[np.random.Generator], Disturbance]:
     """Σc with random scales and correlation, a random box around a random mean."""
     return _random_disturbance
