@@ -1,0 +1,233 @@
+"""The bi-level search: surrogate screening, coarse-K local search, exact re-evaluation.
+
+1. Seeds: the Euclidean split, a regret construction and random starts, each driven to a local
+   optimum of the turn-aware surrogate (no trajectory solve). The best distinct ones form the pool.
+2. The pool is solved by the real lower level at a coarse K (a few × cheaper than the default K and
+   within about half a percent of it); the best admissible one is the incumbent.
+3. Local search on coarse solves: every relocate / swap / 2-opt / or-opt neighbour is ranked by the
+   surrogate calibrated to the coarse times seen so far; the best ``batch_size`` unseen ones are
+   solved in parallel; the best improvement is taken. A round whose ``patience`` batches bring no
+   improvement ends the search (converged), as does the budget.
+4. The best few solutions are solved at the default K; the plan is the best admissible one there.
+
+Small instances (few enough orders to enumerate) are solved exhaustively at the default K instead,
+pruned by a valid lower bound, and reported OPTIMAL.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs_planner.assignment.constraints import (
+    Instance,
+    Routes,
+    assignment_problems,
+    demand_bound,
+    routes_from_owner,
+)
+from gcs_planner.assignment.context import Evaluated, SearchContext
+from gcs_planner.assignment.euclidean import euclidean_assignment
+from gcs_planner.assignment.search import (
+    Neighbourhood,
+    key_better,
+    local_search,
+    nearest_neighbour_order,
+    random_assignment,
+    regret_insertion,
+    solution_key,
+)
+
+
+@dataclass(frozen=True)
+class BilevelSettings:
+    batch_size: int = 8  # candidate solutions solved per batch (fixed, so results do not depend on workers)
+    patience: int = 2  # batches without improvement that end a round
+    restarts: int = 6  # random starts for the surrogate seeding
+    pool: int = 6  # seeds solved at the coarse K
+    final_candidates: int = 3  # solutions re-solved at the default K
+    exhaustive_limit: int = 400  # enumerate when there are at most this many (assignment, order) solutions
+
+
+@dataclass
+class SearchOutcome:
+    best: Evaluated | None
+    stop_reason: str
+    rounds: int = 0
+    candidates: list[Evaluated] = field(default_factory=list)  # every default-K evaluation, for diagnosis
+    exhaustive: bool = False
+
+
+def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator) -> SearchOutcome:
+    inst = ctx.inst
+    enumerated = enumerate_solutions(inst, settings.exhaustive_limit)
+    if enumerated is not None:
+        return exhaustive(ctx, enumerated, settings)
+    nb = Neighbourhood(inst)
+    ctx.report("seeding on the surrogate")
+    seeds = _seeds(ctx, settings, rng, nb)
+    coarse = ctx.coarse_options
+    ctx.report(f"solving {len(seeds)} seeds at K = {coarse.k}")
+    evaluated = ctx.evaluate(seeds, coarse)
+    seen: dict[Routes, Evaluated] = {e.routes: e for e in evaluated}
+    incumbent = _best(evaluated)
+    stop = "converged"
+    rounds = 0
+    while incumbent is not None:
+        if ctx.out_of_budget:
+            stop = "budget"
+            break
+        rounds += 1
+        improved = False
+        cost = ctx.calibrated(coarse)
+        ranked: list[tuple[tuple[float, float, float], Routes]] = []
+        for move in dict.fromkeys(nb.moves(incumbent.routes)):
+            if move in seen or assignment_problems(inst, move):
+                continue
+            ranked.append((solution_key(inst, move, cost), move))
+        ranked.sort(key=lambda e: (e[0], e[1]))
+        for b in range(settings.patience):
+            batch = [r for _, r in ranked[b * settings.batch_size : (b + 1) * settings.batch_size]]
+            if not batch or ctx.out_of_budget:
+                break
+            results = ctx.evaluate(batch, coarse)
+            seen.update({e.routes: e for e in results})
+            cand = _best(results)
+            ctx.report(f"round {rounds}: best K = {coarse.k} makespan {ctx.best_coarse:.2f} s")
+            if cand is not None and key_better(cand.key, incumbent.key):
+                incumbent = cand
+                improved = True
+                break
+        if not improved:
+            stop = "budget" if ctx.out_of_budget else "converged"
+            break
+    finals = sorted((e for e in seen.values() if e.ok), key=lambda e: (e.key, e.routes))
+    outcome = SearchOutcome(None, stop, rounds)
+    _finalise(ctx, finals, settings, outcome)
+    return outcome
+
+
+def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSettings, outcome: SearchOutcome) -> None:
+    """Re-solve the best coarse solutions at the default K until one is admissible there."""
+    start = 0
+    while start < len(ranked):
+        chunk = [e.routes for e in ranked[start : start + settings.final_candidates]]
+        start += settings.final_candidates
+        ctx.report(f"re-solving {len(chunk)} best at K = {ctx.final_options.k}")
+        results = ctx.evaluate(chunk, ctx.final_options)
+        outcome.candidates.extend(results)
+        best = _best(results)
+        if best is not None:
+            outcome.best = best
+            return
+        if start >= 4 * settings.final_candidates and ctx.out_of_budget:
+            return
+
+
+def _best(evaluated: list[Evaluated]) -> Evaluated | None:
+    best: Evaluated | None = None
+    for e in evaluated:
+        if e.ok and (best is None or key_better(e.key, best.key, tol=1e-3)):
+            best = e
+    return best
+
+
+def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
+    inst = ctx.inst
+    starts: list[Routes] = [euclidean_assignment(inst, rng, restarts=4), regret_insertion(inst, ctx.surrogate)]
+    bound = demand_bound(inst)
+    if bound.owner:
+        owner = routes_from_owner(inst, bound.owner)
+        starts.append(
+            tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
+        )
+    starts.extend(random_assignment(inst, rng) for _ in range(settings.restarts))
+    optima: dict[Routes, tuple[float, float, float]] = {}
+    for s in starts:
+        if ctx.out_of_budget:
+            break
+        res = local_search(inst, s, ctx.surrogate, neighbourhood=nb)
+        optima[res.routes] = res.key
+    admissible = [(k, r) for r, k in optima.items() if not assignment_problems(inst, r)]
+    admissible.sort(key=lambda e: (e[0], e[1]))
+    pool = [r for _, r in admissible[: settings.pool]]
+    if not pool:
+        # Nothing admissible from the surrogate's descents: hand the lower level the raw starts so the
+        # diagnosis sees real route results.
+        pool = list(dict.fromkeys(starts))[: settings.pool]
+    return pool
+
+
+def enumerate_solutions(inst: Instance, limit: int) -> list[Routes] | None:
+    """Every admissible (assignment, order) solution, or None when there are more than ``limit``."""
+    free = inst.free_sites
+    if len(free) > 8:
+        return None
+    options = [[m for m in inst.free_vehicles if inst.can_serve(m, s)] for s in free]
+    if math.prod(len(o) for o in options) > 50 * limit:
+        return None
+    out: list[Routes] = []
+    for owners in itertools.product(*options):
+        groups: list[list[str]] = [[] for _ in range(inst.n_vehicles)]
+        for s, m in zip(free, owners, strict=True):
+            groups[m].append(s)
+        over = False
+        for m, g in enumerate(groups):
+            for k, n in Counter(inst.site_types[inst.site_index(s)] for s in g).items():
+                if n > inst.cap(m, k):
+                    over = True
+        if over:
+            continue
+        base: Routes = tuple(_or(inst.fixed[m], tuple(groups[m])) for m in range(inst.n_vehicles))
+        if assignment_problems(inst, base):  # demand does not depend on the order
+            continue
+        perms: list[list[tuple[str, ...]]] = [
+            [r] if inst.fixed[m] is not None else list(itertools.permutations(r)) for m, r in enumerate(base)
+        ]
+        if len(out) + math.prod(len(p) for p in perms) > limit:
+            return None
+        out.extend(tuple(combo) for combo in itertools.product(*perms))
+    return out
+
+
+def _or(fixed: tuple[str, ...] | None, free: tuple[str, ...]) -> tuple[str, ...]:
+    return fixed if fixed is not None else free
+
+
+def exhaustive(ctx: SearchContext, solutions: list[Routes], settings: BilevelSettings) -> SearchOutcome:
+    """Solve every admissible solution at the default K, skipping those a lower bound rules out."""
+    inst = ctx.inst
+    outcome = SearchOutcome(None, "exhaustive", exhaustive=True)
+    if not solutions:
+        return outcome
+
+    def lb(routes: Routes) -> float:
+        return max(ctx.estimator.lower_bound(inst.vehicle_ids[m], r) for m, r in enumerate(routes))
+
+    order = sorted(solutions, key=lambda r: (solution_key(inst, r, ctx.surrogate), r))
+    i = 0
+    while i < len(order):
+        if ctx.out_of_budget:
+            outcome.stop_reason = "budget"
+            outcome.exhaustive = False
+            break
+        batch: list[Routes] = []
+        while i < len(order) and len(batch) < settings.batch_size:
+            cand = order[i]
+            i += 1
+            if outcome.best is not None and lb(cand) > outcome.best.makespan_s + 1e-3:
+                continue
+            batch.append(cand)
+        if not batch:
+            continue
+        results = ctx.evaluate(batch, ctx.final_options)
+        outcome.candidates.extend(results)
+        for e in results:
+            if e.ok and (outcome.best is None or key_better(e.key, outcome.best.key, tol=1e-3)):
+                outcome.best = e
+        ctx.report(f"exhaustive: {i}/{len(order)} solutions")
+    return outcome

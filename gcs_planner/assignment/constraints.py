@@ -1,0 +1,245 @@
+"""The upper level's constraint model (paper eq. 12–16) and the diagnosis of infeasible scenarios.
+
+An assignment is held as ``Routes``: one tuple of site ids per UAV, in the fleet's order. Everything
+here is exact and cheap (no trajectory solve); the endurance constraint t_m ≤ t_m,max needs the lower
+level's times and is checked by the caller with :func:`endurance_problems`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from gcs_planner.errors import InputError
+from gcs_planner.model import Problem
+
+Routes = tuple[tuple[str, ...], ...]
+
+_DEMAND_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Instance:
+    """A problem flattened into arrays for the search: index m = UAV (fleet order), n = site."""
+
+    problem: Problem
+    vehicle_ids: tuple[str, ...]
+    site_ids: tuple[str, ...]
+    site_types: tuple[str, ...]
+    capacity: tuple[tuple[tuple[str, int], ...], ...]  # per UAV: (type, capacity)
+    rate: np.ndarray  # λ_mn, shape (M, N)
+    value: np.ndarray  # V_n, shape (N,)
+    required_demand: float
+    max_duration_s: tuple[float, ...]
+    fixed: tuple[tuple[str, ...] | None, ...]  # per UAV: a fixed route, or None when the search decides
+    _site_pos: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._site_pos.update({s: i for i, s in enumerate(self.site_ids)})
+
+    @property
+    def n_vehicles(self) -> int:
+        return len(self.vehicle_ids)
+
+    def site_index(self, site_id: str) -> int:
+        return self._site_pos[site_id]
+
+    def cap(self, m: int, demand_type: str) -> int:
+        return dict(self.capacity[m]).get(demand_type, 0)
+
+    def can_serve(self, m: int, site_id: str) -> bool:
+        return self.cap(m, self.site_types[self._site_pos[site_id]]) > 0
+
+    @property
+    def free_sites(self) -> tuple[str, ...]:
+        pinned = {s for r in self.fixed if r is not None for s in r}
+        return tuple(s for s in self.site_ids if s not in pinned)
+
+    @property
+    def free_vehicles(self) -> tuple[int, ...]:
+        return tuple(m for m in range(self.n_vehicles) if self.fixed[m] is None)
+
+
+def build_instance(problem: Problem, fixed_sequences: Mapping[str, Sequence[str]] | None = None) -> Instance:
+    """Flatten ``problem``; ``fixed_sequences`` pins UAVs' whole routes (bad ids or conflicts: InputError)."""
+    vids = tuple(v.id for v in problem.vehicles)
+    sids = tuple(s.id for s in problem.sites)
+    fixed: list[tuple[str, ...] | None] = [None] * len(vids)
+    seen: dict[str, str] = {}
+    for vid, seq in (fixed_sequences or {}).items():
+        veh = problem.vehicle(str(vid))  # InputError names the fleet
+        m = vids.index(veh.id)
+        route = tuple(str(s) for s in seq)
+        for s in route:
+            site = problem.site(s)
+            if s in seen:
+                where = "twice in its sequence" if seen[s] == veh.id else f"in the sequences of {seen[s]} and {veh.id}"
+                raise InputError(f"fixed sequences: site {s} appears {where}; every site is served exactly once")
+            seen[s] = veh.id
+            if not veh.can_serve(site):
+                raise InputError(
+                    f"fixed sequence for {veh.id}: site {s} needs demand type {site.demand_type!r}, "
+                    f"which {veh.id} cannot carry (capacity 0)"
+                )
+        for k, n in Counter(problem.site(s).demand_type for s in route).items():
+            if n > veh.capacity_for(k):
+                raise InputError(
+                    f"fixed sequence for {veh.id}: {n} sites of type {k!r} exceed its capacity of {veh.capacity_for(k)}"
+                )
+        fixed[m] = route
+    rate = np.array([[v.success_rate_at(s) for s in sids] for v in problem.vehicles], dtype=float)
+    return Instance(
+        problem=problem,
+        vehicle_ids=vids,
+        site_ids=sids,
+        site_types=tuple(s.demand_type for s in problem.sites),
+        capacity=tuple(v.capacity for v in problem.vehicles),
+        rate=rate,
+        value=np.array([s.value for s in problem.sites], dtype=float),
+        required_demand=float(problem.required_demand),
+        max_duration_s=tuple(v.max_duration_s for v in problem.vehicles),
+        fixed=tuple(fixed),
+    )
+
+
+def demand(inst: Instance, routes: Routes) -> float:
+    """Σ q_mn λ_mn V_n (paper eq. 16)."""
+    pos = inst._site_pos
+    return float(sum(inst.rate[m, pos[s]] * inst.value[pos[s]] for m, r in enumerate(routes) for s in r))
+
+
+def assignment_problems(inst: Instance, routes: Routes) -> list[str]:
+    """Every violated upper-level constraint except endurance, each as a sentence; [] = admissible."""
+    out: list[str] = []
+    if len(routes) != inst.n_vehicles:
+        return [f"expected one route per UAV ({inst.n_vehicles}), got {len(routes)}"]
+    counts = Counter(s for r in routes for s in r)
+    for s in inst.site_ids:
+        if counts.get(s, 0) == 0:
+            out.append(f"site {s} is not served")
+        elif counts[s] > 1:
+            out.append(f"site {s} is served {counts[s]} times")
+    for s in counts:
+        if s not in inst._site_pos:
+            out.append(f"unknown site {s}")
+    if out:
+        return out
+    for m, r in enumerate(routes):
+        vid = inst.vehicle_ids[m]
+        if inst.fixed[m] is not None and r != inst.fixed[m]:
+            out.append(f"{vid} must fly its fixed sequence {list(inst.fixed[m] or ())}, got {list(r)}")
+        per_type = Counter(inst.site_types[inst._site_pos[s]] for s in r)
+        for k, n in sorted(per_type.items()):
+            c = inst.cap(m, k)
+            if c == 0:
+                out.append(f"{vid} cannot serve demand type {k!r} (sites {[s for s in r if inst.site_types[inst._site_pos[s]] == k]})")
+            elif n > c:
+                out.append(f"{vid} is given {n} sites of type {k!r}, above its capacity {c}")
+    got = demand(inst, routes)
+    if got + _DEMAND_TOL < inst.required_demand:
+        out.append(f"demand fulfilled {got:.2f} is below V_min = {inst.required_demand:.2f}")
+    return out
+
+
+def violation(inst: Instance, routes: Routes) -> float:
+    """A graded measure of the constraint violation (0 = admissible), for penalised search."""
+    pos = inst._site_pos
+    v = 0.0
+    for m, r in enumerate(routes):
+        per_type = Counter(inst.site_types[pos[s]] for s in r)
+        for k, n in per_type.items():
+            c = inst.cap(m, k)
+            v += n if c == 0 else max(0, n - c)
+    short = inst.required_demand - demand(inst, routes)
+    if short > _DEMAND_TOL:
+        v += short / max(1.0, float(inst.value.max(initial=1.0)))
+    return v
+
+
+def endurance_problems(inst: Instance, times_s: Sequence[float]) -> list[str]:
+    return [
+        f"{inst.vehicle_ids[m]} needs {t:.2f} s, above its endurance {inst.max_duration_s[m]:.2f} s"
+        for m, t in enumerate(times_s)
+        if t > inst.max_duration_s[m] * (1 + 1e-9)
+    ]
+
+
+@dataclass(frozen=True)
+class DemandBound:
+    """The most demand any capacity-respecting assignment can fulfil, and one assignment reaching it."""
+
+    best_demand: float
+    owner: dict[str, int]  # site id -> UAV index; empty when capacities alone are infeasible
+    problems: tuple[str, ...]  # capacity/capability reasons no assignment exists
+
+
+def demand_bound(inst: Instance) -> DemandBound:
+    """Max Σ λ V over assignments meeting capability, capacity and the fixed routes.
+
+    Demand types partition the sites and capacities are per type, so the problem splits into one
+    rectangular assignment per type: sites × capacity slots (one slot per unit of capacity).
+    """
+    pos = inst._site_pos
+    owner: dict[str, int] = {}
+    problems: list[str] = []
+    used: Counter[tuple[int, str]] = Counter()
+    for m, r in enumerate(inst.fixed):
+        for s in r or ():
+            owner[s] = m
+            used[(m, inst.site_types[pos[s]])] += 1
+    free = inst.free_sites
+    best = sum(inst.rate[m, pos[s]] * inst.value[pos[s]] for s, m in owner.items())
+    for k in sorted({inst.site_types[pos[s]] for s in free}):
+        sites_k = [s for s in free if inst.site_types[pos[s]] == k]
+        slots = [m for m in inst.free_vehicles for _ in range(inst.cap(m, k) - used[(m, k)])]
+        if len(slots) < len(sites_k):
+            have = {inst.vehicle_ids[m]: inst.cap(m, k) for m in inst.free_vehicles if inst.cap(m, k) > 0}
+            problems.append(
+                f"type {k!r} lacks capacity: {len(sites_k)} site(s) to serve but the UAVs the search may use "
+                f"can take {len(slots)} ({', '.join(f'{v}: {c}' for v, c in have.items()) or 'none can carry it'})"
+            )
+            continue
+        gain = np.array([[inst.rate[m, pos[s]] * inst.value[pos[s]] for m in slots] for s in sites_k])
+        rows, cols = linear_sum_assignment(gain, maximize=True)
+        for i, j in zip(rows, cols, strict=True):
+            owner[sites_k[i]] = slots[j]
+        best += float(gain[rows, cols].sum())
+    if problems:
+        return DemandBound(0.0, {}, tuple(problems))
+    if best + _DEMAND_TOL < inst.required_demand:
+        problems.append(
+            f"the best demand reachable under the capacities is {best:.2f}, below V_min = {inst.required_demand:.2f}"
+        )
+    return DemandBound(float(best), owner, tuple(problems))
+
+
+def routes_from_owner(inst: Instance, owner: Mapping[str, int]) -> Routes:
+    """Group an owner map into routes, keeping fixed routes and site order of the scenario."""
+    out: list[tuple[str, ...]] = []
+    for m in range(inst.n_vehicles):
+        fixed = inst.fixed[m]
+        out.append(fixed if fixed is not None else tuple(s for s in inst.site_ids if owner.get(s) == m))
+    return tuple(out)
+
+
+def routes_from_mapping(inst: Instance, mapping: Mapping[str, Sequence[str]]) -> Routes:
+    unknown = [v for v in mapping if v not in inst.vehicle_ids]
+    if unknown:
+        raise InputError(f"unknown UAV(s) {unknown}; fleet: {', '.join(inst.vehicle_ids)}")
+    return tuple(tuple(str(s) for s in mapping.get(v, ())) for v in inst.vehicle_ids)
+
+
+def lexi_better(a: tuple[float, float], b: tuple[float, float], tol_s: float = 1e-3) -> bool:
+    """(makespan, Σ t_m) lexicographically smaller than ``b`` (ties within ``tol_s`` go to the sum)."""
+    if not math.isfinite(a[0]):
+        return False
+    if not math.isfinite(b[0]):
+        return True
+    if a[0] < b[0] - tol_s:
+        return True
+    return abs(a[0] - b[0]) <= tol_s and a[1] < b[1] - tol_s

@@ -1,0 +1,161 @@
+"""What every search method shares: solution evaluation at a given K, the budget, progress, history."""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+from gcs_planner.assignment.constraints import Instance, Routes, assignment_problems, endurance_problems
+from gcs_planner.assignment.executor import RouteEvaluator, RouteKey
+from gcs_planner.assignment.search import Key
+from gcs_planner.assignment.surrogate import RouteEstimator
+from gcs_planner.trajectory import RouteResult, TrajectoryOptions
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    fraction: float  # 0..1, of the time budget or of the work known
+    best_makespan_s: float | None  # best admissible makespan so far (default-K or coarse, see message)
+    exact_solves: int  # lower-level solves at the default K so far
+    message: str
+
+
+@dataclass
+class Evaluated:
+    """A solution evaluated by the lower level at one K: its routes' results and its key."""
+
+    routes: Routes
+    results: tuple[RouteResult, ...]
+    key: Key  # (violation, makespan, Σ t)
+    problems: tuple[str, ...]  # why it is not admissible ([] = admissible)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    @property
+    def makespan_s(self) -> float:
+        return self.key[1]
+
+
+@dataclass
+class SearchContext:
+    inst: Instance
+    evaluator: RouteEvaluator
+    estimator: RouteEstimator
+    final_options: TrajectoryOptions  # the default-K options the plan is reported at
+    coarse_options: TrajectoryOptions
+    deadline: float  # time.perf_counter() value
+    started: float
+    progress: Callable[[ProgressEvent], None] | None = None
+    history: list[tuple[float, float]] = field(default_factory=list)  # (wall s, best default-K makespan)
+    coarse_history: list[tuple[float, float]] = field(default_factory=list)
+    best_exact: float = math.inf
+    best_coarse: float = math.inf
+
+    @property
+    def budget_left_s(self) -> float:
+        return self.deadline - time.perf_counter()
+
+    @property
+    def out_of_budget(self) -> bool:
+        return time.perf_counter() >= self.deadline
+
+    @property
+    def exact_solves(self) -> int:
+        return self.evaluator.stats.count(self.final_options.k)
+
+    @property
+    def coarse_solves(self) -> int:
+        return self.evaluator.stats.count(self.coarse_options.k) if self.coarse_options.k != self.final_options.k else 0
+
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self.started
+
+    def report(self, message: str) -> None:
+        if self.progress is None:
+            return
+        span = max(self.deadline - self.started, 1e-9)
+        best = self.best_exact if math.isfinite(self.best_exact) else self.best_coarse
+        self.progress(
+            ProgressEvent(
+                fraction=min(1.0, self.elapsed_s() / span),
+                best_makespan_s=best if math.isfinite(best) else None,
+                exact_solves=self.exact_solves,
+                message=message,
+            )
+        )
+
+    def surrogate(self, m: int, seq: tuple[str, ...]) -> float:
+        return self.estimator.estimate(self.inst.vehicle_ids[m], seq)
+
+    def _key(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteKey:
+        return (self.inst.vehicle_ids[m], seq, options)
+
+    def known(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteResult | None:
+        return self.evaluator.known(self._key(m, seq, options))
+
+    def evaluate(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> list[Evaluated]:
+        """Solve every route of ``solutions`` (in parallel, cached) and score each solution."""
+        keys: list[RouteKey] = []
+        for routes in solutions:
+            keys.extend(self._key(m, r, options) for m, r in enumerate(routes))
+        self.evaluator.evaluate(keys)
+        out = [self.score(routes, options) for routes in solutions]
+        now = self.elapsed_s()
+        for ev in out:
+            if not ev.ok:
+                continue
+            if options.k == self.final_options.k and options == self.final_options:
+                if ev.makespan_s < self.best_exact:
+                    self.best_exact = ev.makespan_s
+                    self.history.append((now, ev.makespan_s))
+            elif ev.makespan_s < self.best_coarse:
+                self.best_coarse = ev.makespan_s
+                self.coarse_history.append((now, ev.makespan_s))
+        return out
+
+    def score(self, routes: Routes, options: TrajectoryOptions) -> Evaluated:
+        results = tuple(self.evaluator.cache[self._key(m, r, options)] for m, r in enumerate(routes))
+        problems = list(assignment_problems(self.inst, routes))
+        for res in results:
+            if not res.ok:
+                problems.append(f"{res.vehicle_id} route {list(res.sequence)}: {res.status.value}: {res.reason}")
+        times = [r.total_time_s for r in results]
+        if all(math.isfinite(t) for t in times):
+            problems.extend(endurance_problems(self.inst, times))
+            key: Key = (float(len(problems)), max(times, default=0.0), float(sum(times)))
+        else:
+            key = (float(len(problems)), math.inf, math.inf)
+        return Evaluated(routes, results, key, tuple(problems))
+
+    def calibrated(self, options: TrajectoryOptions) -> Callable[[int, tuple[str, ...]], float]:
+        """Route time at ``options`` when solved, else the surrogate scaled by the UAV's observed ratio.
+
+        The ratio (lower-level time / surrogate) is the median over the routes of that UAV solved so
+        far, which removes the surrogate's bias per vehicle while keeping its ranking.
+        """
+        ratios: dict[int, list[float]] = {}
+        for (vid, seq, opt), res in self.evaluator.cache.items():
+            if opt == options and res.ok and seq:
+                m = self.inst.vehicle_ids.index(vid)
+                ratios.setdefault(m, []).append(res.total_time_s / max(self.surrogate(m, seq), 1e-9))
+        pooled = [x for v in ratios.values() for x in v]
+        default = statistics.median(pooled) if pooled else 1.0
+        ratio = {m: statistics.median(v) if len(v) >= 3 else default for m, v in ratios.items()}
+
+        def cost(m: int, seq: tuple[str, ...]) -> float:
+            res = self.known(m, seq, options)
+            if res is not None:
+                return res.total_time_s if res.ok else math.inf
+            return self.surrogate(m, seq) * ratio.get(m, default)
+
+        return cost
+
+
+def coarse_options_for(final: TrajectoryOptions, coarse_k: int) -> TrajectoryOptions:
+    # Refinement is skipped while screening: it moves times by well under the surrogate's error.
+    return replace(final, K=min(coarse_k, final.k), refine=False)

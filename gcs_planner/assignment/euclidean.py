@@ -1,0 +1,69 @@
+"""The paper's decoupled baseline: min-max assignment on straight-line distance at top speed (§5.2.1).
+
+The assignment and each UAV's order are chosen with the straight-line tour length divided by the
+UAV's top airspeed as the cost (a multiple TSP with the upper level's constraints); the lower level
+then flies that assignment as it is. The search is multi-start local search, exhaustive enough for
+the paper's 12 sites (its result, [1..6] / [7..12], is what this finds).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_planner.assignment.constraints import Instance, Routes, demand_bound, routes_from_owner
+from gcs_planner.assignment.search import (
+    Neighbourhood,
+    key_better,
+    local_search,
+    nearest_neighbour_order,
+    random_assignment,
+    regret_insertion,
+)
+
+
+class EuclideanCost:
+    """t(m, seq) = |start → P1 → … → PN → start| / v_max,m."""
+
+    def __init__(self, inst: Instance):
+        self.inst = inst
+        self._xy = {s.id: np.array(s.xy_m, dtype=float) for s in inst.problem.sites}
+        self._cache: dict[tuple[int, tuple[str, ...]], float] = {}
+
+    def length_m(self, m: int, seq: tuple[str, ...]) -> float:
+        if not seq:
+            return 0.0
+        start = np.array(self.inst.problem.vehicles[m].start_xy_m, dtype=float)
+        pts = np.array([start, *(self._xy[s] for s in seq), start])
+        return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+    def __call__(self, m: int, seq: tuple[str, ...]) -> float:
+        key = (m, seq)
+        got = self._cache.get(key)
+        if got is None:
+            got = self.length_m(m, seq) / self.inst.problem.vehicles[m].speed_bounds_m_s[1]
+            self._cache[key] = got
+        return got
+
+
+def euclidean_assignment(inst: Instance, rng: np.random.Generator, restarts: int = 12) -> Routes:
+    """The min-max Euclidean assignment (best of several local-search descents)."""
+    cost = EuclideanCost(inst)
+    nb = Neighbourhood(inst)
+    seeds: list[Routes] = [regret_insertion(inst, cost)]
+    bound = demand_bound(inst)
+    if bound.owner:
+        owner = routes_from_owner(inst, bound.owner)
+        seeds.append(
+            tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
+        )
+    seeds.extend(random_assignment(inst, rng) for _ in range(restarts))
+    best: Routes | None = None
+    best_key = (math.inf, math.inf, math.inf)
+    for seed in seeds:
+        res = local_search(inst, seed, cost, neighbourhood=nb)
+        if best is None or key_better(res.key, best_key):
+            best, best_key = res.routes, res.key
+    assert best is not None
+    return best

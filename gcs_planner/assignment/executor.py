@@ -1,0 +1,185 @@
+"""Where lower-level solves run, and the cache that keeps each (UAV, sequence, options) solved once.
+
+``executor`` is one of: ``None`` or ``"local"`` (a process pool sized to the cores, kept for the life
+of the process so every worker builds its CasADi NLPs once and reuses them), ``"inline"`` (in this
+process, no parallelism), ``"dask://HOST:PORT"`` (a Dask distributed scheduler: the engine to move to
+when one machine is not enough), or any :class:`concurrent.futures.Executor`.
+
+Results never depend on which executor ran them: requests are submitted in batches whose make-up is
+fixed by the search, and the answers are read back in request order.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing
+import os
+import threading
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from gcs_planner.errors import InputError, SolverError
+from gcs_planner.model import Problem
+from gcs_planner.trajectory import RouteResult, TrajectoryOptions
+
+ExecutorSpec = str | Executor | None
+
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
+
+
+class Cancelled(Exception):
+    """Raised inside the search when the caller's cancel event is set (never leaves plan_problem)."""
+
+
+def solve_route(problem: Problem, vehicle_id: str, sequence: tuple[str, ...], options: TrajectoryOptions) -> RouteResult:
+    """The unit of work sent to a worker (module level, so it pickles by reference)."""
+    from gcs_planner.trajectory import plan_route
+
+    return plan_route(problem, vehicle_id, sequence, options)
+
+
+def _warm_worker() -> None:
+    # Import the lower level (CasADi) once per worker, before the first task arrives.
+    import gcs_planner.trajectory  # noqa: F401
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """The process-wide pool of ``workers`` processes (created on first use, shut down at exit)."""
+    n = workers or default_workers()
+    with _POOLS_LOCK:
+        pool = _POOLS.get(n)
+        if pool is None:
+            # forkserver: forking a parent that already runs threads (a web server, a Dask client)
+            # can deadlock a child; the server process preloads the lower level once for all workers.
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["gcs_planner.trajectory"])
+            pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_worker)
+            _POOLS[n] = pool
+        return pool
+
+
+@atexit.register
+def _shutdown_pools() -> None:
+    with _POOLS_LOCK:
+        for pool in _POOLS.values():
+            pool.shutdown(wait=False, cancel_futures=True)
+        _POOLS.clear()
+
+
+def dask_address(spec: str) -> str:
+    rest = spec[len("dask://") :]
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise InputError(f"executor {spec!r}: expected dask://HOST:PORT (e.g. dask://127.0.0.1:8786)")
+    return f"tcp://{host}:{port}"
+
+
+@contextmanager
+def open_executor(spec: ExecutorSpec, *, workers: int | None = None) -> Iterator[Executor | None]:
+    """Resolve ``spec`` to an executor for the duration of one search (None = run inline)."""
+    if isinstance(spec, Executor):
+        yield spec
+        return
+    if spec is None or spec == "local":
+        yield local_pool(workers)
+        return
+    if spec == "inline":
+        yield None
+        return
+    if isinstance(spec, str) and spec.startswith("dask://"):
+        address = dask_address(spec)
+        from distributed import Client
+
+        try:
+            client = Client(address, timeout="10s", set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise SolverError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+        try:
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
+        return
+    raise InputError(f"unknown executor {spec!r}: use local, inline, dask://HOST:PORT or an Executor")
+
+
+RouteKey = tuple[str, tuple[str, ...], TrajectoryOptions]
+
+
+@dataclass
+class EvaluationStats:
+    solves: dict[int, int]  # K -> solves run
+    cache_hits: int = 0
+
+    def count(self, k: int) -> int:
+        return self.solves.get(k, 0)
+
+
+class RouteEvaluator:
+    """Solves (UAV, sequence, options) requests on an executor, each one once (cache)."""
+
+    def __init__(self, problem: Problem, executor: Executor | None, cancel: threading.Event | None = None):
+        self.problem = problem
+        self.executor = executor
+        self.cancel = cancel
+        self.cache: dict[RouteKey, RouteResult] = {}
+        self.stats = EvaluationStats({})
+
+    def known(self, key: RouteKey) -> RouteResult | None:
+        return self.cache.get(key)
+
+    def _check_cancel(self) -> None:
+        if self.cancel is not None and self.cancel.is_set():
+            raise Cancelled
+
+    def evaluate(self, keys: Sequence[RouteKey]) -> list[RouteResult]:
+        """Results in the order of ``keys``; unknown ones are solved in parallel."""
+        todo: list[RouteKey] = []
+        for key in keys:
+            if key in self.cache:
+                self.stats.cache_hits += 1
+            elif key not in todo:
+                todo.append(key)
+        if todo:
+            self._check_cancel()
+            if self.executor is None:
+                for key in todo:
+                    self._check_cancel()
+                    self._store(key, solve_route(self.problem, *key))
+            else:
+                futures: list[Future[RouteResult]] = [self.executor.submit(solve_route, self.problem, *k) for k in todo]
+                try:
+                    for key, fut in zip(todo, futures, strict=True):
+                        while True:
+                            self._check_cancel()
+                            try:
+                                result = fut.result(timeout=0.2)
+                                break
+                            except TimeoutError:
+                                continue
+                        self._store(key, result)
+                except Cancelled:
+                    for fut in futures:
+                        fut.cancel()
+                    raise
+                except (InputError, SolverError):
+                    raise
+                except Exception as exc:  # a dead worker, a lost Dask connection
+                    for fut in futures:
+                        fut.cancel()
+                    raise SolverError(f"a lower-level worker failed: {type(exc).__name__}: {exc}") from exc
+        return [self.cache[k] for k in keys]
+
+    def _store(self, key: RouteKey, result: RouteResult) -> None:
+        self.cache[key] = result
+        k = key[2].k
+        self.stats.solves[k] = self.stats.solves.get(k, 0) + 1

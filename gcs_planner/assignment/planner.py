@@ -1,0 +1,342 @@
+"""`plan_problem`: the upper level's entry point, and the assembly of its answer into a Plan."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+
+from gcs_planner.assignment.bilevel import BilevelSettings, SearchOutcome, bilevel
+from gcs_planner.assignment.constraints import (
+    Instance,
+    build_instance,
+    demand,
+    demand_bound,
+    routes_from_owner,
+)
+from gcs_planner.assignment.context import Evaluated, ProgressEvent, SearchContext, coarse_options_for
+from gcs_planner.assignment.euclidean import euclidean_assignment
+from gcs_planner.assignment.executor import Cancelled, ExecutorSpec, RouteEvaluator, open_executor
+from gcs_planner.assignment.ga import GASettings, genetic
+from gcs_planner.assignment.surrogate import RouteEstimator
+from gcs_planner.errors import InputError
+from gcs_planner.model import Problem
+from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
+from gcs_planner.scenario import Scenario
+from gcs_planner.trajectory import RouteResult, RouteStatus, TrajectoryOptions, check_route
+
+Method = Literal["bilevel", "euclidean", "ga"]
+METHODS: tuple[str, ...] = ("bilevel", "euclidean", "ga")
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How the upper level searches.
+
+    ``executor``: None or "local" (process pool sized to the cores), "inline", "dask://HOST:PORT",
+    or a concurrent.futures.Executor. ``fixed_sequences`` pins UAVs' whole routes {uav: (sites…)}.
+    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs.
+    """
+
+    method: Method = "bilevel"
+    deterministic: bool = False
+    refine: bool = False
+    budget_s: float = 300.0
+    executor: ExecutorSpec = None
+    workers: int | None = None  # size of the local pool (None: the cores available)
+    fixed_sequences: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    seed: int = 0
+    trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
+    coarse_k: int = 6  # steps per segment of the screening solves
+    bilevel: BilevelSettings = field(default_factory=BilevelSettings)
+    ga: GASettings = field(default_factory=GASettings)
+
+    def route_options(self) -> TrajectoryOptions:
+        return replace(
+            self.trajectory,
+            deterministic=self.deterministic or self.trajectory.deterministic,
+            refine=self.refine or self.trajectory.refine,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        ex = self.executor
+        return {
+            "method": self.method,
+            "deterministic": self.route_options().deterministic,
+            "refine": self.route_options().refine,
+            "budget_s": self.budget_s,
+            "executor": ex if ex is None or isinstance(ex, str) else type(ex).__name__,
+            "fixed_sequences": {k: list(v) for k, v in self.fixed_sequences.items()},
+            "seed": self.seed,
+            "coarse_k": self.coarse_k,
+            "trajectory": self.route_options().to_dict(),
+            "bilevel": asdict(self.bilevel),
+            "ga": asdict(self.ga),
+        }
+
+
+def plan_problem(
+    problem: Problem,
+    options: PlannerOptions = PlannerOptions(),
+    *,
+    scenario: Scenario | None = None,
+    progress: Callable[[ProgressEvent], None] | None = None,
+    cancel: threading.Event | None = None,
+) -> Plan:
+    """Assign every site to one UAV and order each UAV's sites to minimise the makespan.
+
+    Bad options or fixed sequences raise :class:`InputError`; an infeasible scenario, a search that
+    found nothing admissible, or a cancelled search are statuses of the returned :class:`Plan`.
+    """
+    if options.method not in METHODS:
+        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
+    if not options.budget_s > 0:
+        raise InputError(f"budget_s must be positive, got {options.budget_s}")
+    if options.coarse_k < 1:
+        raise InputError(f"coarse_k must be a positive number of steps, got {options.coarse_k}")
+    started = time.perf_counter()
+    inst = build_instance(problem, options.fixed_sequences)
+    scenario_dict = scenario.model_dump(mode="json") if scenario is not None else scenario_dict_from_problem(problem)
+    final_options = options.route_options()
+    search: dict[str, Any] = {"method": options.method}
+
+    def finish(status: PlanStatus, reason: str, best: Evaluated | None, stop: str, ctx: SearchContext | None) -> Plan:
+        search.update(
+            {
+                "stop_reason": stop,
+                "exact_solves": ctx.exact_solves if ctx else 0,
+                "coarse_solves": ctx.coarse_solves if ctx else 0,
+                "surrogate_evaluations": ctx.estimator.evaluations if ctx else 0,
+                "cache_hits": ctx.evaluator.stats.cache_hits if ctx else 0,
+                "wall_time_s": time.perf_counter() - started,
+                "history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.history if ctx else [])],
+                "coarse_history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.coarse_history if ctx else [])],
+            }
+        )
+        if progress is not None:
+            progress(
+                ProgressEvent(1.0, best.makespan_s if best else None, search["exact_solves"], f"done: {status.value}")
+            )
+        return _assemble(inst, status, reason, best, scenario_dict, search, options, final_options)
+
+    bound = demand_bound(inst)
+    if bound.problems:
+        return finish(PlanStatus.INFEASIBLE, "; ".join(bound.problems), None, "infeasible", None)
+
+    with open_executor(options.executor, workers=options.workers) as executor:
+        evaluator = RouteEvaluator(problem, executor, cancel)
+        ctx = SearchContext(
+            inst=inst,
+            evaluator=evaluator,
+            estimator=RouteEstimator(problem),
+            final_options=final_options,
+            coarse_options=coarse_options_for(final_options, options.coarse_k),
+            deadline=started + options.budget_s,
+            started=started,
+            progress=progress,
+        )
+        rng = np.random.default_rng(options.seed)
+        try:
+            outcome = _run(ctx, options, rng)
+        except Cancelled:
+            best = _best_so_far(ctx)
+            if best is None:
+                return finish(PlanStatus.INFEASIBLE, "cancelled before an admissible plan was found", None, "cancelled", ctx)
+            return finish(PlanStatus.FEASIBLE, "cancelled; best plan found so far", best, "cancelled", ctx)
+    search["rounds"] = outcome.rounds
+    if outcome.best is not None:
+        status = PlanStatus.OPTIMAL if outcome.exhaustive else PlanStatus.FEASIBLE
+        reason = (
+            "best over every assignment and order (exhaustive)"
+            if outcome.exhaustive
+            else f"best found by {options.method} ({outcome.stop_reason})"
+        )
+        return finish(status, reason, outcome.best, outcome.stop_reason, ctx)
+    status, reason = diagnose(inst, ctx, outcome)
+    return finish(status, reason, None, outcome.stop_reason, ctx)
+
+
+def _run(ctx: SearchContext, options: PlannerOptions, rng: np.random.Generator) -> SearchOutcome:
+    if options.method == "bilevel":
+        return bilevel(ctx, options.bilevel, rng)
+    if options.method == "ga":
+        return genetic(ctx, options.ga, rng)
+    ctx.report("Euclidean min-max assignment")
+    routes = euclidean_assignment(ctx.inst, rng)
+    [ev] = ctx.evaluate([routes], ctx.final_options)
+    return SearchOutcome(ev if ev.ok else None, "converged", 1, [ev])
+
+
+def _best_so_far(ctx: SearchContext) -> Evaluated | None:
+    """On cancel: the best admissible solution among those fully solved at the default K."""
+    by_routes: dict[tuple[tuple[str, ...], ...], None] = {}
+    per_vehicle: dict[int, set[tuple[str, ...]]] = {}
+    for vid, seq, opt in ctx.evaluator.cache:
+        if opt == ctx.final_options:
+            per_vehicle.setdefault(ctx.inst.vehicle_ids.index(vid), set()).add(seq)
+    if len(per_vehicle) < ctx.inst.n_vehicles:
+        return None
+    best: Evaluated | None = None
+    # Only solutions whose every route was solved can be scored; bounded to keep cancel prompt.
+    for combo in _bounded_product([sorted(per_vehicle[m]) for m in range(ctx.inst.n_vehicles)], 20000):
+        by_routes[combo] = None
+    for routes in by_routes:
+        ev = ctx.score(routes, ctx.final_options)
+        if ev.ok and (best is None or ev.key < best.key):
+            best = ev
+    return best
+
+
+def _bounded_product(lists: list[list[tuple[str, ...]]], limit: int) -> list[tuple[tuple[str, ...], ...]]:
+    import itertools
+
+    if math.prod(len(x) for x in lists) > limit:
+        return []
+    return [tuple(c) for c in itertools.product(*lists)]
+
+
+def diagnose(inst: Instance, ctx: SearchContext, outcome: SearchOutcome) -> tuple[PlanStatus, str]:
+    """A reason a person can act on: which UAV cannot meet its endurance, which routes fail, and how."""
+    reasons: list[str] = []
+    solved: dict[int, list[RouteResult]] = {}
+    for (vid, seq, _opt), res in ctx.evaluator.cache.items():
+        if seq:
+            solved.setdefault(inst.vehicle_ids.index(vid), []).append(res)
+    any_ok = False
+    only_failures = True
+    for m, results in sorted(solved.items()):
+        vid = inst.vehicle_ids[m]
+        ok = [r for r in results if r.ok]
+        any_ok = any_ok or bool(ok)
+        if any(r.status == RouteStatus.INFEASIBLE for r in results):
+            only_failures = False
+        if ok and all(r.total_time_s > inst.max_duration_s[m] for r in ok):
+            shortest = min(ok, key=lambda r: r.total_time_s)
+            reasons.append(
+                f"{vid} cannot meet its endurance of {inst.max_duration_s[m]:.0f} s on any route found "
+                f"(shortest: {shortest.total_time_s:.1f} s for sites {','.join(shortest.sequence)}); "
+                "raise max_duration_s or give it fewer sites"
+            )
+            only_failures = False
+        elif not ok:
+            reasons.append(f"every route tried for {vid} failed in the lower level (e.g. {results[0].reason})")
+    if not reasons:
+        for ev in outcome.candidates[:3]:
+            reasons.extend(ev.problems[:2])
+    bound = demand_bound(inst)
+    reasons.append(f"best demand reachable {bound.best_demand:.2f} vs V_min {inst.required_demand:.2f}")
+    if outcome.stop_reason == "budget":
+        reasons.append("the search stopped on its time budget: a larger --budget may find a plan")
+    status = PlanStatus.FAILED if (not any_ok and only_failures and solved) else PlanStatus.INFEASIBLE
+    return status, "no admissible plan found: " + "; ".join(dict.fromkeys(reasons))
+
+
+def _assemble(
+    inst: Instance,
+    status: PlanStatus,
+    reason: str,
+    best: Evaluated | None,
+    scenario_dict: dict[str, Any],
+    search: dict[str, Any],
+    options: PlannerOptions,
+    final_options: TrajectoryOptions,
+) -> Plan:
+    problem = inst.problem
+    robust = not final_options.deterministic
+    if best is not None:
+        findings = [
+            f"{r.vehicle_id}: {f}" for r in best.results for f in check_route(problem, r.vehicle_id, r)
+        ]
+        if findings:  # plan_route checks its own results; this guards the hand-over
+            status, reason, best = PlanStatus.FAILED, "the best plan failed the constraint check: " + "; ".join(findings), None
+    vehicles = []
+    for m, veh in enumerate(problem.vehicles):
+        if best is not None:
+            route = best.results[m]
+        else:
+            route = RouteResult(
+                RouteStatus.INFEASIBLE if status != PlanStatus.FAILED else RouteStatus.SOLVER_FAILED,
+                "no admissible plan",
+                veh.id,
+                (),
+                math.inf,
+                robust=robust,
+                delta=problem.delta,
+                margin_method=final_options.margin_method if robust else "none",
+            )
+        vehicles.append(VehiclePlan(veh.id, veh.system_id, route))
+    routes = best.routes if best is not None else tuple(() for _ in problem.vehicles)
+    return Plan(
+        status=status,
+        reason=reason,
+        makespan_s=best.makespan_s if best is not None else math.inf,
+        demand_fulfilled=demand(inst, routes),
+        demand_required=inst.required_demand,
+        vehicles=tuple(vehicles),
+        scenario=scenario_dict,
+        search=search,
+        options=options.to_dict(),
+    )
+
+
+def scenario_dict_from_problem(problem: Problem) -> dict[str, Any]:
+    """The scenario file of a problem built without one, so the plan stays self-contained."""
+    eps = problem.vehicles[0].delivery_radius_m if problem.vehicles else 50.0
+    d = problem.disturbance
+    types = sorted({s.demand_type for s in problem.sites} | {k for v in problem.vehicles for k, _ in v.capacity})
+    out: dict[str, Any] = {
+        "name": problem.name,
+        "origin": {"lat_deg": problem.origin[0], "lon_deg": problem.origin[1], "alt_m": problem.origin[2]},
+        "delivery_radius_m": eps,
+        "violation_probability": problem.delta,
+        "demand_types": types,
+        "sites": [
+            {"id": s.id, "x_m": s.xy_m[0], "y_m": s.xy_m[1], "type": s.demand_type, "value": s.value}
+            for s in problem.sites
+        ],
+        "terminal": problem.terminal,
+        "fleet": [
+            {
+                "id": v.id,
+                "system_id": v.system_id,
+                "start": {
+                    "x_m": v.start_xy_m[0],
+                    "y_m": v.start_xy_m[1],
+                    "speed_m_s": v.start_speed_m_s,
+                    "heading_rad": v.start_heading_rad,
+                },
+                "airspeed_m_s": list(v.speed_bounds_m_s),
+                "tangential_accel_m_s2": list(v.accel_bounds_m_s2),
+                "turn_rate_rad_s": list(v.turn_rate_bounds_rad_s),
+                "capacity": dict(v.capacity),
+                "max_duration_s": None if math.isinf(v.max_duration_s) else v.max_duration_s,
+                "success_rate": dict(v.success_rate),
+                "success_rate_default": v.success_rate_default,
+                "cruise_alt_m": v.cruise_alt_m,
+                "delivery_radius_m": v.delivery_radius_m,
+                "autopilot": v.autopilot,
+            }
+            for v in problem.vehicles
+        ],
+    }
+    if problem.required_demand > 0:
+        out["min_demand"] = {"value": problem.required_demand}
+    if not d.is_calm:
+        out["disturbance"] = {
+            "mean_m_s": list(d.mean_m_s),
+            "covariance_m2_s": [list(r) for r in d.covariance_m2_s],
+            "support_m_s": {
+                "x": [d.support_lo_m_s[0], d.support_hi_m_s[0]],
+                "y": [d.support_lo_m_s[1], d.support_hi_m_s[1]],
+            },
+            "correlation_time_s": d.correlation_time_s,
+        }
+    return out
+
+
+__all__ = ["METHODS", "PlannerOptions", "ProgressEvent", "plan_problem", "routes_from_owner"]

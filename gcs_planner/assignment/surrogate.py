@@ -1,0 +1,214 @@
+"""A cheap, turn-aware estimate of a route's flight time, for ranking candidates (never for the plan).
+
+At 50 m/s and 0.1 rad/s the turn radius v/ω is 500 m, as large as the spacing of the sites, so
+straight-line distance misranks orders: the estimate has to trade speed against turning. It models
+each leg as a Dubins path (shortest curve with bounded curvature between two headed points) flown at
+one of a few candidate airspeeds, with the heading at every site and the airspeed of every leg chosen
+by dynamic programming over a grid (headings × speeds), plus the time lost changing speed under the
+acceleration limits. Leg tensors are cached per (UAV, from, to), so a route costs a few array minima
+per leg once its legs have been seen.
+
+The Dubins word lengths are written here because no maintained library evaluates them vectorised
+(the ``dubins`` package on PyPI is scalar and unmaintained since 2018); the formulas are those of
+Shkel & Lumelsky (2001).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs_planner.model import Problem, Vehicle
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _mod2pi(a: np.ndarray) -> np.ndarray:
+    m = np.mod(a, _TWO_PI)
+    # Round-off just below 2π would add a full spurious loop to a word (e.g. an exact quarter circle).
+    return np.where(m > _TWO_PI - 1e-9, 0.0, m)
+
+
+def dubins_length(
+    x0: np.ndarray, y0: np.ndarray, h0: np.ndarray, x1: np.ndarray, y1: np.ndarray, h1: np.ndarray, radius_m: np.ndarray
+) -> np.ndarray:
+    """Shortest bounded-curvature path length between headed points (arrays broadcast together).
+
+    Headings are from east, counter-clockwise (radians); ``radius_m`` is the minimum turn radius.
+    """
+    dx = np.asarray(x1, dtype=float) - x0
+    dy = np.asarray(y1, dtype=float) - y0
+    r = np.asarray(radius_m, dtype=float)
+    d = np.hypot(dx, dy) / r
+    phi = np.arctan2(dy, dx)
+    a = _mod2pi(np.asarray(h0, dtype=float) - phi)
+    b = _mod2pi(np.asarray(h1, dtype=float) - phi)
+    sa, sb, ca, cb = np.sin(a), np.sin(b), np.cos(a), np.cos(b)
+    cab = np.cos(a - b)
+    inf = np.inf
+    with np.errstate(invalid="ignore"):
+        # LSL
+        p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
+        tmp = np.arctan2(cb - ca, d + sa - sb)
+        lsl = np.where(p2 >= 0, _mod2pi(-a + tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(b - tmp), inf)
+        # With no straight part the tangent direction is round-off; the word is then one left arc.
+        lsl = np.where(np.abs(p2) < 1e-12, _mod2pi(b - a), lsl)
+        # RSR
+        p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
+        tmp = np.arctan2(ca - cb, d - sa + sb)
+        rsr = np.where(p2 >= 0, _mod2pi(a - tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(-b + tmp), inf)
+        rsr = np.where(np.abs(p2) < 1e-12, _mod2pi(a - b), rsr)
+        # LSR
+        p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
+        p = np.sqrt(np.maximum(p2, 0))
+        tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+        lsr = np.where(p2 >= 0, _mod2pi(-a + tmp) + p + _mod2pi(-b + tmp), inf)
+        # RSL
+        p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)
+        p = np.sqrt(np.maximum(p2, 0))
+        tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+        rsl = np.where(p2 >= 0, _mod2pi(a - tmp) + p + _mod2pi(b - tmp), inf)
+        # RLR
+        c = (6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8
+        p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1, 1)))
+        t = _mod2pi(a - np.arctan2(ca - cb, d - sa + sb) + p / 2)
+        rlr = np.where(np.abs(c) <= 1, t + p + _mod2pi(a - b - t + p), inf)
+        # LRL
+        c = (6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8
+        p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1, 1)))
+        t = _mod2pi(-a - np.arctan2(ca - cb, d + sa - sb) + p / 2)
+        lrl = np.where(np.abs(c) <= 1, t + p + _mod2pi(b - a - t + p), inf)
+    best = np.minimum.reduce([lsl, rsr, lsr, rsl, rlr, lrl])
+    return best * r
+
+
+@dataclass(frozen=True)
+class SurrogateOptions:
+    headings: int = 12  # heading grid at each site
+    speeds: int = 4  # candidate airspeeds between the vehicle's bounds
+
+
+class RouteEstimator:
+    """Turn-aware time estimates t̃(m, sequence) for every UAV of ``problem`` (cached)."""
+
+    def __init__(self, problem: Problem, options: SurrogateOptions | None = None, *, wind: bool = True):
+        self.problem = problem
+        self.options = options or SurrogateOptions()
+        self._mu = problem.disturbance.mu if wind else np.zeros(2)
+        self._xy = {s.id: np.array(s.xy_m, dtype=float) for s in problem.sites}
+        self._veh = {v.id: _VehicleGrid.build(v, self.options) for v in problem.vehicles}
+        self._legs: dict[tuple[str, str, str], np.ndarray] = {}
+        self._routes: dict[tuple[str, tuple[str, ...]], float] = {}
+        self.evaluations = 0
+
+    def _point(self, vid: str, key: str) -> np.ndarray:
+        return self._veh[vid].start_xy if key == "" else self._xy[key]
+
+    def _leg(self, vid: str, a: str, b: str) -> np.ndarray:
+        """Time tensor T[h_a, h_b, s] for flying a → b ("" = the start) at leg airspeed s."""
+        key = (vid, a, b)
+        got = self._legs.get(key)
+        if got is not None:
+            return got
+        g = self._veh[vid]
+        p, q = self._point(vid, a), self._point(vid, b)
+        ha = g.heads[:, None, None] if a != "" else np.full((1, 1, 1), g.start_heading)
+        hb = g.heads[None, :, None]
+        s = g.speeds[None, None, :]
+        length = dubins_length(p[0], p[1], ha, q[0], q[1], hb, s / g.turn_rate)
+        chord = q - p
+        norm = float(np.hypot(*chord))
+        along = float(self._mu @ chord) / norm if norm > 0 else 0.0
+        ground = np.maximum(s + along, 0.2 * s)  # mean wind along the chord; a head wind never stops it
+        t = length / ground
+        if a == "":
+            t = np.broadcast_to(t, (g.heads.size, g.heads.size, g.speeds.size)).copy()
+        self._legs[key] = t
+        return t
+
+    def estimate(self, vehicle_id: str, sequence: Sequence[str]) -> float:
+        seq = tuple(sequence)
+        key = (vehicle_id, seq)
+        got = self._routes.get(key)
+        if got is not None:
+            return got
+        self.evaluations += 1
+        val = self._dp(vehicle_id, seq) if seq else 0.0
+        self._routes[key] = val
+        return val
+
+    def _dp(self, vid: str, seq: tuple[str, ...]) -> float:
+        g = self._veh[vid]
+        # state after arriving at a point: cost[h, s] with h the heading there, s the last leg's airspeed
+        first = self._leg(vid, "", seq[0])[0]  # (H, S) from the fixed start heading
+        cost = first + g.start_penalty[None, :]
+        for a, b in zip(seq[:-1], seq[1:], strict=True):
+            leg = self._leg(vid, a, b)
+            through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)  # (H, S'): after speed change
+            cost = (through[:, None, :] + leg).min(axis=0)
+        back = self._leg(vid, seq[-1], "")  # (H, H, S) towards the start
+        through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)
+        total = through[:, :, None] + back.transpose(0, 2, 1)  # (H_a, S, H_end)
+        if self.problem.terminal == "state":
+            end = g.end_heading_index
+            return float((total[:, :, end] + g.end_penalty[None, :]).min())
+        return float(total.min())
+
+    def lower_bound(self, vehicle_id: str, sequence: Sequence[str]) -> float:
+        """A valid lower bound on any trajectory's time: discs of radius ε, top ground speed."""
+        g = self._veh[vehicle_id]
+        if not sequence:
+            return 0.0
+        pts = [g.start_xy, *(self._xy[s] for s in sequence), g.start_xy]
+        rad = [0.0, *([g.radius_m] * len(sequence)), 0.0]
+        length = sum(
+            max(0.0, float(np.hypot(*(pts[i + 1] - pts[i]))) - rad[i] - rad[i + 1]) for i in range(len(pts) - 1)
+        )
+        return length / (g.speeds[-1] + float(np.hypot(*self._mu)))
+
+
+@dataclass(frozen=True)
+class _VehicleGrid:
+    start_xy: np.ndarray
+    start_heading: float
+    heads: np.ndarray
+    speeds: np.ndarray
+    turn_rate: float
+    penalty: np.ndarray  # (S, S): time lost changing airspeed s → s'
+    start_penalty: np.ndarray  # (S,)
+    end_penalty: np.ndarray  # (S,)
+    end_heading_index: int
+    radius_m: float
+
+    @classmethod
+    def build(cls, v: Vehicle, opt: SurrogateOptions) -> _VehicleGrid:
+        vmin, vmax = v.speed_bounds_m_s
+        speeds = np.linspace(max(vmin, 0.3 * vmax), vmax, opt.speeds) if opt.speeds > 1 else np.array([vmax])
+        # The grid holds the start heading exactly, so a "state" terminal can demand it.
+        heads = _mod2pi(v.start_heading_rad + np.arange(opt.headings) * (_TWO_PI / opt.headings))
+        turn = min(abs(v.turn_rate_bounds_rad_s[0]), abs(v.turn_rate_bounds_rad_s[1]))
+        amin, amax = v.accel_bounds_m_s2
+
+        def lost(s_a: np.ndarray, s_b: np.ndarray) -> np.ndarray:
+            # Changing speed takes Δv/a; against flying that stretch at the faster speed it loses
+            # Δt·|Δv| / (2·max(s_a, s_b)).
+            dv = s_b - s_a
+            dt = np.where(dv > 0, dv / amax, -dv / abs(amin))
+            return dt * np.abs(dv) / (2 * np.maximum(s_a, s_b))
+
+        v0 = v.start_speed_m_s
+        return cls(
+            start_xy=np.array(v.start_xy_m, dtype=float),
+            start_heading=float(_mod2pi(np.array(v.start_heading_rad))),
+            heads=heads,
+            speeds=speeds,
+            turn_rate=turn,
+            penalty=lost(speeds[:, None], speeds[None, :]),
+            start_penalty=lost(np.array(v0), speeds),
+            end_penalty=lost(speeds, np.array(v0)),
+            end_heading_index=0,
+            radius_m=v.delivery_radius_m,
+        )
