@@ -8,7 +8,7 @@ radius is the margin-adjusted delivery radius ε − γ_i the planner met, follo
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -416,6 +416,9 @@ def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = 
     else:
         out.add(frame=FRAME_MISSION, command=CMD_NAV_RETURN_TO_LAUNCH)
 
+    if out.items and out.items[0].current == 0:
+        # MAVSDK (and QGC) expect exactly one item marked current; ArduPilot's home already is
+        out.items[0] = replace(out.items[0], current=1)
     if autopilot == "ardupilot" and kind == "plane" and options.pass_radius_m > ARDUPLANE_MAX_RADIUS_M:
         warnings.append(f"{vehicle_id}: pass radius {options.pass_radius_m:g} m exceeds ArduPlane's 255 m")
     return Mission(

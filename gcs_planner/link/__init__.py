@@ -1,0 +1,29 @@
+"""Putting missions on vehicles: upload, download and verify over pymavlink or MAVSDK; telemetry.
+
+Only :mod:`gcs_planner.link._pymavlink` imports pymavlink and only :mod:`gcs_planner.link._mavsdk`
+imports mavsdk.
+"""
+
+from gcs_planner.link._api import (
+    BACKENDS,
+    UploadResult,
+    UploadStatus,
+    download_mission,
+    upload_mission,
+    vehicle_autopilot,
+)
+from gcs_planner.link._connection import Connection, parse_connection, read_signing_key
+from gcs_planner.link._protocol import Timeouts
+
+__all__ = [
+    "BACKENDS",
+    "Connection",
+    "Timeouts",
+    "UploadResult",
+    "UploadStatus",
+    "download_mission",
+    "parse_connection",
+    "read_signing_key",
+    "upload_mission",
+    "vehicle_autopilot",
+]

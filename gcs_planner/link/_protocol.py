@@ -1,0 +1,295 @@
+"""The ground side of the MAVLink mission protocol (mavlink.io, services/mission), over any link.
+
+Written against a two-method link (``send(name, **fields)``, ``recv(types, timeout_s)``) so that the
+state machine is plain Python; :class:`~gcs_planner.link._pymavlink.MavLink` is the real one.
+Timeouts are the protocol's: 1500 ms waiting for a vehicle's answer to COUNT / REQUEST_LIST, 250 ms
+while items flow, and at most 5 re-sends of any message before the transfer is abandoned.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, Protocol
+
+from gcs_planner.mission import MissionItem
+
+MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_INVALID_SEQUENCE = 13
+MAV_MISSION_OPERATION_CANCELLED = 15
+MISSION_RESULT_NAMES = {
+    0: "ACCEPTED", 1: "ERROR", 2: "UNSUPPORTED_FRAME", 3: "UNSUPPORTED", 4: "NO_SPACE", 5: "INVALID",
+    6: "INVALID_PARAM1", 7: "INVALID_PARAM2", 8: "INVALID_PARAM3", 9: "INVALID_PARAM4",
+    10: "INVALID_PARAM5_X", 11: "INVALID_PARAM6_Y", 12: "INVALID_PARAM7", 13: "INVALID_SEQUENCE",
+    14: "DENIED", 15: "OPERATION_CANCELLED",
+}
+
+Progress = Callable[[int, int], None]
+
+
+class _Link(Protocol):
+    def send(self, name: str, **fields: Any) -> None: ...
+    def recv(self, types: set[str], timeout_s: float) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Timeouts:
+    answer_s: float = 1.5  # COUNT, REQUEST_LIST, and the last item (answered by an ACK)
+    item_s: float = 0.25  # while items flow
+    retries: int = 5
+    overall_s: float = 60.0  # a hard stop for one transfer, whatever the retries
+
+
+class TransferStatus(StrEnum):
+    DONE = "DONE"
+    REJECTED = "REJECTED"  # the vehicle answered with an error ACK and stopped
+    TIMEOUT = "TIMEOUT"  # the vehicle stopped answering within the retries
+
+
+@dataclass
+class TransferOutcome:
+    status: TransferStatus
+    reason: str = ""
+    items_sent: int = 0  # MISSION_ITEM_INT (upload) or MISSION_REQUEST_INT (download) messages sent
+    retries: int = 0  # re-sends after a timeout
+    nacks: int = 0  # error ACKs the vehicle sent but then carried on (ArduPilot does)
+    items: list[MissionItem] | None = None  # download only
+    ack_lost: bool = False  # every item went out but the final ACK never came
+
+    @property
+    def ok(self) -> bool:
+        return self.status == TransferStatus.DONE
+
+
+def item_fields(item: MissionItem, target_system: int, target_component: int) -> dict[str, Any]:
+    return {
+        "target_system": target_system, "target_component": target_component, "seq": item.seq,
+        "frame": item.frame, "command": item.command, "current": item.current,
+        "autocontinue": item.autocontinue, "param1": item.param1, "param2": item.param2,
+        "param3": item.param3, "param4": item.param4, "x": item.x, "y": item.y, "z": item.z,
+        "mission_type": item.mission_type,
+    }
+
+
+def item_from_message(msg: Any) -> MissionItem:
+    f = msg.fields
+    if msg.type == "MISSION_ITEM":  # float lat/lon: only from vehicles that ignore MISSION_REQUEST_INT
+        x, y = int(round(f["x"] * 1e7)), int(round(f["y"] * 1e7))
+    else:
+        x, y = int(f["x"]), int(f["y"])
+    return MissionItem(
+        seq=int(f["seq"]), frame=int(f["frame"]), command=int(f["command"]), param1=f["param1"],
+        param2=f["param2"], param3=f["param3"], param4=f["param4"], x=x, y=y, z=f["z"],
+        current=int(f["current"]), autocontinue=int(f["autocontinue"]), mission_type=int(f.get("mission_type", 0)),
+    )
+
+
+def _result_name(code: int) -> str:
+    return MISSION_RESULT_NAMES.get(int(code), f"result {code}")
+
+
+class _Peer:
+    """Filters a link's messages to one vehicle and the plain mission list (mission_type 0)."""
+
+    def __init__(self, link: _Link, system_id: int, component_id: int):
+        self.link, self.system_id, self.component_id = link, system_id, component_id
+
+    def recv(self, types: set[str], timeout_s: float) -> Any:
+        deadline = time.monotonic() + timeout_s
+        while (remaining := deadline - time.monotonic()) > 0:
+            msg = self.link.recv(types, remaining)
+            if msg is None:
+                return None
+            if msg.src_system != self.system_id:
+                continue
+            if int(msg.fields.get("mission_type", 0) or 0) != 0:
+                continue
+            tgt = msg.fields.get("target_system")
+            if tgt not in (None, 0) and tgt != 255:
+                continue  # addressed to another ground station
+            return msg
+        return None
+
+    def send(self, name: str, **fields: Any) -> None:
+        self.link.send(name, target_system=self.system_id, target_component=self.component_id, mission_type=0, **fields)
+
+
+def upload_items(
+    link: _Link,
+    system_id: int,
+    component_id: int,
+    items: list[MissionItem] | tuple[MissionItem, ...],
+    *,
+    timeouts: Timeouts = Timeouts(),
+    progress: Progress | None = None,
+) -> TransferOutcome:
+    """Send a mission: COUNT, then each item the vehicle requests, until its ACK."""
+    peer = _Peer(link, system_id, component_id)
+    n = len(items)
+    out = TransferOutcome(TransferStatus.TIMEOUT)
+    deadline = time.monotonic() + timeouts.overall_s
+    answer_types = {"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"}
+
+    last_sent: tuple[str, int] = ("COUNT", -1)  # what a timeout re-sends
+    tries = 0  # re-sends of last_sent
+    highest = -1  # highest seq the vehicle asked for
+    pending_nack: str | None = None
+    sent_last_item = False
+
+    def send_count() -> None:
+        peer.send("MISSION_COUNT", count=n, opaque_id=0)
+
+    def send_item(seq: int) -> None:
+        fields = item_fields(items[seq], system_id, component_id)
+        fields.pop("target_system"), fields.pop("target_component"), fields.pop("mission_type")
+        peer.send("MISSION_ITEM_INT", **fields)
+        out.items_sent += 1
+
+    send_count()
+    while True:
+        now = time.monotonic()
+        if now >= deadline:
+            out.reason = f"upload of {n} items did not finish within {timeouts.overall_s:g} s"
+            break
+        waiting_ack = last_sent[0] == "COUNT" or (last_sent[1] == n - 1)
+        wait_s = timeouts.answer_s if waiting_ack else timeouts.item_s
+        msg = peer.recv(answer_types, min(wait_s, deadline - now))
+        if msg is None:
+            if pending_nack is not None:
+                out.status, out.reason = TransferStatus.REJECTED, f"vehicle rejected the upload: {pending_nack}"
+                return out
+            if tries >= timeouts.retries:
+                what = "MISSION_COUNT" if last_sent[0] == "COUNT" else f"item {last_sent[1]}"
+                if sent_last_item and highest == n - 1:
+                    out.ack_lost = True
+                    out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({timeouts.retries} retries)"
+                else:
+                    out.reason = f"no answer to {what} after {timeouts.retries} retries"
+                break
+            tries += 1
+            out.retries += 1
+            if last_sent[0] == "COUNT":
+                send_count()
+            else:
+                send_item(last_sent[1])
+            continue
+        if msg.type == "MISSION_ACK":
+            code = int(msg["type"])
+            if code == MAV_MISSION_ACCEPTED:
+                if sent_last_item or n == 0:
+                    out.status = TransferStatus.DONE
+                    return out
+                continue  # a stale ACK of an earlier transfer, delayed on the way
+            if code == MAV_MISSION_INVALID_SEQUENCE and highest >= 0:
+                out.nacks += 1  # ArduPilot: an out-of-order item; it will ask again
+                continue
+            # Per the protocol an error ACK ends the transfer; ArduPilot may still carry on, so give it
+            # one timeout to ask for another item before calling it a rejection.
+            out.nacks += 1
+            pending_nack = _result_name(code)
+            continue
+        seq = int(msg["seq"])
+        if not 0 <= seq < n:
+            continue
+        pending_nack = None
+        if seq > highest:
+            highest = seq
+            tries = 0
+            if progress is not None:
+                progress(seq, n)
+        elif (last_sent[0], last_sent[1]) != ("ITEM", seq):
+            tries = 0  # the vehicle went back for a lost item: that is progress too
+        send_item(seq)
+        last_sent = ("ITEM", seq)
+        if seq == n - 1:
+            sent_last_item = True
+    # Tell the vehicle we gave up so it leaves the transfer (and keeps its old mission).
+    peer.send("MISSION_ACK", type=MAV_MISSION_OPERATION_CANCELLED, opaque_id=0)
+    out.status = TransferStatus.TIMEOUT
+    return out
+
+
+def download_items(
+    link: _Link,
+    system_id: int,
+    component_id: int,
+    *,
+    timeouts: Timeouts = Timeouts(),
+    progress: Progress | None = None,
+) -> TransferOutcome:
+    """Read a vehicle's mission: REQUEST_LIST, COUNT, then REQUEST_INT for each item, then ACK."""
+    peer = _Peer(link, system_id, component_id)
+    out = TransferOutcome(TransferStatus.TIMEOUT)
+    deadline = time.monotonic() + timeouts.overall_s
+
+    count: int | None = None
+    for attempt in range(timeouts.retries + 1):
+        if attempt:
+            out.retries += 1
+        peer.send("MISSION_REQUEST_LIST")
+        msg = peer.recv({"MISSION_COUNT"}, min(timeouts.answer_s, max(0.0, deadline - time.monotonic())))
+        if msg is not None:
+            count = int(msg["count"])
+            break
+    if count is None:
+        out.reason = f"no MISSION_COUNT after {timeouts.retries} retries of MISSION_REQUEST_LIST"
+        return out
+
+    items: list[MissionItem] = []
+    for seq in range(count):
+        got: MissionItem | None = None
+        for attempt in range(timeouts.retries + 1):
+            if time.monotonic() >= deadline:
+                out.reason = f"download of {count} items did not finish within {timeouts.overall_s:g} s"
+                return out
+            if attempt:
+                out.retries += 1
+            peer.send("MISSION_REQUEST_INT", seq=seq)
+            out.items_sent += 1
+            wait_until = time.monotonic() + timeouts.item_s
+            while (remaining := wait_until - time.monotonic()) > 0:
+                msg = peer.recv({"MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"}, remaining)
+                if msg is None:
+                    break
+                if msg.type == "MISSION_ACK":
+                    code = int(msg["type"])
+                    if code != MAV_MISSION_ACCEPTED:
+                        out.status, out.reason = TransferStatus.REJECTED, f"vehicle ended the download: {_result_name(code)}"
+                        return out
+                    continue
+                if int(msg["seq"]) == seq:
+                    got = item_from_message(msg)
+                    break
+            if got is not None:
+                break
+        if got is None:
+            out.reason = f"no answer for item {seq} of {count} after {timeouts.retries} retries"
+            return out
+        items.append(got)
+        if progress is not None:
+            progress(seq + 1, count)
+    peer.send("MISSION_ACK", type=MAV_MISSION_ACCEPTED, opaque_id=0)
+    out.status, out.items = TransferStatus.DONE, items
+    return out
+
+
+def clear_items(link: _Link, system_id: int, component_id: int, *, timeouts: Timeouts = Timeouts()) -> TransferOutcome:
+    """MISSION_CLEAR_ALL, re-sent until the vehicle ACKs."""
+    peer = _Peer(link, system_id, component_id)
+    out = TransferOutcome(TransferStatus.TIMEOUT)
+    for attempt in range(timeouts.retries + 1):
+        if attempt:
+            out.retries += 1
+        peer.send("MISSION_CLEAR_ALL")
+        msg = peer.recv({"MISSION_ACK"}, timeouts.answer_s)
+        if msg is not None:
+            code = int(msg["type"])
+            if code == MAV_MISSION_ACCEPTED:
+                out.status = TransferStatus.DONE
+            else:
+                out.status, out.reason = TransferStatus.REJECTED, f"vehicle refused to clear: {_result_name(code)}"
+            return out
+    out.reason = f"no answer to MISSION_CLEAR_ALL after {timeouts.retries} retries"
+    return out
