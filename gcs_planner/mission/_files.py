@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from typing import Any
 
 from gcs_planner.errors import InputError
@@ -125,6 +126,8 @@ def from_qgc_plan(doc: dict[str, Any] | str) -> Mission:
                     autocontinue=int(bool(q.get("autoContinue", True))),
                 )
             )
+        if items and not any(it.current for it in items):
+            items[0] = replace(items[0], current=1)  # QGC files carry no "current"; the first item is
         extra = doc.get("gcsPlanner", {})
         return Mission(
             vehicle_id=str(extra.get("vehicle_id", "")),
