@@ -173,10 +173,14 @@ def margin_curves(
 
 
 def tradeoff_figure(rows: Sequence[Mapping[str, Any]], *, title: str | None = None) -> Figure:
-    """Makespan and Monte Carlo all-sites success against δ (the risk–time trade-off)."""
-    ok = [r for r in rows if r.get("makespan_s") is not None]
+    """Makespan and Monte Carlo all-sites success against δ (the risk–time trade-off).
+
+    The deterministic (γ = 0) row, which has no δ, is drawn as horizontal reference lines.
+    """
+    ok = [r for r in rows if r.get("makespan_s") is not None and r.get("delta") is not None]
     if not ok:
-        raise InputError("no feasible plan in the trade-off to plot")
+        raise InputError("no feasible robust plan in the trade-off to plot")
+    det = [r for r in rows if r.get("delta") is None and r.get("makespan_s") is not None]
     deltas = np.array([r["delta"] for r in ok])
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.plot(deltas, [r["makespan_s"] for r in ok], marker="o", color="tab:blue", label="makespan")
@@ -192,9 +196,11 @@ def tradeoff_figure(rows: Sequence[Mapping[str, Any]], *, title: str | None = No
         color="tab:green",
         label="all-sites success",
     )
-    ax2.plot(deltas, [100 * (1 - r["delta"]) for r in ok], ls=":", color="tab:green", label="1 − δ per site")
+    ax2.plot(deltas, [100 * (1 - r["delta"]) for r in ok], ls=":", color="tab:green", label="1 − δ")
+    if det:
+        ax.axhline(det[0]["makespan_s"], color="tab:blue", ls="--", lw=1, label="makespan, γ = 0")
     ax2.set_ylabel("Monte Carlo success, all sites [%]", color="tab:green")
     lines = ax.get_lines() + ax2.get_lines()
-    ax.legend(lines, [str(line.get_label()) for line in lines], loc="lower right", fontsize=8)
+    ax.legend(lines, [str(line.get_label()) for line in lines], loc="center right", fontsize=8)
     ax.set_title(title or "Risk–time trade-off")
     return fig
