@@ -42,6 +42,10 @@ def trajectory(
     disturbance: Annotated[
         str | None, typer.Option("--disturbance", help="replace the wind with a preset, e.g. paper-table7/8")
     ] = None,
+    time_limit_s: Annotated[
+        float | None,
+        typer.Option("--time-limit", help="wall-time limit per IPOPT solve, s (status TIME_LIMIT)"),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
     with_trajectory: Annotated[
         bool,
@@ -55,8 +59,14 @@ def trajectory(
     with cli_errors():
         seq = _parse_sequence(sequence)
         problem = problem_from_scenario(load_scenario(scenario, disturbance=disturbance))
+        if time_limit_s is not None and time_limit_s <= 0:
+            raise InputError(f"--time-limit must be positive, got {time_limit_s}")
         options = TrajectoryOptions(
-            deterministic=deterministic, refine=refine, K=k, margin_method=margin_method
+            deterministic=deterministic,
+            refine=refine,
+            K=k,
+            margin_method=margin_method,
+            max_wall_time_s=time_limit_s,
         )
         result = plan_route(problem, vehicle, seq, options)
     if as_json:
