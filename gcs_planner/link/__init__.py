@@ -13,10 +13,15 @@ from gcs_planner.link._api import (
     vehicle_autopilot,
 )
 from gcs_planner.link._connection import Connection, parse_connection, read_signing_key
+from gcs_planner.link._monitor import CommandResult, VehicleEvent, VehicleMonitor, VehicleState
 from gcs_planner.link._protocol import Timeouts
 
 __all__ = [
     "BACKENDS",
+    "CommandResult",
+    "VehicleEvent",
+    "VehicleMonitor",
+    "VehicleState",
     "Connection",
     "Timeouts",
     "UploadResult",

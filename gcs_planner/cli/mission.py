@@ -1,0 +1,194 @@
+"""`gcs-plan export`, `gcs-plan upload`, `gcs-plan download`: from plan file to vehicle."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json
+from gcs_planner.errors import InputError
+from gcs_planner.link import BACKENDS, parse_connection, read_signing_key, upload_mission
+from gcs_planner.link import download_mission as _download
+from gcs_planner.link._connection import Connection
+from gcs_planner.mission import Mission, MissionOptions, build_mission, to_qgc_plan, to_wpl
+from gcs_planner.mission._items import CMD_NAV_WAYPOINT, FRAME_GLOBAL
+from gcs_planner.plan import Plan
+
+FORMATS = ("qgc", "wpl", "json")
+
+PlanArg = Annotated[Path, typer.Argument(help="plan file written by `gcs-plan plan --out`")]
+FormatOpt = Annotated[str, typer.Option("--format", help="qgc (QGroundControl .plan), wpl (QGC WPL 110) or json")]
+OutOpt = Annotated[Path | None, typer.Option("--out", help="write here instead of stdout")]
+SpacingOpt = Annotated[float, typer.Option("--spacing", help="metres of path between pass-through waypoints")]
+ReleaseOpt = Annotated[str, typer.Option("--release", help="payload release: gripper or servo")]
+EndOpt = Annotated[str, typer.Option("--end", help="after the return: loiter or rtl")]
+KindOpt = Annotated[str, typer.Option("--vehicle-kind", help="plane or copter (decides how param2 is honoured)")]
+
+
+def _options(spacing: float, release: str, end: str, kind: str) -> MissionOptions:
+    return MissionOptions(waypoint_spacing_m=spacing, release=release, end=end, vehicle_kind=kind)  # type: ignore[arg-type]
+
+
+def _render(mission: Mission, fmt: str) -> str:
+    if fmt == "qgc":
+        return json.dumps(to_qgc_plan(mission), indent=2, allow_nan=False) + "\n"
+    if fmt == "wpl":
+        return to_wpl(mission)
+    if fmt == "json":
+        return json.dumps(mission.to_dict(), indent=2, allow_nan=False) + "\n"
+    raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+
+
+def _emit(text: str, out: Path | None) -> None:
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot write {str(out)!r}: {exc.strerror}") from exc
+
+
+@app.command()
+def export(
+    plan: PlanArg,
+    vehicle: Annotated[str, typer.Option("--vehicle", help="UAV id")],
+    fmt: FormatOpt = "qgc",
+    out: OutOpt = None,
+    spacing: SpacingOpt = 200.0,
+    release: ReleaseOpt = "gripper",
+    end: EndOpt = "loiter",
+    vehicle_kind: KindOpt = "plane",
+) -> None:
+    """Write one UAV's mission as a file a ground station opens."""
+    with cli_errors():
+        if fmt not in FORMATS:
+            raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        mission = build_mission(Plan.load(plan), vehicle, _options(spacing, release, end, vehicle_kind))
+        _emit(_render(mission, fmt), out)
+    for w in mission.warnings:
+        err_console.print(f"[yellow]warning:[/] {w}", highlight=False)
+    if out is not None:
+        err_console.print(f"{len(mission.items)} items for {vehicle} written to {out}", highlight=False)
+
+
+def _targets(plan: Plan, to: list[str], vehicle: str | None, all_: bool) -> list[tuple[str, Connection]]:
+    """(vehicle id, connection) pairs from --to / --vehicle / --all."""
+    ids = [v.vehicle_id for v in plan.vehicles if v.route.ok]
+    if not to:
+        raise InputError("give --to CONNECTION (or --to ID=CONNECTION per UAV)")
+    named = [t for t in to if "=" in t.split(":", 1)[0]]
+    if named:
+        if len(named) != len(to):
+            raise InputError("either every --to names its UAV (ID=CONNECTION) or none does")
+        pairs = []
+        for t in to:
+            vid, _, conn = t.partition("=")
+            plan.vehicle(vid)  # names an unknown UAV clearly
+            pairs.append((vid, parse_connection(conn)))
+        if vehicle is not None:
+            pairs = [p for p in pairs if p[0] == vehicle]
+        return pairs
+    if len(to) != 1:
+        raise InputError("several --to need UAV ids: --to uav1=udpout:HOST:PORT --to uav2=…")
+    base = parse_connection(to[0])
+    if all_:
+        if vehicle is not None:
+            raise InputError("give --vehicle ID or --all, not both")
+        if base.kind == "serial":
+            raise InputError("--all with one --to needs a network connection (consecutive ports)")
+        # One address, consecutive ports in the plan's UAV order (how `gcs-plan emulate` listens).
+        return [(vid, Connection(base.kind, host=base.host, port=base.port + i)) for i, vid in enumerate(ids)]
+    if vehicle is None:
+        if len(ids) != 1:
+            raise InputError(f"the plan has {len(ids)} UAVs ({', '.join(ids)}): give --vehicle ID or --all")
+        vehicle = ids[0]
+    plan.vehicle(vehicle)
+    return [(vehicle, base)]
+
+
+@app.command()
+def upload(
+    plan: PlanArg,
+    to: Annotated[list[str], typer.Option("--to", help="udpout:HOST:PORT, udpin:…, tcp:…, serial:DEV:BAUD, or ID=CONNECTION per UAV")],
+    vehicle: Annotated[str | None, typer.Option("--vehicle", help="UAV id")] = None,
+    all_: Annotated[bool, typer.Option("--all", help="every UAV; with one --to, UAV i is on port + i")] = False,
+    backend: Annotated[str, typer.Option("--backend", help="pymavlink or mavsdk")] = "pymavlink",
+    signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file", help="MAVLink 2 signing key (32 bytes or 64 hex digits)")] = None,
+    timeout: Annotated[float, typer.Option("--timeout", help="seconds per transfer")] = 60.0,
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+    spacing: SpacingOpt = 200.0,
+    release: ReleaseOpt = "gripper",
+    end: EndOpt = "loiter",
+    vehicle_kind: KindOpt = "plane",
+) -> None:
+    """Upload each UAV's mission, read it back and compare (exit 0 verified, 1 not verified, 2 bad input)."""
+    results = []
+    with cli_errors():
+        if backend not in BACKENDS:
+            raise InputError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if not timeout > 0:
+            raise InputError(f"--timeout must be positive, got {timeout}")
+        key = read_signing_key(signing_key_file) if signing_key_file is not None else None
+        if key is not None and backend == "mavsdk":
+            raise InputError("MAVSDK cannot sign MAVLink 2 messages; use --backend pymavlink with --signing-key-file")
+        p = Plan.load(plan)
+        options = _options(spacing, release, end, vehicle_kind)
+        targets = _targets(p, to, vehicle, all_)
+        missions = [(vid, conn, build_mission(p, vid, options)) for vid, conn in targets]
+        for vid, conn, mission in missions:
+            for w in mission.warnings:
+                err_console.print(f"[yellow]warning:[/] {w}", highlight=False)
+            with Progress(
+                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                console=err_console, transient=as_json,
+            ) as bar:
+                task = bar.add_task(f"{vid} → {conn} upload", total=len(mission.items))
+
+                def progress(phase: str, done: int, total: int, _task=task, _vid=vid, _conn=conn, _bar=bar) -> None:
+                    _bar.update(_task, description=f"{_vid} → {_conn} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
+
+                result = upload_mission(conn, mission, backend=backend, signing_key=key, timeout_s=timeout, progress=progress)  # type: ignore[arg-type]
+            results.append({"vehicle_id": vid, **result.to_dict()})
+            if not as_json:
+                colour = "green" if result.verified else "red"
+                console.print(
+                    f"[bold {colour}]{result.status.value}[/] {vid} (system {result.system_id}) at {conn}: "
+                    f"{result.items} items, {result.retries} retries, {result.elapsed_s:.2f} s — {result.reason}",
+                    highlight=False,
+                )
+    if as_json:
+        print_json({"verified": all(r["verified"] for r in results), "uploads": results})
+    if not all(r["verified"] for r in results):
+        raise typer.Exit(EXIT_FAILED)
+
+
+@app.command()
+def download(
+    from_: Annotated[str, typer.Option("--from", help="udpout:HOST:PORT, udpin:…, tcp:…, serial:DEV:BAUD")],
+    system_id: Annotated[int, typer.Option("--system-id", help="the vehicle's MAVLink system id")],
+    fmt: FormatOpt = "json",
+    out: OutOpt = None,
+    backend: Annotated[str, typer.Option("--backend", help="pymavlink or mavsdk")] = "pymavlink",
+    signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file")] = None,
+    timeout: Annotated[float, typer.Option("--timeout", help="seconds for the transfer")] = 60.0,
+) -> None:
+    """Read back the mission a vehicle holds."""
+    with cli_errors():
+        if fmt not in FORMATS:
+            raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        if not 1 <= system_id <= 255:
+            raise InputError(f"--system-id must be 1..255, got {system_id}")
+        key = read_signing_key(signing_key_file) if signing_key_file is not None else None
+        items = _download(from_, system_id, backend=backend, signing_key=key, timeout_s=timeout)  # type: ignore[arg-type]
+        if not items:
+            err_console.print(f"system {system_id} holds no mission", highlight=False)
+        # seq 0 in absolute altitude is ArduPilot's home; nothing else in the list says the flavour
+        ardupilot = bool(items) and items[0].frame == FRAME_GLOBAL and items[0].command == CMD_NAV_WAYPOINT
+        home = (items[0].lat_deg, items[0].lon_deg, items[0].z) if ardupilot else (0.0, 0.0, 0.0)
+        mission = Mission("", system_id, "ardupilot" if ardupilot else "generic", "plane", tuple(items), home)
+        _emit(_render(mission, fmt), out)

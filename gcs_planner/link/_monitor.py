@@ -1,0 +1,259 @@
+"""A small vehicle monitor for the service and the demo: telemetry state, events, and commands.
+
+One reader thread owns the link's receive side; it keeps the latest state under a lock, puts events
+(items reached, status texts, heartbeat lost) on a queue, and hands COMMAND_ACKs to the waiting caller.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from dataclasses import dataclass, replace
+
+from gcs_planner.errors import LinkError, LinkTimeout
+from gcs_planner.link._connection import Connection, parse_connection
+from gcs_planner.link._pymavlink import Heartbeat, MavLink, Message
+from gcs_planner.mission._items import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
+
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_MISSION_START = 300
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+ARDUPLANE_AUTO = 10
+PX4_MAIN_AUTO, PX4_SUB_MISSION = 4, 4
+
+_TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "COMMAND_ACK"}
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    system_id: int
+    autopilot: int
+    connected: bool = False
+    armed: bool = False
+    base_mode: int = 0
+    custom_mode: int = 0
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    relative_alt_m: float = math.nan
+    ground_speed_m_s: float = math.nan
+    heading_from_north_deg: float = math.nan
+    mission_current: int = -1
+    last_reached: int = -1
+    heartbeat_age_s: float = math.inf
+
+
+@dataclass(frozen=True)
+class VehicleEvent:
+    kind: str  # "reached" | "current" | "statustext" | "heartbeat_lost" | "heartbeat_back"
+    time_s: float  # wall clock (time.time())
+    seq: int | None = None
+    text: str = ""
+    severity: int | None = None
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    command: int
+    result: int
+
+    @property
+    def accepted(self) -> bool:
+        return self.result == MAV_RESULT_ACCEPTED
+
+    @property
+    def name(self) -> str:
+        return MAV_RESULT_NAMES.get(self.result, str(self.result))
+
+
+class VehicleMonitor:
+    """Connect to one vehicle, follow its telemetry, and command it (arm, AUTO, mission start)."""
+
+    def __init__(
+        self,
+        connection: str | Connection,
+        system_id: int,
+        *,
+        signing_key: bytes | None = None,
+        heartbeat_timeout_s: float = 10.0,
+        lost_after_s: float = 3.0,
+    ):
+        self.connection = connection if isinstance(connection, Connection) else parse_connection(connection)
+        self.system_id = system_id
+        self.events: queue.Queue[VehicleEvent] = queue.Queue()
+        self._signing_key = signing_key
+        self._hb_timeout_s = heartbeat_timeout_s
+        self._lost_after_s = lost_after_s
+        self._lock = threading.Lock()
+        self._acks: dict[int, CommandResult] = {}
+        self._ack_cv = threading.Condition(self._lock)
+        self._stop = threading.Event()
+        self._link: MavLink | None = None
+        self._thread: threading.Thread | None = None
+        self._last_hb = 0.0
+        self._state = VehicleState(system_id, 0)
+
+    def start(self) -> VehicleMonitor:
+        link = MavLink(self.connection, signing_key=self._signing_key)
+        try:
+            hb = link.wait_heartbeat(system_id=self.system_id, timeout_s=self._hb_timeout_s)
+        except LinkError:
+            link.close()
+            raise
+        self._link = link
+        self._on_heartbeat_fields(hb)
+        self._thread = threading.Thread(target=self._run, name=f"monitor sys{self.system_id}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self._link is not None:
+            self._link.close()
+
+    def __enter__(self) -> VehicleMonitor:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    @property
+    def autopilot(self) -> int:
+        return self._state.autopilot
+
+    def state(self) -> VehicleState:
+        with self._lock:
+            age = time.monotonic() - self._last_hb if self._last_hb else math.inf
+            return replace(self._state, heartbeat_age_s=age, connected=age < self._lost_after_s)
+
+    # -- reader -------------------------------------------------------------------------------------
+    def _on_heartbeat_fields(self, hb: Heartbeat) -> None:
+        with self._lock:
+            self._last_hb = time.monotonic()
+            self._state = replace(
+                self._state,
+                autopilot=hb.autopilot,
+                base_mode=hb.base_mode,
+                custom_mode=hb.custom_mode,
+                armed=bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+            )
+
+    def _run(self) -> None:
+        assert self._link is not None
+        lost = False
+        while not self._stop.is_set():
+            try:
+                msg = self._link.recv(_TELEMETRY, 0.2)
+            except LinkError:
+                return
+            if msg is not None and msg.src_system == self.system_id:
+                self._handle(msg)
+            age = time.monotonic() - self._last_hb
+            if not lost and age > self._lost_after_s:
+                lost = True
+                self.events.put(VehicleEvent("heartbeat_lost", time.time(), text=f"no heartbeat for {age:.1f} s"))
+            elif lost and age < self._lost_after_s:
+                lost = False
+                self.events.put(VehicleEvent("heartbeat_back", time.time()))
+
+    def _handle(self, msg: Message) -> None:
+        t = msg.type
+        if t == "HEARTBEAT":
+            if msg["type"] == 6:  # another ground station's heartbeat relayed by the vehicle
+                return
+            self._on_heartbeat_fields(
+                Heartbeat(msg.src_system, msg.src_component, int(msg["autopilot"]), int(msg["type"]),
+                          int(msg["base_mode"]), int(msg["custom_mode"]), int(msg["system_status"]))
+            )
+        elif t == "GLOBAL_POSITION_INT":
+            vx, vy = msg["vx"] / 100.0, msg["vy"] / 100.0  # north, east cm/s
+            with self._lock:
+                self._state = replace(
+                    self._state,
+                    lat_deg=msg["lat"] / 1e7,
+                    lon_deg=msg["lon"] / 1e7,
+                    relative_alt_m=msg["relative_alt"] / 1000.0,
+                    ground_speed_m_s=math.hypot(vx, vy),
+                    heading_from_north_deg=msg["hdg"] / 100.0 if msg["hdg"] != 65535 else math.nan,
+                )
+        elif t == "MISSION_ITEM_REACHED":
+            with self._lock:
+                self._state = replace(self._state, last_reached=int(msg["seq"]))
+            self.events.put(VehicleEvent("reached", time.time(), seq=int(msg["seq"])))
+        elif t == "MISSION_CURRENT":
+            seq = int(msg["seq"])
+            with self._lock:
+                changed = seq != self._state.mission_current
+                self._state = replace(self._state, mission_current=seq)
+            if changed:
+                self.events.put(VehicleEvent("current", time.time(), seq=seq))
+        elif t == "STATUSTEXT":
+            text = msg["text"]
+            if isinstance(text, bytes):
+                text = text.decode("utf-8", "replace")
+            self.events.put(VehicleEvent("statustext", time.time(), text=str(text).rstrip("\x00"), severity=int(msg["severity"])))
+        elif t == "COMMAND_ACK":
+            tgt = msg.get("target_system", 0)
+            if tgt not in (0, 255):
+                return
+            with self._ack_cv:
+                self._acks[int(msg["command"])] = CommandResult(int(msg["command"]), int(msg["result"]))
+                self._ack_cv.notify_all()
+
+    # -- commands -----------------------------------------------------------------------------------
+    def command_long(
+        self, command: int, *params: float, timeout_s: float = 1.5, retries: int = 5
+    ) -> CommandResult:
+        """COMMAND_LONG, re-sent (confirmation + 1) until its COMMAND_ACK; LinkTimeout when none comes."""
+        if self._link is None:
+            raise LinkError("the monitor is not started")
+        p = [*params, *([0.0] * (7 - len(params)))]
+        for confirmation in range(retries + 1):
+            with self._ack_cv:
+                self._acks.pop(command, None)
+            self._link.send(
+                "COMMAND_LONG", target_system=self.system_id, target_component=1, command=command,
+                confirmation=confirmation, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                param5=p[4], param6=p[5], param7=p[6],
+            )
+            deadline = time.monotonic() + timeout_s
+            with self._ack_cv:
+                while command not in self._acks:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        break
+                    self._ack_cv.wait(remaining)
+                result = self._acks.pop(command, None)
+            if result is not None:
+                return result
+        raise LinkTimeout(f"system {self.system_id} did not acknowledge command {command} after {retries} retries")
+
+    def _require(self, result: CommandResult, what: str) -> CommandResult:
+        if not result.accepted:
+            raise LinkError(f"system {self.system_id} refused {what}: {result.name}")
+        return result
+
+    def arm(self) -> CommandResult:
+        return self._require(self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0), "to arm")
+
+    def disarm(self) -> CommandResult:
+        return self._require(self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 0.0), "to disarm")
+
+    def set_mode_auto(self) -> CommandResult:
+        if self.autopilot == MAV_AUTOPILOT_PX4:
+            # PX4 takes main and sub mode in param2/param3
+            params: tuple[float, ...] = (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_MISSION)
+        else:
+            params = (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_AUTO)
+        return self._require(self.command_long(MAV_CMD_DO_SET_MODE, *params), "mode AUTO")
+
+    def start_mission(self, first_seq: int | None = None) -> CommandResult:
+        first = (1 if self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA else 0) if first_seq is None else first_seq
+        return self._require(self.command_long(MAV_CMD_MISSION_START, float(first), 0.0), "MISSION_START")
