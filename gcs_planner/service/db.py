@@ -120,7 +120,9 @@ class DeliveryRow(SQLModel, table=True):
     y_m: float
     lat_deg: float
     lon_deg: float
-    miss_distance_m: float
+    position_miss_m: float  # from the reported position (what dead reckoning believes)
+    reported_miss_m: float | None = None  # what the vehicle says it missed by, if it says
+    miss_distance_m: float  # the reported miss where there is one, else the position's
     within_radius: bool
     created_at: datetime = Field(default_factory=utcnow)
 

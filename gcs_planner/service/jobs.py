@@ -133,16 +133,19 @@ class JobManager:
             s.add(row)
             s.commit()
 
+    def _finish(self, live: LiveJob, state: JobState, message: str, **fields: Any) -> None:
+        # The database first: a reader that sees the live state finished must find the final row.
+        self._write(live, state=state.value, message=message, finished_at=utcnow(), **fields)
+        live.state, live.message = state, message
+        live.bump()
+
     def _run(self, live: LiveJob) -> None:
         with logs.log_ids(job_id=live.id):
             try:
                 self._run_inner(live)
             except Exception as exc:  # a job thread must always leave its job in a final state
                 logs.log.exception("plan job crashed")
-                live.state = JobState.FAILED
-                live.message = "internal error"
-                self._write(live, error=f"internal error: {type(exc).__name__}: {exc}", finished_at=utcnow())
-                live.bump()
+                self._finish(live, JobState.FAILED, "internal error", error=f"internal error: {type(exc).__name__}: {exc}")
 
     def _run_inner(self, live: LiveJob) -> None:
         with Session(self._engine) as s:
@@ -153,10 +156,10 @@ class JobManager:
             options = dict(job.options)
             body = dict(scenario_row.body) if scenario_row else None
         if live.cancel.is_set():
-            live.state = JobState.INTERRUPTED if self._closed else JobState.CANCELLED
-            live.message = "stopped by service shutdown" if self._closed else "cancelled before it started"
-            self._write(live, finished_at=utcnow())
-            live.bump()
+            if self._closed:
+                self._finish(live, JobState.INTERRUPTED, "stopped by service shutdown")
+            else:
+                self._finish(live, JobState.CANCELLED, "cancelled before it started")
             return
         live.state = JobState.RUNNING
         live.message = "planning"
@@ -190,11 +193,8 @@ class JobManager:
             opts = planner_options(options, self._settings)
             plan = plan_problem(problem, opts, scenario=scenario, progress=on_progress, cancel=live.cancel)
         except GcsPlannerError as exc:
-            live.state = JobState.FAILED
-            live.message = "failed"
-            self._write(live, error=str(exc), finished_at=utcnow())
-            live.bump()
             logs.warning("plan job failed", error=str(exc))
+            self._finish(live, JobState.FAILED, "failed", error=str(exc))
             return
 
         with Session(self._engine) as s:
@@ -208,16 +208,15 @@ class JobManager:
             s.add(row)
             s.commit()
             plan_id = row.id
-        if live.cancel.is_set():
-            live.state = JobState.INTERRUPTED if self._closed else JobState.CANCELLED
-            live.message = "stopped by service shutdown" if self._closed else f"cancelled; best plan so far: {plan.status.value}"
-        else:
-            live.state = JobState.SUCCEEDED
-            live.message = f"{plan.status.value}: {plan.reason}" if plan.reason else plan.status.value
-            live.progress = 1.0
         if plan.ok:
             live.best_makespan_s = plan.makespan_s
-        self._write(live, plan_id=plan_id, finished_at=utcnow())
-        live.bump()
+        if live.cancel.is_set():
+            state = JobState.INTERRUPTED if self._closed else JobState.CANCELLED
+            message = "stopped by service shutdown" if self._closed else f"cancelled; best plan so far: {plan.status.value}"
+        else:
+            state = JobState.SUCCEEDED
+            message = f"{plan.status.value}: {plan.reason}" if plan.reason else plan.status.value
+            live.progress = 1.0
         with logs.log_ids(plan_id=plan_id):
-            logs.info("plan job finished", state=live.state.value, status=plan.status.value, makespan_s=plan.makespan_s)
+            logs.info("plan job finished", state=state.value, status=plan.status.value, makespan_s=plan.makespan_s)
+        self._finish(live, state, message, plan_id=plan_id)

@@ -9,9 +9,11 @@ from __future__ import annotations
 import contextvars
 import json
 import logging
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
+from typing import Any
 
 LOGGER_NAME = "gcs_planner.service"
 _ID_FIELDS = ("request_id", "job_id", "plan_id", "vehicle_id", "upload_id")
@@ -70,6 +72,18 @@ class TextFormatter(logging.Formatter):
         return " ".join(p for p in (f"{record.levelname:<7} {record.getMessage()}", ids, more) if p)
 
 
+class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is at the time (test runners swap it per test)."""
+
+    @property  # type: ignore[override]
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value: Any) -> None:
+        pass
+
+
 def configure_logging(level: str = "INFO", *, json_lines: bool = True) -> None:
     """Install one handler on the service's logger (idempotent, so several apps in one process are fine)."""
     log.setLevel(level.upper())
@@ -77,7 +91,7 @@ def configure_logging(level: str = "INFO", *, json_lines: bool = True) -> None:
     for h in list(log.handlers):
         if getattr(h, "_gcs", False):
             log.removeHandler(h)
-    handler = logging.StreamHandler()
+    handler = _StderrHandler()
     handler._gcs = True  # type: ignore[attr-defined]
     handler.addFilter(_IdFilter())
     handler.setFormatter(JsonFormatter() if json_lines else TextFormatter())

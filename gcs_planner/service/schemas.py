@@ -158,6 +158,8 @@ class DeliveryOut(BaseModel):
     y_m: float
     lat_deg: float
     lon_deg: float
+    position_miss_m: float
+    reported_miss_m: float | None
     miss_distance_m: float
     within_radius: bool
     created_at: datetime

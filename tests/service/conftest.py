@@ -70,7 +70,10 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
 
 @pytest.fixture
 def settings(database_url: str) -> Settings:
-    return Settings(database_url=database_url, api_keys=(API_KEY,), log_json=True, planner_budget_s=30.0)
+    # in-thread lower-level solves: a process pool per test would cost more than it saves on two cores
+    return Settings(
+        database_url=database_url, api_keys=(API_KEY,), log_json=True, planner_budget_s=30.0, executor="inline"
+    )
 
 
 @pytest.fixture
@@ -78,6 +81,33 @@ def service(settings: Settings) -> Iterator[LiveService]:
     svc = start_service(settings)
     yield svc
     svc.stop()
+
+
+PAPER_TWO_UAV_SEQUENCES = {"uav1": ["1", "8", "9", "10", "11", "6"], "uav2": ["7", "2", "3", "4", "5", "12"]}
+
+
+@pytest.fixture(scope="session")
+def two_uav_plan() -> dict:
+    """A real robust plan of paper-two-uav-12-sites (sequences fixed so that it takes a second)."""
+    from gcs_planner.assignment import PlannerOptions, plan_problem
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.scenario import load_scenario
+
+    sc = load_scenario("paper-two-uav-12-sites")
+    seqs = {k: tuple(v) for k, v in PAPER_TWO_UAV_SEQUENCES.items()}
+    plan = plan_problem(problem_from_scenario(sc), PlannerOptions(executor="inline", fixed_sequences=seqs), scenario=sc)
+    assert plan.ok, plan.reason
+    return plan.to_dict()
+
+
+def wait_job(c: httpx.Client, job_id: str, timeout_s: float = 120.0) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = c.get(f"/api/plan-jobs/{job_id}").json()
+        if job["state"] not in ("queued", "running"):
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"plan job {job_id} did not finish within {timeout_s} s")
 
 
 @pytest.fixture
