@@ -1,0 +1,52 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs_planner.assignment import RouteEstimator, dubins_length
+from gcs_planner.model import problem_from_scenario
+from gcs_planner.scenario import load_scenario
+
+coord = st.floats(-500, 500, allow_nan=False)
+angle = st.floats(0, 2 * math.pi, allow_nan=False)
+
+
+def test_known_dubins_lengths():
+    assert dubins_length(0, 0, 0, 100, 0, 0, 10) == pytest.approx(100.0)
+    assert dubins_length(0, 0, 0, 10, 10, math.pi / 2, 10) == pytest.approx(math.pi * 5)  # quarter circle
+    assert dubins_length(0, 0, 0, 0, 20, math.pi, 10) == pytest.approx(math.pi * 10)  # U-turn
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, angle, coord, coord, angle, st.floats(1, 300))
+def test_dubins_is_at_least_the_chord_and_symmetric_under_reversal(x0, y0, h0, x1, y1, h1, r):
+    d = float(dubins_length(x0, y0, h0, x1, y1, h1, r))
+    chord = math.hypot(x1 - x0, y1 - y0)
+    assert math.isfinite(d)
+    assert d >= chord - 1e-6
+    # a path flown backwards with both headings reversed is a path of the same length
+    back = float(dubins_length(x1, y1, h1 + math.pi, x0, y0, h0 + math.pi, r))
+    assert back == pytest.approx(d, rel=1e-6, abs=1e-6)
+    # never worse than: turn on the spot-circle, fly the chord, turn again (two full circles bound it)
+    assert d <= chord + 4 * math.pi * r + 1e-6
+
+
+def test_surrogate_ranks_the_papers_integrated_split_above_the_euclidean_one():
+    pb = problem_from_scenario(load_scenario("paper-two-uav-12-sites-deterministic"))
+    est = RouteEstimator(pb)
+    euclid = max(est.estimate("uav1", ["1", "2", "3", "4", "5", "6"]), est.estimate("uav2", ["7", "8", "9", "10", "11", "12"]))
+    integrated = max(est.estimate("uav1", ["1", "2", "9", "10", "11", "6"]), est.estimate("uav2", ["7", "8", "3", "4", "5", "12"]))
+    assert integrated < euclid
+    # and the lower bound is below the estimate
+    assert est.lower_bound("uav1", ["1", "2", "3"]) < est.estimate("uav1", ["1", "2", "3"])
+
+
+def test_leg_cache_makes_repeats_free():
+    pb = problem_from_scenario(load_scenario("paper-two-uav-12-sites"))
+    est = RouteEstimator(pb)
+    a = est.estimate("uav1", ("1", "2"))
+    n = est.evaluations
+    assert est.estimate("uav1", ("1", "2")) == a and est.evaluations == n
+    assert np.isfinite(a) and a > 0
