@@ -40,7 +40,7 @@ def hand_route(problem, node_t_s, arrival_node, offsets_m, vehicle_id="uav1") ->
     )
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def five_site_problem():
     return problem_from_scenario(load_scenario("paper-single-uav-5-sites"))
 
@@ -61,16 +61,16 @@ def plan_of(problem_name: str, *, deterministic: bool, disturbance: str | None =
     )
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def robust_plan() -> Plan:
     return plan_of("paper-single-uav-5-sites", deterministic=False)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def deterministic_plan() -> Plan:
     return plan_of("paper-single-uav-5-sites", deterministic=True)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def make_route():
     return hand_route
