@@ -151,6 +151,16 @@ def _parse_margin_options(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def _planner_options(budget: float | None) -> Any:
+    if budget is None:
+        return None
+    if not budget > 0:
+        raise InputError(f"--budget must be a positive number of seconds, got {budget:g}")
+    from gcs_planner.assignment import PlannerOptions
+
+    return PlannerOptions(budget_s=budget)
+
+
 @app.command()
 def tradeoff(
     scenario: Annotated[str, typer.Argument(help="scenario file (YAML/JSON) or template name")],
@@ -175,6 +185,9 @@ def tradeoff(
     samples: Annotated[int, typer.Option("--samples", help="Monte Carlo paths per δ")] = 20_000,
     noise: NoiseOpt = "gaussian",
     seed: SeedOpt = 0,
+    budget: Annotated[
+        float | None, typer.Option("--budget", help="multi-UAV: upper-level search budget per δ in s")
+    ] = None,
     plot: Annotated[
         Path | None,
         typer.Option("--plot", help="write the trade-off figure (PNG and SVG) into this directory"),
@@ -196,6 +209,7 @@ def tradeoff(
                 margin_method=margin_model,
                 margin_options=_parse_margin_options(margin_option),
                 sequences=_parse_sequences(sequence) or None,
+                planner_options=_planner_options(budget),
                 monte_carlo=mc,
                 progress=lambda f, msg: bar.update(task, completed=f, description=msg),
             )

@@ -126,3 +126,23 @@ def test_margin_and_tradeoff_figures_write_both_formats(tmp_path, robust_plan):
         "distance at arrival [m]"
         in (figures.save_figure(figures.distance_boxplots_figure(result), tmp_path, "box")[1]).read_text()
     )
+
+
+def test_multi_uav_tradeoff_uses_the_upper_level():
+    from gcs_planner.assignment import PlannerOptions
+    from gcs_planner.scenario import load_scenario
+    from gcs_planner.validation.tradeoff import risk_time_tradeoff
+
+    out = risk_time_tradeoff(
+        load_scenario("paper-two-uav-12-sites"),
+        [0.1],
+        planner_options=PlannerOptions(budget_s=10, executor="inline"),
+        monte_carlo=MonteCarloOptions(samples=3000),
+        include_deterministic=False,
+    )
+    (row,) = out["rows"]
+    assert row["status"] in ("OPTIMAL", "FEASIBLE")
+    assert set(row["routes"]) == {"uav1", "uav2"}
+    assert sorted(s for seq in row["sequences"].values() for s in seq) == sorted(str(i) for i in range(1, 13))
+    assert row["makespan_s"] == max(row["routes"].values())
+    assert row["overall_success_rate"] >= 0.99
