@@ -145,10 +145,11 @@ def open_vehicle(
                     f"{', '.join(str(s) for s in sorted(others))}"
                 )
             raise LinkTimeout(f"no autopilot heartbeat from system {system_id} at {conn} within {heartbeat_timeout_s:g} s (MAVSDK)")
-        # The autopilot type is learnt from a later heartbeat than discovery; give it a moment.
+        # MAVSDK reports GENERIC for a moment after discovery and the real type only after it has
+        # looked at the autopilot more closely; a generic vehicle costs this wait once per connection.
         kind = system.autopilot_type()
-        settle = time.monotonic() + 2.0
-        while kind == Autopilot.UNKNOWN and time.monotonic() < settle:
+        settle = time.monotonic() + 1.5
+        while kind in (Autopilot.UNKNOWN, Autopilot.GENERIC) and time.monotonic() < settle:
             time.sleep(0.05)
             kind = system.autopilot_type()
         code = _AUTOPILOT_CODE.get(kind, MAV_AUTOPILOT_GENERIC)

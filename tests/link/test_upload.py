@@ -1,0 +1,107 @@
+"""Upload, download and verify against the emulator: both back ends, both flavours, bad links."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+from link_helpers import as_tuples, held, mission_for, vehicle_config
+
+from gcs_planner.errors import InputError, LinkError, LinkTimeout, UploadError
+from gcs_planner.link import Timeouts, UploadStatus, download_mission, upload_mission
+from gcs_planner.mission import first_mismatch
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+@pytest.mark.parametrize("autopilot", ["generic", "ardupilot"])
+def test_upload_is_verified_and_the_vehicle_holds_the_mission(emulator_factory, connect, backend, autopilot):
+    emu = emulator_factory([vehicle_config(autopilot)], speedup=50.0)
+    mission = mission_for(autopilot, spacing_m=400.0)
+    steps: list[tuple[str, int, int]] = []
+    result = upload_mission(connect(emu), mission, backend=backend, progress=lambda *a: steps.append(a))
+    assert result.status == UploadStatus.VERIFIED, result.reason
+    assert result.verified and result.mismatch is None and result.items == len(mission.items)
+    stored = held(emu)
+    expected = as_tuples(mission)
+    if autopilot == "ardupilot":
+        stored, expected = stored[1:], expected[1:]  # seq 0 is the vehicle's own home
+    assert stored == expected
+    assert steps and steps[-1][0] == "verify"
+    back = download_mission(connect(emu), 1, backend=backend)
+    assert first_mismatch(mission.items, back, ardupilot_home=autopilot == "ardupilot") is None
+
+
+def test_a_new_upload_replaces_the_old_mission(emulator_factory, connect):
+    emu = emulator_factory([vehicle_config()], speedup=50.0)
+    a, b = mission_for(spacing_m=800.0), mission_for(spacing_m=300.0, speed_m_s=30.0)
+    assert upload_mission(connect(emu), a).verified
+    assert held(emu) == as_tuples(a)
+    assert upload_mission(connect(emu), b).verified
+    assert held(emu) == as_tuples(b)
+
+
+def test_wrong_system_id_is_named(emulator_factory, connect):
+    emu = emulator_factory([vehicle_config(system_id=7)], speedup=50.0)
+    with pytest.raises(LinkError, match="expected system 1, heard system 7"):
+        upload_mission(connect(emu), mission_for(), heartbeat_timeout_s=3.0)
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_no_vehicle_is_a_heartbeat_timeout(backend):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))  # a port that holds no vehicle; nobody will answer
+        port = s.getsockname()[1]
+        with pytest.raises(LinkTimeout, match="no .*heartbeat"):
+            upload_mission(f"udpout:127.0.0.1:{port}", mission_for(), backend=backend, heartbeat_timeout_s=1.5)
+
+
+@pytest.mark.parametrize(("mission_flavour", "vehicle_flavour"), [("ardupilot", "generic"), ("generic", "ardupilot"), ("px4", "ardupilot")])
+def test_wrong_autopilot_flavour_is_refused_before_sending(emulator_factory, connect, mission_flavour, vehicle_flavour):
+    emu = emulator_factory([vehicle_config(vehicle_flavour)], speedup=50.0)
+    with pytest.raises(UploadError, match="rebuild it with autopilot="):
+        upload_mission(connect(emu), mission_for(mission_flavour))
+    assert emu.vehicle("uav1").state["uploads_accepted"] == 0
+
+
+def test_mavsdk_refuses_a_signing_key():
+    with pytest.raises(InputError, match="MAVSDK cannot sign"):
+        upload_mission("udpout:127.0.0.1:9", mission_for(), backend="mavsdk", signing_key=bytes(32))
+
+
+@pytest.mark.parametrize("text", ["udp-out:127.0.0.1:5760", "udpout:127.0.0.1", "udpout:host:99999", "serial:/dev/ttyUSB0"])
+def test_bad_connection_strings_are_named(text):
+    with pytest.raises(InputError, match="connection"):
+        upload_mission(text, mission_for())
+
+
+def test_signed_link(emulator_factory, connect):
+    key = bytes(range(32))
+    emu = emulator_factory([vehicle_config()], speedup=50.0, signing_key=key)
+    mission = mission_for(spacing_m=800.0)
+    assert upload_mission(connect(emu), mission, signing_key=key).verified
+    assert held(emu) == as_tuples(mission)
+    # unsigned: the vehicle ignores us, so the transfer times out and the mission stays
+    quick = Timeouts(answer_s=0.3, item_s=0.1, retries=2, overall_s=5.0)
+    other = mission_for(spacing_m=300.0)
+    unsigned = upload_mission(connect(emu), other, timeouts=quick)
+    assert unsigned.status == UploadStatus.TIMEOUT and not unsigned.verified
+    assert held(emu) == as_tuples(mission)
+    # a wrong key: the vehicle's packets fail our signature check, so we never hear it
+    with pytest.raises(LinkTimeout):
+        upload_mission(connect(emu), other, signing_key=bytes(32), heartbeat_timeout_s=1.5)
+
+
+def test_link_cut_mid_transfer_fails_cleanly_and_keeps_the_old_mission(emulator_factory, connect):
+    emu = emulator_factory([vehicle_config()], speedup=50.0)
+    old, new = mission_for(spacing_m=800.0), mission_for(spacing_m=300.0)
+    assert upload_mission(connect(emu), old).verified
+
+    def cut(phase: str, done: int, total: int) -> None:
+        if phase == "upload" and done == 5:
+            emu.vehicle("uav1").cut_link()
+
+    result = upload_mission(connect(emu), new, timeouts=Timeouts(overall_s=20.0), progress=cut)
+    assert result.status == UploadStatus.TIMEOUT and "retries" in result.reason
+    emu.vehicle("uav1").restore_link()
+    assert emu.vehicle("uav1").wait_until(lambda v: not v.state["upload_in_progress"], 5.0)
+    assert held(emu) == as_tuples(old)
