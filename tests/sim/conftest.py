@@ -8,7 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-pytest_plugins = ["sim.pytest_plugin"]
+# sim.pytest_plugin is enabled suite-wide in tests/conftest.py
 
 ORIGIN = (34.25, 108.95, 400.0)
 
