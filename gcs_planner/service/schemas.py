@@ -102,7 +102,7 @@ class VehicleIn(BaseModel):
 
     name: Identifier
     connection: str = Field(
-        min_length=1, max_length=256, pattern=r"^(udpout|udpin|udp|tcp|tcpin):[^\s]+$",
+        min_length=1, max_length=256, pattern=r"^(udpout|udpin|udp|tcp|serial):\S+$",
         description="MAVLink connection, e.g. udpout:127.0.0.1:14550",
     )
     system_id: int = Field(ge=1, le=255)

@@ -18,6 +18,8 @@ from sqlmodel import SQLModel
 from gcs_planner.service import Settings, create_app
 from gcs_planner.service.db import make_engine
 
+# sim.pytest_plugin is enabled suite-wide in tests/conftest.py
+
 API_KEY = "test-key-0123456789abcdef"
 
 

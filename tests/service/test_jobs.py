@@ -10,8 +10,8 @@ import pytest
 from sqlmodel import Session
 
 from gcs_planner.plan import Plan
-from gcs_planner.service.db import JobState, PlanJobRow, ScenarioRow, make_engine
 from gcs_planner.scenario import load_scenario
+from gcs_planner.service.db import JobState, PlanJobRow, ScenarioRow, make_engine
 
 from .conftest import PAPER_TWO_UAV_SEQUENCES, start_service, wait_job
 
