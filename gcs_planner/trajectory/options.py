@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 # Chosen by the K study in docs/trajectory.md: the 5-site robust total time changes by < 0.2 % past it.
-DEFAULT_K = 16
+DEFAULT_K = 12
 
 
 @dataclass(frozen=True)
