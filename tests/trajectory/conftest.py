@@ -62,13 +62,13 @@ def with_vehicle(problem: Problem, **changes: object) -> Problem:
     return dataclasses.replace(problem, vehicles=(veh, *problem.vehicles[1:]), _site_index={})
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def five_sites() -> Problem:
     return template("paper-single-uav-5-sites")
 
 
 # --import-mode=importlib: tests reach the factories through fixtures, not imports
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def fx() -> SimpleNamespace:
     return SimpleNamespace(
         make_problem=make_problem, paper_wind=paper_wind, template=template, with_vehicle=with_vehicle
