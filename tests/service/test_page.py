@@ -1,0 +1,86 @@
+"""The operator page in Debian's headless Chromium: load, plan, see trajectories, upload, watch them fly."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs_planner.scenario import load_scenario
+from sim import setup_from_scenario
+
+from .conftest import API_KEY, start_service
+
+CHROMIUM = "/usr/bin/chromium"
+ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run"]
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(shutil.which(CHROMIUM) is None, reason="needs Debian's chromium at /usr/bin/chromium"),
+]
+
+
+def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
+    from playwright.sync_api import expect, sync_playwright
+
+    from gcs_planner.service import Settings
+
+    scenario = load_scenario("paper-two-uav-12-sites").model_dump(mode="json")
+    setup = setup_from_scenario(scenario)
+    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=6.0,
+                           navigation="dead-reckoning", seed=2)
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'page.db'}", api_keys=(API_KEY,), executor="inline")
+    svc = start_service(settings)
+    try:
+        with svc.client() as c:
+            for vid, (host, port) in emu.endpoints.items():
+                sysid = emu.vehicle(vid).config.system_id
+                assert c.post("/api/vehicles", json={"name": vid, "connection": f"udpout:{host}:{port}",
+                                                     "system_id": sysid}).status_code == 201
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
+            page.goto(f"{svc.base_url}/#key={API_KEY}")
+            expect(page.locator("#scenario-status")).to_contain_text("paper-two-uav-12-sites")
+            assert "key=" not in page.url  # the key is taken out of the address bar
+            expect(page.locator("circle.site")).to_have_count(12)
+            expect(page.locator("#vehicles tbody tr")).to_have_count(2)
+            expect(page.locator("#vehicles tbody .alive")).to_have_count(2, timeout=20_000)
+
+            page.fill("#opt-budget", "20")
+            page.click("#plan")
+            expect(page.locator("#job-status")).to_contain_text("succeeded", timeout=180_000)
+            expect(page.locator("polyline.trajectory")).to_have_count(2)
+            expect(page.locator("circle.margin-circle")).to_have_count(12)
+            expect(page.locator("#uavs tbody tr")).to_have_count(2)
+            expect(page.locator("#plan-summary")).to_contain_text("makespan")
+            # export links point at real missions
+            href = page.locator("#uavs tbody tr").first.locator("a", has_text="wpl").get_attribute("href")
+            assert href is not None
+            with svc.client() as c:
+                assert c.get(href).text.startswith("QGC WPL 110")
+
+            page.click("#upload")
+            expect(page.locator("#upload-status")).to_contain_text("verified", timeout=60_000)
+            expect(page.locator("#upload-status")).not_to_contain_text("NOT verified")
+            markers = page.locator("circle.vehicle-marker")
+            expect(markers).to_have_count(2, timeout=20_000)
+            first = [markers.nth(i).get_attribute("cx") for i in range(2)]
+            time.sleep(2.0)
+            moved = [markers.nth(i).get_attribute("cx") for i in range(2)]
+            assert all(a != b for a, b in zip(first, moved, strict=True)), (first, moved)
+            expect(page.locator("#deliveries tbody tr").first).to_be_visible(timeout=60_000)
+            time.sleep(3.0)
+            ARTIFACTS.mkdir(exist_ok=True)
+            page.screenshot(path=str(ARTIFACTS / "service-page.png"), full_page=True)
+            browser.close()
+        assert not errors, errors
+    finally:
+        svc.stop()
