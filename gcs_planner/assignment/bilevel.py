@@ -138,14 +138,16 @@ def _best(evaluated: list[Evaluated]) -> Evaluated | None:
 
 def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
     inst = ctx.inst
-    starts: list[Routes] = [euclidean_assignment(inst, rng, restarts=4), regret_insertion(inst, ctx.surrogate)]
+    # On large instances one surrogate descent costs seconds; the constructed starts are already good.
+    restarts = settings.restarts if not nb.granular else min(settings.restarts, 1)
+    starts: list[Routes] = [euclidean_assignment(inst, rng, restarts=restarts), regret_insertion(inst, ctx.surrogate)]
     bound = demand_bound(inst)
     if bound.owner:
         owner = routes_from_owner(inst, bound.owner)
         starts.append(
             tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
         )
-    starts.extend(random_assignment(inst, rng) for _ in range(settings.restarts))
+    starts.extend(random_assignment(inst, rng) for _ in range(restarts))
     optima: dict[Routes, tuple[float, float, float]] = {}
     for s in starts:
         if ctx.out_of_budget:

@@ -66,4 +66,24 @@ def euclidean_assignment(inst: Instance, rng: np.random.Generator, restarts: int
         if best is None or key_better(res.key, best_key):
             best, best_key = res.routes, res.key
     assert best is not None
-    return best
+    return tuple(r if inst.fixed[m] is not None else _orient(inst, m, r) for m, r in enumerate(best))
+
+
+def _orient(inst: Instance, m: int, seq: tuple[str, ...]) -> tuple[str, ...]:
+    """Fly the tour in the direction whose first leg turns least from the start heading.
+
+    Straight-line length cannot tell a tour from its reverse; the decoupled method still knows which
+    way the UAV points at the start, and the paper's baseline ([1..6] from a west-heading start) flies
+    that way.
+    """
+    if len(seq) < 2:
+        return seq
+    veh = inst.problem.vehicles[m]
+    start = np.array(veh.start_xy_m, dtype=float)
+
+    def turn(first: str) -> float:
+        d = np.array(inst.problem.site(first).xy_m, dtype=float) - start
+        ang = math.atan2(d[1], d[0]) - veh.start_heading_rad
+        return abs(math.atan2(math.sin(ang), math.cos(ang)))
+
+    return seq if turn(seq[0]) <= turn(seq[-1]) else seq[::-1]
