@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "mission"))
 from plans import make_plan  # noqa: E402
 
 from gcs_planner.cli import app  # noqa: E402
-from gcs_planner.link import VehicleMonitor, upload_mission  # noqa: E402
+from gcs_planner.link import VehicleMonitor, download_mission, upload_mission  # noqa: E402
 from gcs_planner.mission import MissionOptions, build_mission, first_mismatch, from_qgc_plan, from_wpl, to_wpl  # noqa: E402
 
 runner = CliRunner()
@@ -132,7 +132,12 @@ def test_mavproxy_loads_and_lists_our_wpl(emulator_factory, connect, tmp_path):
         shell=True, capture_output=True, text=True, timeout=60, cwd=tmp_path,
     )
     assert saved.exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
-    listed = from_wpl(saved.read_text())
-    # MAVProxy passes lat/lon through floats (±1 unit of 1e-7°); seq 0 is the vehicle's own home
-    assert first_mismatch(mission.items, listed.items, ardupilot_home=True) is None
-    assert len(held(emu)) == len(mission.items)
+    # what MAVProxy put on the vehicle equals our file to the wire's tolerance (seq 0 is the vehicle's home)
+    on_vehicle = download_mission(connect(emu), 1)
+    assert first_mismatch(mission.items, on_vehicle, ardupilot_home=True) is None
+    # what `wp list` fetched and `wp save` wrote: the same items, positions at the file's 1e-6°
+    listed = from_wpl(saved.read_text()).items
+    assert [(it.seq, it.command, it.frame, round(it.param2, 3)) for it in listed] == [
+        (it.seq, it.command, it.frame, round(it.param2, 3)) for it in mission.items
+    ]
+    assert all(abs(a.x - b.x) <= 5 and abs(a.y - b.y) <= 5 for a, b in zip(listed[1:], mission.items[1:], strict=True))
