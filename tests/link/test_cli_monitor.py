@@ -140,4 +140,5 @@ def test_mavproxy_loads_and_lists_our_wpl(emulator_factory, connect, tmp_path):
     assert [(it.seq, it.command, it.frame, round(it.param2, 3)) for it in listed] == [
         (it.seq, it.command, it.frame, round(it.param2, 3)) for it in mission.items
     ]
-    assert all(abs(a.x - b.x) <= 5 and abs(a.y - b.y) <= 5 for a, b in zip(listed[1:], mission.items[1:], strict=True))
+    worst = max(max(abs(a.x - b.x), abs(a.y - b.y)) for a, b in zip(listed[1:], mission.items[1:], strict=True))
+    assert worst <= 10, worst  # 1e-6° written, plus the float32 MAVProxy keeps
