@@ -18,6 +18,7 @@ from gcs_planner.cli import mission as _mission
 from gcs_planner.cli import validate as _validate
 from gcs_planner.cli import emulate as _emulate
 from gcs_planner.cli import serve as _serve
+from gcs_planner.cli import demo as _demo
 
 __all__ = ["app", "console", "err_console", "main"]
 
