@@ -205,3 +205,21 @@ def test_every_delivery_is_within_its_radius_of_the_nominal_arrival(offset, spac
     m = build_mission(plan, "uav1", MissionOptions(waypoint_spacing_m=spacing))
     assert check_mission(plan, m) == []
     assert [it.seq for it in m.items] == list(range(len(m.items)))
+
+
+def test_a_real_planned_route_gives_a_sound_mission():
+    from gcs_planner.plan import PlanStatus, VehiclePlan
+    from gcs_planner.scenario import load_scenario
+    from gcs_planner.trajectory import plan_route
+
+    sc = load_scenario("paper-single-uav-5-sites")
+    from gcs_planner.model import problem_from_scenario
+
+    pb = problem_from_scenario(sc)
+    route = plan_route(pb, "uav1", ("1", "2", "3", "4", "5"))
+    assert route.ok, route.reason
+    plan = Plan(PlanStatus.FEASIBLE, "", route.total_time_s, 5.0, 0.0, (VehiclePlan("uav1", 1, route),), sc.model_dump(mode="json"))
+    m = build_mission(plan, "uav1")
+    assert check_mission(plan, m) == []
+    assert [d.site for d in m.deliveries] == ["1", "2", "3", "4", "5"]
+    assert any(it.command == CMD_DO_CHANGE_SPEED for it in m.items)
