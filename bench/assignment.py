@@ -80,7 +80,7 @@ def main() -> None:
     ap.add_argument("--large", action="store_true", help="also plan relief-8-uav-48-sites")
     ap.add_argument("--dask", action="store_true", help="Dask LocalCluster speed-up, 1 vs 2 workers")
     args = ap.parse_args()
-    console = Console()
+    console = Console(width=220)
     # Warm the pool once so no row pays the workers' start-up (each row still builds its own NLPs
     # only if the structure is new to a worker).
     local_pool()
