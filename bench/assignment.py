@@ -36,12 +36,13 @@ PAPER = {
 }
 
 
-def _scenario(name: str, *, drop_demand: bool = False):
+def _scenario(name: str, *, add_demand_rule: bool = False):
     sc = load_scenario(name)
-    if drop_demand:
+    if add_demand_rule:
+        # §5.2.2's 80 % rule on the §5.2.1 case: what the search gives up to meet it
         d = sc.model_dump(mode="json")
-        d.pop("min_demand", None)
-        d["name"] = name + "-no-demand-rule"
+        d["min_demand"] = {"fraction": 0.8}
+        d["name"] = name + "-with-demand-rule"
         sc = parse_scenario(d)
     return sc
 
@@ -91,13 +92,13 @@ def main() -> None:
     ]
     table = Table("scenario", "method", "wall s (median)", "makespan s", "t_m s", "sequences", "paper")
     ratio_rows = []
-    for name, det, drop in cases:
-        sc = _scenario(name, drop_demand=drop)
+    for name, det, add_rule in cases:
+        sc = _scenario(name, add_demand_rule=add_rule)
         base = PlannerOptions(deterministic=det)
         wall_b, plans_b = _run(sc, base, args.repeats)
         table.add_row(sc.name, "bilevel", f"{wall_b:.1f}", *_fmt_plan(plans_b[0]), "")
         wall_e, plans_e = _run(sc, replace(base, method="euclidean"), args.repeats)
-        table.add_row("", "euclidean", f"{wall_e:.1f}", *_fmt_plan(plans_e[0]), PAPER.get(name, {}).get("euclidean", (0, ""))[1] if drop else "")
+        table.add_row("", "euclidean", f"{wall_e:.1f}", *_fmt_plan(plans_e[0]), PAPER.get(name, {}).get("euclidean", (0, ""))[1] if not add_rule else "")
         # the GA gets the bi-level search's median wall time as its budget
         ga = replace(base, method="ga", budget_s=max(wall_b, 1.0), ga=GASettings(population=30, generations=1000, stall_generations=1000))
         wall_g, plans_g = _run(sc, ga, args.repeats)

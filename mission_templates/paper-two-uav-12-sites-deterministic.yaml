@@ -1,13 +1,13 @@
 # paper-two-uav-12-sites-deterministic — the decoupled-vs-integrated comparison of §5.2.1 (Table 13).
 #
-# The sites, fleet and demand rule of paper-two-uav-12-sites, with tangential acceleration [-5, 5] m/s²
-# and no disturbance. The paper reports the Euclidean (decoupled) split [1..6] / [7..12] at 94.03 /
+# The sites and fleet of paper-two-uav-12-sites, with tangential acceleration [-5, 5] m/s², no
+# disturbance and no minimum-demand rule (§5.2.1 introduces none: under the 80 % rule of §5.2.2 the
+# paper's own §5.2.1 assignments would fulfil only 858.00, below 862.74). The paper reports the Euclidean (decoupled) split [1..6] / [7..12] at 94.03 /
 # 100.63 s and its integrated result [1,2,9,10,11,6] / [7,8,3,4,5,12] at 66.07 s each.
 name: paper-two-uav-12-sites-deterministic
 origin: {lat_deg: 34.25, lon_deg: 108.95, alt_m: 400.0}
 delivery_radius_m: 50.0
 violation_probability: 0.1
-min_demand: {fraction: 0.8}
 demand_types: [relief]
 sites:
   - {id: 1, x_m: -326.00, y_m: 121.00, type: relief, value: 98.71}

@@ -39,9 +39,9 @@ def test_bad_sequence_option_exits_2(tmp_path):
 
 
 def test_infeasible_exits_1_with_the_reason():
-    # The paper's integrated deterministic split fulfils 858.00 < V_min 862.74 of the template
+    # The paper's §5.2.1 integrated split fulfils 858.00 < V_min 862.74 of the §5.2.2 demand rule
     res = runner.invoke(
-        app, ["plan", "paper-two-uav-12-sites-deterministic", "--deterministic", "--executor", "inline", "--sequence", "uav1=1,2,9,10,11,6"]
+        app, ["plan", "paper-two-uav-12-sites", "--deterministic", "--executor", "inline", "--sequence", "uav1=1,2,9,10,11,6"]
     )
     assert res.exit_code == 1
     assert "858.00, below V_min = 862.74" in res.output
