@@ -53,6 +53,20 @@ def _px4_custom_mode(mode: str) -> int:
     return _PX4_MAIN_MANUAL << 16
 
 
+def decode_set_mode(autopilot: str, param2: float, param3: float) -> str | None:
+    """The mode a MAV_CMD_DO_SET_MODE asks for, read the way the emulated autopilot reads it.
+
+    Real PX4 takes the main mode in param2 and the sub mode in param3; ArduPilot takes its mode number
+    in param2. The packed heartbeat-style number is also accepted, as some ground stations send it.
+    """
+    custom = int(param2)
+    if autopilot != "ardupilot" and 0 < custom < 256:
+        if custom == _PX4_MAIN_AUTO:
+            return _PX4_SUB_BY_NUMBER.get(int(param3))
+        return "MANUAL" if custom == _PX4_MAIN_MANUAL else None
+    return decode_custom_mode(custom)
+
+
 def decode_custom_mode(custom_mode: int) -> str | None:
     """A mode name from either ArduPlane's numbers or PX4's packed main/sub mode."""
     if custom_mode >= (1 << 16):
@@ -590,6 +604,9 @@ class EmulatedVehicle:
             vert_accuracy=0.0,
         )
 
+    def _requested_mode(self, p: list[float]) -> str | None:
+        return decode_set_mode(self.config.autopilot, p[1], p[2])
+
     def _mission_total(self) -> int:
         return len(self.missions.items(d.MAV_MISSION_TYPE_MISSION))
 
@@ -746,7 +763,7 @@ class EmulatedVehicle:
                 self._ack(msg, cmd, ok)
             self._send_heartbeat()
         elif cmd == d.MAV_CMD_DO_SET_MODE:
-            mode = decode_custom_mode(int(p[1])) if int(p[0]) & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+            mode = self._requested_mode(p) if int(p[0]) & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
             if mode is None:
                 self._ack(msg, cmd, denied, f"Unknown mode {int(p[1])}")
             elif mode == "AUTO" and not self._mission_total():

@@ -204,3 +204,21 @@ def test_ardupilot_reports_home_at_seq_zero(emulator_factory, gcs_for):
     got = g.download()
     assert len(got) == 5 and got[0].frame == 0 and got[0].z == pytest.approx(400.0)
     _assert_equal(got[1:], items[1:])
+
+
+@pytest.mark.parametrize(
+    ("autopilot", "param2", "param3", "mode"),
+    [
+        ("px4", 4, 4, "AUTO"),  # PX4: main mode AUTO, sub mode MISSION
+        ("px4", 4, 5, "RTL"),
+        ("px4", (4 << 16) | (3 << 24), 0, "LOITER"),  # the packed heartbeat form is accepted too
+        ("generic", 4, 4, "AUTO"),
+        ("ardupilot", 10, 0, "AUTO"),
+        ("ardupilot", 11, 0, "RTL"),
+        ("px4", 4, 99, None),
+    ],
+)
+def test_set_mode_is_read_as_each_autopilot_reads_it(autopilot, param2, param3, mode) -> None:
+    from sim.vehicle import decode_set_mode
+
+    assert decode_set_mode(autopilot, float(param2), float(param3)) == mode
