@@ -67,4 +67,18 @@ def parse_float_list(text: str | None, what: str) -> list[float] | None:
         raise InputError(f"{what} must be comma-separated numbers, got {text!r}") from None
 
 
+def parse_key_values(items: list[str] | None, flag: str) -> dict[str, Any]:
+    """``KEY=VALUE`` options (values read as JSON where they parse, else kept as text)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError(f"{flag} takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
 Command = Callable[..., Any]

@@ -9,7 +9,15 @@ import typer
 from rich.progress import Progress
 from rich.table import Table
 
-from gcs_planner.cli._app import app, cli_errors, console, err_console, parse_float_list, print_json
+from gcs_planner.cli._app import (
+    app,
+    cli_errors,
+    console,
+    err_console,
+    parse_float_list,
+    parse_key_values,
+    print_json,
+)
 from gcs_planner.errors import InputError
 from gcs_planner.margins import MarginTable, method_info
 from gcs_planner.model import problem_from_scenario
@@ -30,6 +38,10 @@ def margins(
     ] = None,
     method: Annotated[str, typer.Option("--method", help="exact | chebyshev | grid-sdp | any registered method")] = "exact",
     n_grid: Annotated[int | None, typer.Option("--n-grid", help="grid-sdp: number of grid points N_dis")] = None,
+    margin_option: Annotated[
+        list[str] | None,
+        typer.Option("--margin-option", help="KEY=VALUE option of the method (repeat), e.g. step_s=3.5 for independent"),
+    ] = None,
     disturbance: Annotated[
         str | None, typer.Option("--disturbance", help="replace the wind with a preset, e.g. paper-table7/8")
     ] = None,
@@ -48,7 +60,7 @@ def margins(
         if any(t < 0 for t in times_s):
             raise InputError(f"--times must be non-negative seconds, got {times}")
         times_s = sorted(set(times_s))
-        options: dict[str, object] = {}
+        options: dict[str, object] = parse_key_values(margin_option, "--margin-option")
         if n_grid is not None:
             if "n_grid" not in info.options and not info.takes_any_option:
                 raise InputError(f"--n-grid applies to grid-sdp, not to method {method!r}")

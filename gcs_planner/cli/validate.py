@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -10,7 +9,15 @@ import typer
 from rich.progress import Progress
 from rich.table import Table
 
-from gcs_planner.cli._app import app, cli_errors, console, err_console, parse_float_list, print_json
+from gcs_planner.cli._app import (
+    app,
+    cli_errors,
+    console,
+    err_console,
+    parse_float_list,
+    parse_key_values,
+    print_json,
+)
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.plan import Plan
@@ -138,19 +145,6 @@ def _parse_sequences(items: list[str] | None) -> dict[str, list[str]]:
     return out
 
 
-def _parse_margin_options(items: list[str] | None) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise InputError(f"--margin-option takes KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def _planner_options(budget: float | None) -> Any:
     if budget is None:
         return None
@@ -207,7 +201,7 @@ def tradeoff(
                 sc,
                 ds,
                 margin_method=margin_model,
-                margin_options=_parse_margin_options(margin_option),
+                margin_options=parse_key_values(margin_option, "--margin-option"),
                 sequences=_parse_sequences(sequence) or None,
                 planner_options=_planner_options(budget),
                 monte_carlo=mc,

@@ -82,3 +82,17 @@ def test_unknown_scenario_exits_2():
     result = runner.invoke(app, ["margins", "no-such-template"])
     assert result.exit_code == 2
     assert "no template of that name" in result.stderr
+
+
+def test_method_options_reach_the_model() -> None:
+    loose = _json(["paper-single-uav-5-sites", "--method", "independent", "--times", "120", "--delta", "0.01"])
+    tight = _json(
+        ["paper-single-uav-5-sites", "--method", "independent", "--times", "120", "--delta", "0.01",
+         "--margin-option", "step_s=2.0"]
+    )
+    # a shorter assumed step bounds each independent increment more tightly: never a larger margin
+    assert tight[0]["margin_m"] <= loose[0]["margin_m"]
+    res = runner.invoke(app, ["margins", "paper-single-uav-5-sites", "--margin-option", "bogus=1"])
+    assert res.exit_code == 2 and "bogus" in res.output
+    res = runner.invoke(app, ["margins", "paper-single-uav-5-sites", "--margin-option", "novalue"])
+    assert res.exit_code == 2 and "KEY=VALUE" in res.output
