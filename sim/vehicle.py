@@ -57,14 +57,21 @@ def decode_set_mode(autopilot: str, param2: float, param3: float) -> str | None:
     """The mode a MAV_CMD_DO_SET_MODE asks for, read the way the emulated autopilot reads it.
 
     Real PX4 takes the main mode in param2 and the sub mode in param3; ArduPilot takes its mode number
-    in param2. The packed heartbeat-style number is also accepted, as some ground stations send it.
+    in param2; a generic autopilot accepts either. The packed heartbeat-style number is also accepted,
+    as some ground stations send it.
     """
-    custom = int(param2)
-    if autopilot != "ardupilot" and 0 < custom < 256:
-        if custom == _PX4_MAIN_AUTO:
-            return _PX4_SUB_BY_NUMBER.get(int(param3))
-        return "MANUAL" if custom == _PX4_MAIN_MANUAL else None
-    return decode_custom_mode(custom)
+    custom, sub = int(param2), int(param3)
+    if custom >= (1 << 16):
+        return decode_custom_mode(custom)
+    if autopilot == "ardupilot":
+        return _ARDUPLANE_BY_NUMBER.get(custom)
+    if custom == _PX4_MAIN_AUTO:
+        px4: str | None = _PX4_SUB_BY_NUMBER.get(sub)
+    else:
+        px4 = "MANUAL" if custom == _PX4_MAIN_MANUAL else None
+    if autopilot == "px4":
+        return px4
+    return _ARDUPLANE_BY_NUMBER.get(custom) or px4
 
 
 def decode_custom_mode(custom_mode: int) -> str | None:

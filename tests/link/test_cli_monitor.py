@@ -91,9 +91,11 @@ def test_upload_all_on_consecutive_ports(emulator_factory, tmp_path):
         assert held(emu, vid) == as_tuples(build_mission(plan, vid))
 
 
-def test_monitor_flies_the_mission(emulator_factory, connect):
-    emu = emulator_factory([vehicle_config()], speedup=200.0)
-    mission = build_mission(make_plan(), "uav1", MissionOptions(waypoint_spacing_m=800.0))
+@pytest.mark.parametrize("autopilot", ["generic", "px4", "ardupilot"])
+def test_monitor_flies_the_mission(emulator_factory, connect, autopilot):
+    # each flavour has its own mode numbering and first mission item; the monitor speaks each one
+    emu = emulator_factory([vehicle_config(autopilot)], speedup=200.0)
+    mission = build_mission(make_plan(autopilot=autopilot), "uav1", MissionOptions(waypoint_spacing_m=800.0))
     assert upload_mission(connect(emu), mission).verified
     with VehicleMonitor(connect(emu), 1) as mon:
         mon.arm()

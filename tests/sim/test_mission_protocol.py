@@ -213,6 +213,8 @@ def test_ardupilot_reports_home_at_seq_zero(emulator_factory, gcs_for):
         ("px4", 4, 5, "RTL"),
         ("px4", (4 << 16) | (3 << 24), 0, "LOITER"),  # the packed heartbeat form is accepted too
         ("generic", 4, 4, "AUTO"),
+        ("generic", 10, 0, "AUTO"),  # a generic autopilot also takes ArduPilot's numbers
+        ("px4", 10, 0, None),
         ("ardupilot", 10, 0, "AUTO"),
         ("ardupilot", 11, 0, "RTL"),
         ("px4", 4, 99, None),
