@@ -80,6 +80,11 @@ def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
             time.sleep(3.0)
             ARTIFACTS.mkdir(exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "service-page.png"), full_page=True)
+            # the API docs, too, render with nothing from the internet
+            docs = browser.new_page()
+            docs.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
+            docs.goto(f"{svc.base_url}/docs")
+            expect(docs.locator('.opblock-summary-path[data-path="/api/scenarios"]').first).to_be_visible(timeout=20_000)
             browser.close()
         assert not errors, errors
     finally:
