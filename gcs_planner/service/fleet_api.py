@@ -9,11 +9,12 @@ from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from sqlmodel import col, select
 
-from gcs_planner.errors import ConflictError, NotFoundError
+from gcs_planner.errors import ConflictError, InputError, NotFoundError
 from gcs_planner.service import logs
 from gcs_planner.service.api import _ERRORS, _sse, load_plan
 from gcs_planner.service.db import DeliveryRow, UploadRow, VehicleRow
 from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep
+from gcs_planner.service.fleet import resolve_signing_key
 from gcs_planner.service.schemas import DeliveryOut, ErrorOut, UploadIn, UploadOut, VehicleIn, VehicleOut
 
 router = APIRouter(prefix="/api")
@@ -42,6 +43,12 @@ def get_vehicle_row(session: SessionDep, vehicle_id: str) -> VehicleRow:
 @router.post("/vehicles", status_code=201, tags=["vehicles"], dependencies=[KeyDep], responses=_ERRORS)
 def register_vehicle(body: VehicleIn, session: SessionDep, fleet: FleetDep) -> VehicleOut:
     """Register a MAVLink endpoint; the service starts watching its heartbeat and telemetry."""
+    from gcs_planner.link import parse_connection
+
+    parse_connection(body.connection)
+    if body.backend == "mavsdk" and body.signing_key_ref is not None:
+        raise InputError("signing_key_ref: MAVSDK cannot sign MAVLink 2 messages; use backend pymavlink")
+    resolve_signing_key(body.signing_key_ref)  # a reference that leads nowhere is refused now, not at upload
     row = VehicleRow(**body.model_dump())
     session.add(row)
     session.commit()

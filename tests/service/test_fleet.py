@@ -139,6 +139,9 @@ def test_vehicle_requests_are_checked_and_keys_never_shown(client, service: Live
     ]:
         r = client.post("/api/vehicles", json=bad)
         assert r.status_code == 422 and r.json()["path"] == field, r.text
+    for bad_ref in (f"file:{tmp_path / 'missing.key'}", "env:GCS_TEST_NO_SUCH_VARIABLE"):
+        r = client.post("/api/vehicles", json={"name": "x", "connection": "udpout:h:1", "system_id": 1, "signing_key_ref": bad_ref})
+        assert r.status_code == 422 and bad_ref.split(":", 1)[1] in r.json()["detail"], r.text
     pid = client.post("/api/plans", json=two_uav_plan).json()["id"]
     r = client.post("/api/uploads", json={"plan_id": pid})
     assert r.status_code == 422 and "system id 1" in r.json()["detail"]
