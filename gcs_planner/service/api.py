@@ -17,8 +17,8 @@ from gcs_planner.errors import ConflictError, InputError, NotFoundError, Scenari
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import Scenario, load_scenario, parse_scenario, parse_scenario_text, template_names
 from gcs_planner.service import logs
-from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow
-from gcs_planner.service.deps import JobsDep, KeyDep, SessionDep
+from gcs_planner.service.db import Db, JobState, PlanJobRow, PlanRow, ScenarioRow
+from gcs_planner.service.deps import DbDep, JobsDep, KeyDep
 from gcs_planner.service.schemas import (
     CheckOut,
     ErrorOut,
@@ -100,11 +100,11 @@ def _scenario_out(row: ScenarioRow, *, body: bool) -> ScenarioOut:
     )
 
 
-def _store_scenario(session: SessionDep, sc: Scenario) -> ScenarioRow:
+def _store_scenario(db: DbDep, sc: Scenario) -> ScenarioRow:
     row = ScenarioRow(name=sc.name, body=sc.model_dump(mode="json"))
-    session.add(row)
-    session.commit()
-    session.refresh(row)
+    db.add(row)
+    db.commit()
+    db.refresh(row)
     return row
 
 
@@ -112,8 +112,8 @@ def _store_scenario(session: SessionDep, sc: Scenario) -> ScenarioRow:
 
 
 @router.get("/health", tags=["service"])
-def health(session: SessionDep) -> dict[str, str]:
-    session.exec(select(ScenarioRow.id).limit(1)).first()
+def health(db: DbDep) -> dict[str, str]:
+    db.exec(select(ScenarioRow.id).limit(1)).first()
     return {"status": "ok"}
 
 
@@ -134,10 +134,10 @@ def get_template(name: str) -> dict[str, Any]:
     "/scenarios", status_code=201, tags=["scenarios"], dependencies=[KeyDep], responses=_ERRORS,
     openapi_extra=_examples_extra(),
 )
-async def create_scenario(request: Request, session: SessionDep) -> ScenarioOut:
+async def create_scenario(request: Request, db: DbDep) -> ScenarioOut:
     """Store a scenario (JSON or YAML body). Every problem in it is reported at once, by field path."""
     sc = await _read_scenario(request)
-    row = _store_scenario(session, sc)
+    row = _store_scenario(db, sc)
     logs.info("scenario stored", scenario_id=row.id, name=row.name)
     return _scenario_out(row, body=True)
 
@@ -154,15 +154,15 @@ async def validate_scenario(request: Request) -> ValidationOut:
 
 @router.get("/scenarios", tags=["scenarios"])
 def list_scenarios(
-    session: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
+    db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
 ) -> list[ScenarioOut]:
-    rows = session.exec(select(ScenarioRow).order_by(col(ScenarioRow.created_at).desc()).limit(limit)).all()
+    rows = db.exec(select(ScenarioRow).order_by(col(ScenarioRow.created_at).desc()).limit(limit)).all()
     return [_scenario_out(r, body=False) for r in rows]
 
 
 @router.get("/scenarios/{scenario_id}", tags=["scenarios"], responses=_ERRORS)
-def get_scenario(scenario_id: str, session: SessionDep) -> ScenarioOut:
-    row = session.get(ScenarioRow, scenario_id)
+def get_scenario(scenario_id: str, db: DbDep) -> ScenarioOut:
+    row = db.get(ScenarioRow, scenario_id)
     if row is None:
         raise NotFoundError(f"no scenario {scenario_id!r}")
     return _scenario_out(row, body=True)
@@ -179,18 +179,18 @@ def _job_out(row: PlanJobRow, jobs: JobsDep) -> JobOut:
     return out
 
 
-def _get_job(session: SessionDep, job_id: str) -> PlanJobRow:
-    row = session.get(PlanJobRow, job_id)
+def _get_job(db: DbDep, job_id: str) -> PlanJobRow:
+    row = db.get(PlanJobRow, job_id)
     if row is None:
         raise NotFoundError(f"no plan job {job_id!r}")
     return row
 
 
 @router.post("/plan-jobs", status_code=202, tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def create_plan_job(body: PlanJobIn, session: SessionDep, jobs: JobsDep) -> JobOut:
+def create_plan_job(body: PlanJobIn, db: DbDep, jobs: JobsDep) -> JobOut:
     """Start planning in the background; answers at once with the job (poll it or stream its events)."""
     if body.scenario_id is not None:
-        srow = session.get(ScenarioRow, body.scenario_id)
+        srow = db.get(ScenarioRow, body.scenario_id)
         if srow is None:
             raise NotFoundError(f"no scenario {body.scenario_id!r}")
         sc = parse_scenario(srow.body, source=f"scenario {srow.id}")
@@ -202,12 +202,12 @@ def create_plan_job(body: PlanJobIn, session: SessionDep, jobs: JobsDep) -> JobO
         else:
             assert body.scenario is not None
             sc = parse_scenario(body.scenario, source="scenario")
-        srow = _store_scenario(session, sc)
+        srow = _store_scenario(db, sc)
     _check_sequences(sc, body.options.sequences)
     row = PlanJobRow(scenario_id=srow.id, options=body.options.model_dump(mode="json"))
-    session.add(row)
-    session.commit()
-    session.refresh(row)
+    db.add(row)
+    db.commit()
+    db.refresh(row)
     with logs.log_ids(job_id=row.id):
         logs.info("plan job queued", scenario_id=srow.id)
     jobs.submit(row.id)
@@ -227,37 +227,37 @@ def _check_sequences(sc: Scenario, sequences: dict[str, list[str]]) -> None:
 
 @router.get("/plan-jobs", tags=["plan jobs"])
 def list_plan_jobs(
-    session: SessionDep, jobs: JobsDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
+    db: DbDep, jobs: JobsDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
 ) -> list[JobOut]:
-    rows = session.exec(select(PlanJobRow).order_by(col(PlanJobRow.created_at).desc()).limit(limit)).all()
+    rows = db.exec(select(PlanJobRow).order_by(col(PlanJobRow.created_at).desc()).limit(limit)).all()
     return [_job_out(r, jobs) for r in rows]
 
 
 @router.get("/plan-jobs/{job_id}", tags=["plan jobs"], responses=_ERRORS)
-def get_plan_job(job_id: str, session: SessionDep, jobs: JobsDep) -> JobOut:
-    return _job_out(_get_job(session, job_id), jobs)
+def get_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
+    return _job_out(_get_job(db, job_id), jobs)
 
 
 @router.post("/plan-jobs/{job_id}/cancel", tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def cancel_plan_job(job_id: str, session: SessionDep, jobs: JobsDep) -> JobOut:
-    row = _get_job(session, job_id)
+def cancel_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
+    row = _get_job(db, job_id)
     if JobState(row.state).finished:
         raise ConflictError(f"plan job {job_id} is {row.state}; only queued or running jobs can be cancelled")
     jobs.cancel(job_id)
-    session.refresh(row)
+    db.refresh(row)
     return _job_out(row, jobs)
 
 
 @router.post("/plan-jobs/{job_id}/rerun", status_code=202, tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def rerun_plan_job(job_id: str, session: SessionDep, jobs: JobsDep) -> JobOut:
+def rerun_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
     """Start a finished (e.g. interrupted) job again, as a new job with the same scenario and options."""
-    old = _get_job(session, job_id)
+    old = _get_job(db, job_id)
     if not JobState(old.state).finished:
         raise ConflictError(f"plan job {job_id} is still {old.state}; cancel it first or wait for it")
     row = PlanJobRow(scenario_id=old.scenario_id, options=dict(old.options), rerun_of=old.id)
-    session.add(row)
-    session.commit()
-    session.refresh(row)
+    db.add(row)
+    db.commit()
+    db.refresh(row)
     with logs.log_ids(job_id=row.id):
         logs.info("plan job re-run", rerun_of=old.id)
     jobs.submit(row.id)
@@ -267,15 +267,14 @@ def rerun_plan_job(job_id: str, session: SessionDep, jobs: JobsDep) -> JobOut:
 @router.get(
     "/plan-jobs/{job_id}/events", tags=["plan jobs"], responses={**_ERRORS, 200: {"content": {"text/event-stream": {}}}}
 )
-async def plan_job_events(job_id: str, request: Request, session: SessionDep, jobs: JobsDep) -> StreamingResponse:
+async def plan_job_events(job_id: str, request: Request, db: DbDep, jobs: JobsDep) -> StreamingResponse:
     """Server-sent events: ``progress`` whenever the job's state changes, then one ``done``."""
-    row = _get_job(session, job_id)
+    row = _get_job(db, job_id)
     engine = request.app.state.engine
 
     def current() -> dict[str, Any]:
-        from sqlmodel import Session
 
-        with Session(engine) as s:
+        with Db(engine) as s:
             r = s.get(PlanJobRow, job_id)
             assert r is not None
             return _job_out(r, jobs).model_dump(mode="json")
@@ -307,8 +306,8 @@ def _sse(event: str, data: dict[str, Any]) -> str:
 # -- plans ------------------------------------------------------------------------------------
 
 
-def load_plan(session: SessionDep, plan_id: str) -> tuple[PlanRow, Plan]:
-    row = session.get(PlanRow, plan_id)
+def load_plan(db: DbDep, plan_id: str) -> tuple[PlanRow, Plan]:
+    row = db.get(PlanRow, plan_id)
     if row is None:
         raise NotFoundError(f"no plan {plan_id!r}")
     return row, Plan.from_dict(row.body)
@@ -332,42 +331,42 @@ def _plan_summary(row: PlanRow) -> PlanSummary:
 
 
 @router.post("/plans", status_code=201, tags=["plans"], dependencies=[KeyDep], responses=_ERRORS)
-def import_plan(body: dict[str, Any], session: SessionDep) -> PlanSummary:
+def import_plan(body: dict[str, Any], db: DbDep) -> PlanSummary:
     """Store a plan file made elsewhere (``gcs-plan plan --out``); it carries its scenario."""
     plan = Plan.from_dict(body)
     sc = plan.scenario_model()
-    srow = _store_scenario(session, sc)
+    srow = _store_scenario(db, sc)
     row = PlanRow(
         scenario_id=srow.id, status=plan.status.value, makespan_s=plan.makespan_s if plan.ok else None, body=plan.to_dict()
     )
-    session.add(row)
-    session.commit()
-    session.refresh(row)
+    db.add(row)
+    db.commit()
+    db.refresh(row)
     with logs.log_ids(plan_id=row.id):
         logs.info("plan imported", status=row.status)
     return _plan_summary(row)
 
 
 @router.get("/plans", tags=["plans"])
-def list_plans(session: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[PlanSummary]:
-    rows = session.exec(select(PlanRow).order_by(col(PlanRow.created_at).desc()).limit(limit)).all()
+def list_plans(db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[PlanSummary]:
+    rows = db.exec(select(PlanRow).order_by(col(PlanRow.created_at).desc()).limit(limit)).all()
     return [_plan_summary(r) for r in rows]
 
 
 @router.get("/plans/{plan_id}", tags=["plans"], responses=_ERRORS)
-def get_plan(plan_id: str, session: SessionDep, trajectory: bool = True) -> JSONResponse:
+def get_plan(plan_id: str, db: DbDep, trajectory: bool = True) -> JSONResponse:
     """The plan file (``Plan.to_dict()``), with its id; ``trajectory=false`` leaves the sampled paths out."""
-    row, plan = load_plan(session, plan_id)
+    row, plan = load_plan(db, plan_id)
     body = row.body if trajectory else plan.to_dict(include_trajectory=False)
     return JSONResponse({"id": row.id, "job_id": row.job_id, **body})
 
 
 @router.get("/plans/{plan_id}/check", tags=["plans"], responses=_ERRORS)
-def check_plan(plan_id: str, session: SessionDep) -> CheckOut:
+def check_plan(plan_id: str, db: DbDep) -> CheckOut:
     """Independent dense check of every UAV's trajectory against its limits and delivery radii."""
     from gcs_planner.trajectory import check_route
 
-    _, plan = load_plan(session, plan_id)
+    _, plan = load_plan(db, plan_id)
     problem = plan.problem()
     found = {v.vehicle_id: list(check_route(problem, v.vehicle_id, v.route)) for v in plan.vehicles}
     return CheckOut(ok=all(not p for p in found.values()), vehicles=found)
@@ -376,14 +375,14 @@ def check_plan(plan_id: str, session: SessionDep) -> CheckOut:
 @router.get("/plans/{plan_id}/montecarlo", tags=["plans"], responses=_ERRORS)
 def plan_montecarlo(
     plan_id: str,
-    session: SessionDep,
+    db: DbDep,
     samples: Annotated[int, Query(ge=100, le=200_000)] = 10_000,
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> dict[str, Any]:
     """Monte Carlo of the plan under its scenario's wind: per-site and overall success rates."""
     from gcs_planner.validation import MonteCarloOptions, monte_carlo
 
-    _, plan = load_plan(session, plan_id)
+    _, plan = load_plan(db, plan_id)
     report: dict[str, Any] = monte_carlo(plan, MonteCarloOptions(samples=samples, seed=seed))
     return report
 
@@ -414,9 +413,9 @@ def _render_figure(plan: Plan, name: str, samples: int, seed: int) -> bytes:
 
 
 @router.get("/plans/{plan_id}/figures", tags=["plans"], responses=_ERRORS)
-def plan_figure_names(plan_id: str, session: SessionDep) -> list[str]:
+def plan_figure_names(plan_id: str, db: DbDep) -> list[str]:
     """Names of the figures ``GET /api/plans/{id}/figures/{name}`` renders."""
-    load_plan(session, plan_id)
+    load_plan(db, plan_id)
     return list(FIGURES)
 
 
@@ -427,7 +426,7 @@ def plan_figure_names(plan_id: str, session: SessionDep) -> list[str]:
 def plan_figure(
     plan_id: str,
     name: str,
-    session: SessionDep,
+    db: DbDep,
     samples: Annotated[int, Query(ge=100, le=100_000)] = 5_000,
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> Response:
@@ -435,7 +434,7 @@ def plan_figure(
     stem = name.removesuffix(".png")
     if stem not in FIGURES:
         raise NotFoundError(f"no figure {name!r}; figures: {', '.join(FIGURES)}")
-    _, plan = load_plan(session, plan_id)
+    _, plan = load_plan(db, plan_id)
     if not any(v.route.ok for v in plan.vehicles):
         raise ConflictError(f"plan {plan_id} ({plan.status.value}) has no flyable route to draw")
     return Response(_render_figure(plan, stem, samples, seed), media_type="image/png")
@@ -448,11 +447,11 @@ MissionFormat = Literal["json", "qgc", "wpl"]
     "/plans/{plan_id}/missions/{uav_id}", tags=["missions"], response_class=Response,
     responses={**_ERRORS, 200: {"content": {"application/json": {}, "text/plain": {}}}},
 )
-def plan_mission(plan_id: str, uav_id: str, session: SessionDep, format: MissionFormat = "json") -> Response:
+def plan_mission(plan_id: str, uav_id: str, db: DbDep, format: MissionFormat = "json") -> Response:
     """One UAV's MAVLink mission: ``json`` (items and metadata), ``qgc`` (.plan) or ``wpl`` (QGC WPL 110)."""
     from gcs_planner.mission import build_mission, to_qgc_plan, to_wpl
 
-    _, plan = load_plan(session, plan_id)
+    _, plan = load_plan(db, plan_id)
     mission = build_mission(plan, plan.vehicle(uav_id).vehicle_id)
     fname = f"{plan.scenario.get('name', 'plan')}-{uav_id}"
     if format == "wpl":

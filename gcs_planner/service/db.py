@@ -8,14 +8,14 @@ stages define (scenario, plan, upload results) are stored whole as JSON, so a st
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterator
 from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import JSON, Column, event, update
 from sqlalchemy.engine import Engine
-from sqlmodel import Field, Session, SQLModel, create_engine
+from sqlmodel import Field, SQLModel, create_engine
+from sqlmodel import Session as Db
 
 
 def new_id() -> str:
@@ -150,16 +150,12 @@ def init_db(engine: Engine) -> int:
     Returns how many jobs were marked.
     """
     SQLModel.metadata.create_all(engine)
-    with Session(engine) as session:
-        res = session.execute(
+    with Db(engine) as db:
+        res = db.execute(
             update(PlanJobRow)
             .where(PlanJobRow.state.in_([JobState.QUEUED.value, JobState.RUNNING.value]))  # type: ignore[attr-defined]
             .values(state=JobState.INTERRUPTED.value, finished_at=utcnow(), message="the service stopped while this job ran")
         )
-        session.commit()
+        db.commit()
         return int(res.rowcount or 0)  # type: ignore[attr-defined]
 
-
-def sessions(engine: Engine) -> Iterator[Session]:
-    with Session(engine) as session:
-        yield session

@@ -1,4 +1,4 @@
-"""Typed dependencies shared by the routers: the database session, the API key, the managers."""
+"""Typed dependencies shared by the routers: the database db, the API key, the managers."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from typing import Annotated
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
-from sqlmodel import Session
 
+from gcs_planner.service.db import Db
 from gcs_planner.service.errors import Unauthorized
 from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.jobs import JobManager
@@ -20,9 +20,9 @@ _api_key = APIKeyHeader(
 )
 
 
-def _session(request: Request) -> Iterator[Session]:
-    with Session(request.app.state.engine) as session:
-        yield session
+def _db(request: Request) -> Iterator[Db]:
+    with Db(request.app.state.engine) as db:
+        yield db
 
 
 def _settings(request: Request) -> Settings:
@@ -45,7 +45,7 @@ def require_key(request: Request, key: Annotated[str | None, Security(_api_key)]
         raise Unauthorized(f"missing or unknown {API_KEY_HEADER} header")
 
 
-SessionDep = Annotated[Session, Depends(_session)]
+DbDep = Annotated[Db, Depends(_db)]
 SettingsDep = Annotated[Settings, Depends(_settings)]
 JobsDep = Annotated[JobManager, Depends(_jobs)]
 FleetDep = Annotated[Fleet, Depends(_fleet)]

@@ -13,7 +13,7 @@ from gcs_planner.errors import ConflictError, InputError, NotFoundError
 from gcs_planner.service import logs
 from gcs_planner.service.api import _ERRORS, _sse, load_plan
 from gcs_planner.service.db import DeliveryRow, UploadRow, VehicleRow
-from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep
+from gcs_planner.service.deps import DbDep, FleetDep, KeyDep
 from gcs_planner.service.fleet import resolve_signing_key
 from gcs_planner.service.schemas import DeliveryOut, ErrorOut, UploadIn, UploadOut, VehicleIn, VehicleOut
 
@@ -33,15 +33,15 @@ def _vehicle_out(row: VehicleRow, fleet: FleetDep) -> VehicleOut:
     )
 
 
-def get_vehicle_row(session: SessionDep, vehicle_id: str) -> VehicleRow:
-    row = session.get(VehicleRow, vehicle_id)
+def get_vehicle_row(db: DbDep, vehicle_id: str) -> VehicleRow:
+    row = db.get(VehicleRow, vehicle_id)
     if row is None:
         raise NotFoundError(f"no vehicle {vehicle_id!r}")
     return row
 
 
 @router.post("/vehicles", status_code=201, tags=["vehicles"], dependencies=[KeyDep], responses=_ERRORS)
-def register_vehicle(body: VehicleIn, session: SessionDep, fleet: FleetDep) -> VehicleOut:
+def register_vehicle(body: VehicleIn, db: DbDep, fleet: FleetDep) -> VehicleOut:
     """Register a MAVLink endpoint; the service starts watching its heartbeat and telemetry."""
     from gcs_planner.link import parse_connection
 
@@ -50,9 +50,9 @@ def register_vehicle(body: VehicleIn, session: SessionDep, fleet: FleetDep) -> V
         raise InputError("signing_key_ref: MAVSDK cannot sign MAVLink 2 messages; use backend pymavlink")
     resolve_signing_key(body.signing_key_ref)  # a reference that leads nowhere is refused now, not at upload
     row = VehicleRow(**body.model_dump())
-    session.add(row)
-    session.commit()
-    session.refresh(row)
+    db.add(row)
+    db.commit()
+    db.refresh(row)
     fleet.watch(row)
     with logs.log_ids(vehicle_id=row.id):
         logs.info("vehicle registered", system_id=row.system_id, backend=row.backend, signed=row.signing_key_ref is not None)
@@ -60,22 +60,22 @@ def register_vehicle(body: VehicleIn, session: SessionDep, fleet: FleetDep) -> V
 
 
 @router.get("/vehicles", tags=["vehicles"])
-def list_vehicles(session: SessionDep, fleet: FleetDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[VehicleOut]:
-    rows = session.exec(select(VehicleRow).order_by(col(VehicleRow.created_at)).limit(limit)).all()
+def list_vehicles(db: DbDep, fleet: FleetDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[VehicleOut]:
+    rows = db.exec(select(VehicleRow).order_by(col(VehicleRow.created_at)).limit(limit)).all()
     return [_vehicle_out(r, fleet) for r in rows]
 
 
 @router.get("/vehicles/{vehicle_id}", tags=["vehicles"], responses=_ERRORS)
-def get_vehicle(vehicle_id: str, session: SessionDep, fleet: FleetDep) -> VehicleOut:
-    return _vehicle_out(get_vehicle_row(session, vehicle_id), fleet)
+def get_vehicle(vehicle_id: str, db: DbDep, fleet: FleetDep) -> VehicleOut:
+    return _vehicle_out(get_vehicle_row(db, vehicle_id), fleet)
 
 
 @router.delete("/vehicles/{vehicle_id}", status_code=204, tags=["vehicles"], dependencies=[KeyDep], responses=_ERRORS)
-def delete_vehicle(vehicle_id: str, session: SessionDep, fleet: FleetDep) -> Response:
-    row = get_vehicle_row(session, vehicle_id)
+def delete_vehicle(vehicle_id: str, db: DbDep, fleet: FleetDep) -> Response:
+    row = get_vehicle_row(db, vehicle_id)
     fleet.forget(row.id)
-    session.delete(row)
-    session.commit()
+    db.delete(row)
+    db.commit()
     with logs.log_ids(vehicle_id=vehicle_id):
         logs.info("vehicle removed")
     return Response(status_code=204)
@@ -86,14 +86,14 @@ def delete_vehicle(vehicle_id: str, session: SessionDep, fleet: FleetDep) -> Res
     responses={**_ERRORS, 200: {"content": {"text/event-stream": {}}}},
 )
 async def vehicle_telemetry(
-    vehicle_id: str, request: Request, session: SessionDep, fleet: FleetDep,
+    vehicle_id: str, request: Request, db: DbDep, fleet: FleetDep,
     rate_hz: Annotated[float, Query(gt=0, le=20)] = 4.0,
 ) -> StreamingResponse:
     """Server-sent events: ``state`` (heartbeat, mode, position, local x/y once a plan is on it)
     at ``rate_hz``, and ``delivery`` whenever a delivery is measured."""
-    row = get_vehicle_row(session, vehicle_id)
+    row = get_vehicle_row(db, vehicle_id)
     sent: dict[str, str] = {}
-    stored = session.exec(select(DeliveryRow).where(DeliveryRow.vehicle_id == row.id)).all()
+    stored = db.exec(select(DeliveryRow).where(DeliveryRow.vehicle_id == row.id)).all()
     backlog = [d.model_dump(mode="json") for d in stored]
 
     async def stream() -> Any:
@@ -120,29 +120,29 @@ async def vehicle_telemetry(
     "/uploads", status_code=201, tags=["uploads"], dependencies=[KeyDep],
     responses={**_ERRORS, 502: {"model": ErrorOut, "description": "a vehicle link failed; the body lists each UAV"}},
 )
-def create_upload(body: UploadIn, session: SessionDep, fleet: FleetDep) -> UploadOut:
+def create_upload(body: UploadIn, db: DbDep, fleet: FleetDep) -> UploadOut:
     """Upload a plan's missions to its vehicles, read each back and compare; optionally start them.
 
     201 only when every UAV's mission is verified (and started, if asked); otherwise 502 with the
     upload's id and a result per UAV. Either way the upload is stored.
     """
-    prow, plan = load_plan(session, body.plan_id)
+    prow, plan = load_plan(db, body.plan_id)
     if not plan.ok:
         raise ConflictError(f"plan {prow.id} is {plan.status.value}: {plan.reason}; there is nothing safe to upload")
-    assigned = fleet.assign(session, plan, body.vehicles)
+    assigned = fleet.assign(db, plan, body.vehicles)
     up = fleet.upload(prow, plan, assigned, start=body.start)
     return UploadOut.model_validate(up, from_attributes=True)
 
 
 @router.get("/uploads", tags=["uploads"])
-def list_uploads(session: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[UploadOut]:
-    rows = session.exec(select(UploadRow).order_by(col(UploadRow.created_at).desc()).limit(limit)).all()
+def list_uploads(db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[UploadOut]:
+    rows = db.exec(select(UploadRow).order_by(col(UploadRow.created_at).desc()).limit(limit)).all()
     return [UploadOut.model_validate(r, from_attributes=True) for r in rows]
 
 
 @router.get("/uploads/{upload_id}", tags=["uploads"], responses=_ERRORS)
-def get_upload(upload_id: str, session: SessionDep) -> UploadOut:
-    row = session.get(UploadRow, upload_id)
+def get_upload(upload_id: str, db: DbDep) -> UploadOut:
+    row = db.get(UploadRow, upload_id)
     if row is None:
         raise NotFoundError(f"no upload {upload_id!r}")
     return UploadOut.model_validate(row, from_attributes=True)
@@ -150,7 +150,7 @@ def get_upload(upload_id: str, session: SessionDep) -> UploadOut:
 
 @router.get("/deliveries", tags=["uploads"])
 def list_deliveries(
-    session: SessionDep,
+    db: DbDep,
     upload_id: Annotated[str | None, Query(max_length=32)] = None,
     plan_id: Annotated[str | None, Query(max_length=32)] = None,
     vehicle_id: Annotated[str | None, Query(max_length=32)] = None,
@@ -164,5 +164,5 @@ def list_deliveries(
     ):
         if value is not None:
             q = q.where(column == value)
-    rows = session.exec(q.order_by(col(DeliveryRow.created_at))).all()
+    rows = db.exec(q.order_by(col(DeliveryRow.created_at))).all()
     return [DeliveryOut.model_validate(r, from_attributes=True) for r in rows]

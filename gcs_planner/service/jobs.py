@@ -14,11 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sqlalchemy.engine import Engine
-from sqlmodel import Session
 
 from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
 from gcs_planner.service import logs
-from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, utcnow
+from gcs_planner.service.db import Db, JobState, PlanJobRow, PlanRow, ScenarioRow, utcnow
 from gcs_planner.service.settings import Settings
 
 _DB_WRITE_INTERVAL_S = 1.0
@@ -95,7 +94,7 @@ class JobManager:
     def cancel(self, job_id: str) -> None:
         live = self.live(job_id)
         if live is None or live.state.finished:
-            with Session(self._engine) as s:
+            with Db(self._engine) as s:
                 row = s.get(PlanJobRow, job_id)
                 if row is None:
                     raise NotFoundError(f"no plan job {job_id!r}")
@@ -124,7 +123,7 @@ class JobManager:
     # -- the job thread ------------------------------------------------------------------------
 
     def _write(self, live: LiveJob, **fields: Any) -> None:
-        with Session(self._engine) as s:
+        with Db(self._engine) as s:
             row = s.get(PlanJobRow, live.id)
             if row is None:
                 return
@@ -148,7 +147,7 @@ class JobManager:
                 self._finish(live, JobState.FAILED, "internal error", error=f"internal error: {type(exc).__name__}: {exc}")
 
     def _run_inner(self, live: LiveJob) -> None:
-        with Session(self._engine) as s:
+        with Db(self._engine) as s:
             job = s.get(PlanJobRow, live.id)
             if job is None:
                 return
@@ -197,7 +196,7 @@ class JobManager:
             self._finish(live, JobState.FAILED, "failed", error=str(exc))
             return
 
-        with Session(self._engine) as s:
+        with Db(self._engine) as s:
             row = PlanRow(
                 job_id=live.id,
                 scenario_id=job.scenario_id,

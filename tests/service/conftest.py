@@ -88,7 +88,7 @@ def service(settings: Settings) -> Iterator[LiveService]:
 PAPER_TWO_UAV_SEQUENCES = {"uav1": ["1", "8", "9", "10", "11", "6"], "uav2": ["7", "2", "3", "4", "5", "12"]}
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def two_uav_plan() -> dict:
     """A real robust plan of paper-two-uav-12-sites (sequences fixed so that it takes a second)."""
     from gcs_planner.assignment import PlannerOptions, plan_problem
