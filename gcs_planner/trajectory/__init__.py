@@ -1,7 +1,8 @@
 """Lower level: minimum-time robust trajectories for one UAV and one site sequence."""
 
 from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.options import DEFAULT_K, TrajectoryOptions
+from gcs_planner.trajectory.flat import limit_excess
+from gcs_planner.trajectory.options import DEFAULT_K, TRANSCRIPTIONS, TrajectoryOptions
 from gcs_planner.trajectory.planner import RoutePlanner, plan_route
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
 
@@ -13,8 +14,10 @@ __all__ = [
     "RouteStatus",
     "SolverStats",
     "StepGrid",
+    "TRANSCRIPTIONS",
     "Trajectory",
     "TrajectoryOptions",
     "check_route",
+    "limit_excess",
     "plan_route",
 ]

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+TRANSCRIPTIONS = ("unicycle", "paper-flat")
+
 # Chosen by the K study in docs/trajectory.md: the 5-site robust total time changes by < 0.2 % past it.
 DEFAULT_K = 12
 
@@ -16,6 +18,8 @@ class TrajectoryOptions:
     ``deterministic`` plans with γ = 0 but keeps the mean wind μ in the nominal dynamics (the paper's
     deterministic baseline). ``refine`` runs the damped time–margin iteration of §4.3 after the
     single pass. ``K`` is the number of control intervals per segment (None: :data:`DEFAULT_K`).
+    ``transcription`` picks the NLP: "unicycle" (limits hold everywhere) or "paper-flat" (the paper's
+    flat double integrator with node-only limits, kept as a baseline; see :mod:`.flat`).
     """
 
     deterministic: bool = False
@@ -38,6 +42,7 @@ class TrajectoryOptions:
     ipopt_options: tuple[tuple[str, Any], ...] = ()
     max_wall_time_s: float | None = None
     check_rel_tol: float = 0.01
+    transcription: str = "unicycle"
 
     @property
     def k(self) -> int:
@@ -51,4 +56,5 @@ class TrajectoryOptions:
             "margin_method": self.margin_method,
             "kappa": self.kappa,
             "caps": list(self.caps),
+            "transcription": self.transcription,
         }

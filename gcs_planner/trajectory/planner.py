@@ -8,6 +8,7 @@ has passed :func:`~gcs_planner.trajectory.check.check_route`.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -20,7 +21,7 @@ from gcs_planner.errors import InputError
 from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
 from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.options import TrajectoryOptions
+from gcs_planner.trajectory.options import TRANSCRIPTIONS, TrajectoryOptions
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid
 from gcs_planner.trajectory.sampling import sample_trajectory
 
@@ -390,6 +391,10 @@ class RoutePlanner:
             raise InputError(f"the margin caps must be fractions of ε in (0, 1), got {options.caps}")
         if options.sample_dt_s <= 0.0:
             raise InputError(f"sample_dt_s must be positive, got {options.sample_dt_s}")
+        if options.transcription not in TRANSCRIPTIONS:
+            raise InputError(
+                f"unknown transcription {options.transcription!r}; choose one of {', '.join(TRANSCRIPTIONS)}"
+            )
         self.problem = problem
         self.options = options
 
@@ -413,8 +418,20 @@ class RoutePlanner:
         return _Route(self.problem, veh, seq, xy, self.options)
 
     def plan(self, vehicle_id: str, sequence: Sequence[str]) -> RouteResult:
-        route = self._route(vehicle_id, sequence)
+        route: Any = self._route(vehicle_id, sequence)
         opts = self.options
+        # The two-stage method below is shared; the transcription supplies the NLP, its cold starts
+        # and the sampling of a solution.
+        solve: Callable[..., _Solve] = _solve
+        cold_starts: Callable[[Any], list[Callable[[], tuple[np.ndarray, Any, Any]]]] = _cold_starts
+        arrival_times: Callable[[Any, np.ndarray], np.ndarray] = _arrival_times
+        build: Callable[..., RouteResult] = self._result
+        if opts.transcription == "paper-flat":
+            from gcs_planner.trajectory import flat
+
+            route = flat.FlatRoute(route)
+            solve, cold_starts, arrival_times = flat.solve, flat.cold_starts, flat.arrival_times
+            build = functools.partial(flat.result, self)
         robust = not opts.deterministic
         base: dict[str, Any] = {
             "vehicle_id": route.vehicle.id,
@@ -422,6 +439,7 @@ class RoutePlanner:
             "robust": robust,
             "delta": self.problem.delta,
             "margin_method": opts.margin_method if robust else "none",
+            "transcription": opts.transcription,
         }
         if not route.sequence:
             return RouteResult(
@@ -461,9 +479,9 @@ class RoutePlanner:
         def warm(res: _Solve) -> list[Callable[[], tuple[np.ndarray, Any, Any]]]:
             assert res.w is not None
             w = res.w
-            return [lambda: (w, None, None), *_cold_starts(route)]
+            return [lambda: (w, None, None), *cold_starts(route)]
 
-        nominal = _solve(route, np.full(n, eps), _cold_starts(route))
+        nominal = solve(route, np.full(n, eps), cold_starts(route))
         record("nominal", nominal)
         if nominal.w is None:
             return failed(nominal, "nominal stage")
@@ -472,7 +490,7 @@ class RoutePlanner:
         notes = [""] * n
         final = nominal
         if robust:
-            t_hat = _arrival_times(route, nominal.w)
+            t_hat = arrival_times(route, nominal.w)
             g_hat = _margins(route, t_hat)
             if not opts.refine:
                 for i, g in enumerate(g_hat):
@@ -483,7 +501,7 @@ class RoutePlanner:
                             "the nominal path passes through the site (§4.2)"
                         )
                 gammas = np.where(fallback, eps, g_hat)
-                final = _solve(route, eps - gammas, warm(nominal))
+                final = solve(route, eps - gammas, warm(nominal))
                 record("robust", final)
                 if final.w is None:
                     return failed(final, "robust stage")
@@ -492,12 +510,12 @@ class RoutePlanner:
                 gammas = np.minimum(g_hat, cap0 * eps)
                 prev_t = None
                 for it in range(1, opts.refine_max_iterations + 1):
-                    res = _solve(route, eps - gammas, warm(final))
+                    res = solve(route, eps - gammas, warm(final))
                     record(f"refine-{it}", res)
                     if res.w is None:
                         return failed(res, f"refinement iteration {it}")
                     final = res
-                    t_k = _arrival_times(route, res.w)
+                    t_k = arrival_times(route, res.w)
                     g_tilde = _margins(route, t_k)
                     g_next = np.minimum(opts.kappa * gammas + (1.0 - opts.kappa) * g_tilde, cap1 * eps)
                     converged = np.max(np.abs(g_next - gammas)) < opts.refine_tol_margin_m and (
@@ -517,7 +535,7 @@ class RoutePlanner:
                         break
                     gammas, prev_t = g_next, t_k
         assert final.w is not None
-        return self._result(
+        return build(
             route,
             final.w,
             gammas,

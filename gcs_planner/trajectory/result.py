@@ -172,6 +172,10 @@ class RouteResult:
     robust: bool = True
     delta: float = 0.1
     margin_method: str = "exact"
+    # "unicycle" (the default) or "paper-flat" (the paper's node-constrained baseline)
+    transcription: str = "unicycle"
+    # the independent check's findings, kept (not turned into a failure) for the paper-flat baseline
+    violations: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -187,6 +191,8 @@ class RouteResult:
             "robust": self.robust,
             "delta": self.delta,
             "margin_method": self.margin_method,
+            "transcription": self.transcription,
+            "violations": list(self.violations),
             "arrivals": [a.to_dict() for a in self.arrivals],
             "solver": self.solver.to_dict(),
         }
@@ -211,4 +217,6 @@ class RouteResult:
             robust=bool(d.get("robust", True)),
             delta=float(d.get("delta", 0.1)),
             margin_method=str(d.get("margin_method", "exact")),
+            transcription=str(d.get("transcription", "unicycle")),
+            violations=tuple(str(v) for v in d.get("violations", ())),
         )
