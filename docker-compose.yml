@@ -48,7 +48,7 @@ services:
         - CMD
         - python
         - -c
-        - "from pymavlink import mavutil; m = mavutil.mavlink_connection('udpout:127.0.0.1:14550'); m.mav.heartbeat_send(6, 8, 0, 0, 0); assert m.wait_heartbeat(timeout=5)"
+        - "from pymavlink import mavutil; m = mavutil.mavlink_connection('udpout:127.0.0.1:14550'); m.mav.heartbeat_send(type=6, autopilot=8, base_mode=0, custom_mode=0, system_status=0); assert m.wait_heartbeat(timeout=5)"
       interval: 10s
       timeout: 8s
       retries: 5
