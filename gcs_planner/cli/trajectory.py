@@ -42,6 +42,13 @@ def trajectory(
     disturbance: Annotated[
         str | None, typer.Option("--disturbance", help="replace the wind with a preset, e.g. paper-table7/8")
     ] = None,
+    transcription: Annotated[
+        str,
+        typer.Option(
+            "--transcription",
+            help="unicycle (limits hold everywhere) | paper-flat (the paper's node-only baseline)",
+        ),
+    ] = "unicycle",
     time_limit_s: Annotated[
         float | None,
         typer.Option("--time-limit", help="wall-time limit per IPOPT solve, s (status TIME_LIMIT)"),
@@ -67,12 +74,14 @@ def trajectory(
             K=k,
             margin_method=margin_method,
             max_wall_time_s=time_limit_s,
+            transcription=transcription,
         )
         result = plan_route(problem, vehicle, seq, options)
     if as_json:
         print_json(result.to_dict(include_trajectory=with_trajectory))
     else:
-        title = f"{result.vehicle_id}: {' → '.join(result.sequence)} ({'robust' if result.robust else 'deterministic'})"
+        mode = "robust" if result.robust else "deterministic"
+        title = f"{result.vehicle_id}: {' → '.join(result.sequence)} ({mode}, {result.transcription})"
         table = Table("site", "arrival s", "margin γ m", "radius ε−γ m", "distance m", "note", title=title)
         for a in result.arrivals:
             table.add_row(
@@ -91,6 +100,8 @@ def trajectory(
             f"[bold]{result.status.value}[/] total time {total}; stages {', '.join(st.stages) or '—'}; "
             f"IPOPT iterations {list(st.iterations)}; wall {sum(st.wall_time_s):.3f} s; K = {st.segments_k}"
         )
+        for v in result.violations:
+            console.print(f"[yellow]between nodes:[/] {v}", highlight=False)
         if not result.ok:
             err_console.print(f"[bold red]{result.status.value}:[/] {result.reason}", highlight=False)
     if not result.ok:
