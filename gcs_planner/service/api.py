@@ -17,8 +17,8 @@ from gcs_planner.errors import ConflictError, InputError, NotFoundError, Scenari
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import Scenario, load_scenario, parse_scenario, parse_scenario_text, template_names
 from gcs_planner.service import logs
-from gcs_planner.service.db import Db, JobState, PlanJobRow, PlanRow, ScenarioRow
-from gcs_planner.service.deps import DbDep, JobsDep, KeyDep
+from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, Session
+from gcs_planner.service.deps import JobsDep, KeyDep, SessionDep
 from gcs_planner.service.schemas import (
     CheckOut,
     ErrorOut,
@@ -100,7 +100,7 @@ def _scenario_out(row: ScenarioRow, *, body: bool) -> ScenarioOut:
     )
 
 
-def _store_scenario(db: DbDep, sc: Scenario) -> ScenarioRow:
+def _store_scenario(db: SessionDep, sc: Scenario) -> ScenarioRow:
     row = ScenarioRow(name=sc.name, body=sc.model_dump(mode="json"))
     db.add(row)
     db.commit()
@@ -112,7 +112,7 @@ def _store_scenario(db: DbDep, sc: Scenario) -> ScenarioRow:
 
 
 @router.get("/health", tags=["service"])
-def health(db: DbDep) -> dict[str, str]:
+def health(db: SessionDep) -> dict[str, str]:
     db.exec(select(ScenarioRow.id).limit(1)).first()
     return {"status": "ok"}
 
@@ -134,7 +134,7 @@ def get_template(name: str) -> dict[str, Any]:
     "/scenarios", status_code=201, tags=["scenarios"], dependencies=[KeyDep], responses=_ERRORS,
     openapi_extra=_examples_extra(),
 )
-async def create_scenario(request: Request, db: DbDep) -> ScenarioOut:
+async def create_scenario(request: Request, db: SessionDep) -> ScenarioOut:
     """Store a scenario (JSON or YAML body). Every problem in it is reported at once, by field path."""
     sc = await _read_scenario(request)
     row = _store_scenario(db, sc)
@@ -154,14 +154,14 @@ async def validate_scenario(request: Request) -> ValidationOut:
 
 @router.get("/scenarios", tags=["scenarios"])
 def list_scenarios(
-    db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
+    db: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
 ) -> list[ScenarioOut]:
     rows = db.exec(select(ScenarioRow).order_by(col(ScenarioRow.created_at).desc()).limit(limit)).all()
     return [_scenario_out(r, body=False) for r in rows]
 
 
 @router.get("/scenarios/{scenario_id}", tags=["scenarios"], responses=_ERRORS)
-def get_scenario(scenario_id: str, db: DbDep) -> ScenarioOut:
+def get_scenario(scenario_id: str, db: SessionDep) -> ScenarioOut:
     row = db.get(ScenarioRow, scenario_id)
     if row is None:
         raise NotFoundError(f"no scenario {scenario_id!r}")
@@ -179,7 +179,7 @@ def _job_out(row: PlanJobRow, jobs: JobsDep) -> JobOut:
     return out
 
 
-def _get_job(db: DbDep, job_id: str) -> PlanJobRow:
+def _get_job(db: SessionDep, job_id: str) -> PlanJobRow:
     row = db.get(PlanJobRow, job_id)
     if row is None:
         raise NotFoundError(f"no plan job {job_id!r}")
@@ -187,7 +187,7 @@ def _get_job(db: DbDep, job_id: str) -> PlanJobRow:
 
 
 @router.post("/plan-jobs", status_code=202, tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def create_plan_job(body: PlanJobIn, db: DbDep, jobs: JobsDep) -> JobOut:
+def create_plan_job(body: PlanJobIn, db: SessionDep, jobs: JobsDep) -> JobOut:
     """Start planning in the background; answers at once with the job (poll it or stream its events)."""
     if body.scenario_id is not None:
         srow = db.get(ScenarioRow, body.scenario_id)
@@ -227,19 +227,19 @@ def _check_sequences(sc: Scenario, sequences: dict[str, list[str]]) -> None:
 
 @router.get("/plan-jobs", tags=["plan jobs"])
 def list_plan_jobs(
-    db: DbDep, jobs: JobsDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
+    db: SessionDep, jobs: JobsDep, limit: Annotated[int, Query(ge=1, le=500)] = 100
 ) -> list[JobOut]:
     rows = db.exec(select(PlanJobRow).order_by(col(PlanJobRow.created_at).desc()).limit(limit)).all()
     return [_job_out(r, jobs) for r in rows]
 
 
 @router.get("/plan-jobs/{job_id}", tags=["plan jobs"], responses=_ERRORS)
-def get_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
+def get_plan_job(job_id: str, db: SessionDep, jobs: JobsDep) -> JobOut:
     return _job_out(_get_job(db, job_id), jobs)
 
 
 @router.post("/plan-jobs/{job_id}/cancel", tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def cancel_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
+def cancel_plan_job(job_id: str, db: SessionDep, jobs: JobsDep) -> JobOut:
     row = _get_job(db, job_id)
     if JobState(row.state).finished:
         raise ConflictError(f"plan job {job_id} is {row.state}; only queued or running jobs can be cancelled")
@@ -249,7 +249,7 @@ def cancel_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
 
 
 @router.post("/plan-jobs/{job_id}/rerun", status_code=202, tags=["plan jobs"], dependencies=[KeyDep], responses=_ERRORS)
-def rerun_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
+def rerun_plan_job(job_id: str, db: SessionDep, jobs: JobsDep) -> JobOut:
     """Start a finished (e.g. interrupted) job again, as a new job with the same scenario and options."""
     old = _get_job(db, job_id)
     if not JobState(old.state).finished:
@@ -267,14 +267,14 @@ def rerun_plan_job(job_id: str, db: DbDep, jobs: JobsDep) -> JobOut:
 @router.get(
     "/plan-jobs/{job_id}/events", tags=["plan jobs"], responses={**_ERRORS, 200: {"content": {"text/event-stream": {}}}}
 )
-async def plan_job_events(job_id: str, request: Request, db: DbDep, jobs: JobsDep) -> StreamingResponse:
+async def plan_job_events(job_id: str, request: Request, db: SessionDep, jobs: JobsDep) -> StreamingResponse:
     """Server-sent events: ``progress`` whenever the job's state changes, then one ``done``."""
     row = _get_job(db, job_id)
     engine = request.app.state.engine
 
     def current() -> dict[str, Any]:
 
-        with Db(engine) as s:
+        with Session(engine) as s:
             r = s.get(PlanJobRow, job_id)
             assert r is not None
             return _job_out(r, jobs).model_dump(mode="json")
@@ -306,7 +306,7 @@ def _sse(event: str, data: dict[str, Any]) -> str:
 # -- plans ------------------------------------------------------------------------------------
 
 
-def load_plan(db: DbDep, plan_id: str) -> tuple[PlanRow, Plan]:
+def load_plan(db: SessionDep, plan_id: str) -> tuple[PlanRow, Plan]:
     row = db.get(PlanRow, plan_id)
     if row is None:
         raise NotFoundError(f"no plan {plan_id!r}")
@@ -331,7 +331,7 @@ def _plan_summary(row: PlanRow) -> PlanSummary:
 
 
 @router.post("/plans", status_code=201, tags=["plans"], dependencies=[KeyDep], responses=_ERRORS)
-def import_plan(body: dict[str, Any], db: DbDep) -> PlanSummary:
+def import_plan(body: dict[str, Any], db: SessionDep) -> PlanSummary:
     """Store a plan file made elsewhere (``gcs-plan plan --out``); it carries its scenario."""
     plan = Plan.from_dict(body)
     sc = plan.scenario_model()
@@ -348,13 +348,13 @@ def import_plan(body: dict[str, Any], db: DbDep) -> PlanSummary:
 
 
 @router.get("/plans", tags=["plans"])
-def list_plans(db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[PlanSummary]:
+def list_plans(db: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[PlanSummary]:
     rows = db.exec(select(PlanRow).order_by(col(PlanRow.created_at).desc()).limit(limit)).all()
     return [_plan_summary(r) for r in rows]
 
 
 @router.get("/plans/{plan_id}", tags=["plans"], responses=_ERRORS)
-def get_plan(plan_id: str, db: DbDep, trajectory: bool = True) -> JSONResponse:
+def get_plan(plan_id: str, db: SessionDep, trajectory: bool = True) -> JSONResponse:
     """The plan file (``Plan.to_dict()``), with its id; ``trajectory=false`` leaves the sampled paths out."""
     row, plan = load_plan(db, plan_id)
     body = row.body if trajectory else plan.to_dict(include_trajectory=False)
@@ -362,7 +362,7 @@ def get_plan(plan_id: str, db: DbDep, trajectory: bool = True) -> JSONResponse:
 
 
 @router.get("/plans/{plan_id}/check", tags=["plans"], responses=_ERRORS)
-def check_plan(plan_id: str, db: DbDep) -> CheckOut:
+def check_plan(plan_id: str, db: SessionDep) -> CheckOut:
     """Independent dense check of every UAV's trajectory against its limits and delivery radii."""
     from gcs_planner.trajectory import check_route
 
@@ -375,7 +375,7 @@ def check_plan(plan_id: str, db: DbDep) -> CheckOut:
 @router.get("/plans/{plan_id}/montecarlo", tags=["plans"], responses=_ERRORS)
 def plan_montecarlo(
     plan_id: str,
-    db: DbDep,
+    db: SessionDep,
     samples: Annotated[int, Query(ge=100, le=200_000)] = 10_000,
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> dict[str, Any]:
@@ -413,7 +413,7 @@ def _render_figure(plan: Plan, name: str, samples: int, seed: int) -> bytes:
 
 
 @router.get("/plans/{plan_id}/figures", tags=["plans"], responses=_ERRORS)
-def plan_figure_names(plan_id: str, db: DbDep) -> list[str]:
+def plan_figure_names(plan_id: str, db: SessionDep) -> list[str]:
     """Names of the figures ``GET /api/plans/{id}/figures/{name}`` renders."""
     load_plan(db, plan_id)
     return list(FIGURES)
@@ -426,7 +426,7 @@ def plan_figure_names(plan_id: str, db: DbDep) -> list[str]:
 def plan_figure(
     plan_id: str,
     name: str,
-    db: DbDep,
+    db: SessionDep,
     samples: Annotated[int, Query(ge=100, le=100_000)] = 5_000,
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> Response:
@@ -447,7 +447,7 @@ MissionFormat = Literal["json", "qgc", "wpl"]
     "/plans/{plan_id}/missions/{uav_id}", tags=["missions"], response_class=Response,
     responses={**_ERRORS, 200: {"content": {"application/json": {}, "text/plain": {}}}},
 )
-def plan_mission(plan_id: str, uav_id: str, db: DbDep, format: MissionFormat = "json") -> Response:
+def plan_mission(plan_id: str, uav_id: str, db: SessionDep, format: MissionFormat = "json") -> Response:
     """One UAV's MAVLink mission: ``json`` (items and metadata), ``qgc`` (.plan) or ``wpl`` (QGC WPL 110)."""
     from gcs_planner.mission import build_mission, to_qgc_plan, to_wpl
 

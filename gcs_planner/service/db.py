@@ -14,8 +14,7 @@ from typing import Any
 
 from sqlalchemy import JSON, Column, event, update
 from sqlalchemy.engine import Engine
-from sqlmodel import Field, SQLModel, create_engine
-from sqlmodel import Session as Db
+from sqlmodel import Field, Session, SQLModel, create_engine
 
 
 def new_id() -> str:
@@ -150,7 +149,7 @@ def init_db(engine: Engine) -> int:
     Returns how many jobs were marked.
     """
     SQLModel.metadata.create_all(engine)
-    with Db(engine) as db:
+    with Session(engine) as db:
         res = db.execute(
             update(PlanJobRow)
             .where(PlanJobRow.state.in_([JobState.QUEUED.value, JobState.RUNNING.value]))  # type: ignore[attr-defined]

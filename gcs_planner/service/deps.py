@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
 
-from gcs_planner.service.db import Db
+from gcs_planner.service.db import Session
 from gcs_planner.service.errors import Unauthorized
 from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.jobs import JobManager
@@ -20,8 +20,8 @@ _api_key = APIKeyHeader(
 )
 
 
-def _db(request: Request) -> Iterator[Db]:
-    with Db(request.app.state.engine) as db:
+def _db(request: Request) -> Iterator[Session]:
+    with Session(request.app.state.engine) as db:
         yield db
 
 
@@ -45,7 +45,7 @@ def require_key(request: Request, key: Annotated[str | None, Security(_api_key)]
         raise Unauthorized(f"missing or unknown {API_KEY_HEADER} header")
 
 
-DbDep = Annotated[Db, Depends(_db)]
+SessionDep = Annotated[Session, Depends(_db)]
 SettingsDep = Annotated[Settings, Depends(_settings)]
 JobsDep = Annotated[JobManager, Depends(_jobs)]
 FleetDep = Annotated[Fleet, Depends(_fleet)]

@@ -22,7 +22,7 @@ from sqlmodel import select
 from gcs_planner.errors import ConflictError, InputError, LinkError, UploadError
 from gcs_planner.plan import Plan
 from gcs_planner.service import logs
-from gcs_planner.service.db import Db, DeliveryRow, PlanRow, UploadRow, VehicleRow
+from gcs_planner.service.db import DeliveryRow, PlanRow, Session, UploadRow, VehicleRow
 from gcs_planner.service.deliveries import DeliveryTracker, targets_for
 from gcs_planner.service.settings import Settings
 
@@ -171,7 +171,7 @@ class _Watcher:
                 self.version += 1
 
     def _store(self, flight: _Flight, rec: dict[str, Any]) -> None:
-        with Db(self.fleet.engine) as s:
+        with Session(self.fleet.engine) as s:
             row_id = flight.row_ids.get(rec["site_id"])
             row = s.get(DeliveryRow, row_id) if row_id else None
             if row is None:
@@ -198,7 +198,7 @@ class Fleet:
         self.settings = settings
         self._lock = threading.Lock()
         self._watchers: dict[str, _Watcher] = {}
-        with Db(engine) as s:
+        with Session(engine) as s:
             existing = {r.name for r in s.exec(select(VehicleRow)).all()}
             for v in settings.vehicles:
                 if v.name not in existing:
@@ -239,7 +239,7 @@ class Fleet:
 
     # -- uploads ------------------------------------------------------------------------------------
 
-    def assign(self, db: Db, plan: Plan, mapping: dict[str, str] | None) -> dict[str, VehicleRow]:
+    def assign(self, db: Session, plan: Plan, mapping: dict[str, str] | None) -> dict[str, VehicleRow]:
         """Which registered vehicle flies which UAV of the plan (given, or by MAVLink system id)."""
         rows = db.exec(select(VehicleRow)).all()
         by_id = {r.id: r for r in rows}
@@ -299,7 +299,7 @@ class Fleet:
         with ThreadPoolExecutor(max_workers=max(1, len(assigned))) as pool:
             results = list(pool.map(one, list(assigned)))
         verified = all(r["verified"] for r in results)
-        with Db(self.engine) as s:
+        with Session(self.engine) as s:
             up_row = UploadRow(plan_id=plan_row.id, verified=verified, results=results)
             s.add(up_row)
             s.commit()
@@ -317,7 +317,7 @@ class Fleet:
                     except LinkError as exc:
                         r["error"] = f"uploaded and verified, but not started: {exc}"
                         logs.warning("mission start failed", uav_id=r["uav_id"], error=str(exc))
-            with Db(self.engine) as s:
+            with Session(self.engine) as s:
                 stored = s.get(UploadRow, up_row.id)
                 assert stored is not None
                 stored.results = [dict(r) for r in results]

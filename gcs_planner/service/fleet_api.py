@@ -13,7 +13,7 @@ from gcs_planner.errors import ConflictError, InputError, NotFoundError
 from gcs_planner.service import logs
 from gcs_planner.service.api import _ERRORS, _sse, load_plan
 from gcs_planner.service.db import DeliveryRow, UploadRow, VehicleRow
-from gcs_planner.service.deps import DbDep, FleetDep, KeyDep
+from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep
 from gcs_planner.service.fleet import resolve_signing_key
 from gcs_planner.service.schemas import DeliveryOut, ErrorOut, UploadIn, UploadOut, VehicleIn, VehicleOut
 
@@ -33,7 +33,7 @@ def _vehicle_out(row: VehicleRow, fleet: FleetDep) -> VehicleOut:
     )
 
 
-def get_vehicle_row(db: DbDep, vehicle_id: str) -> VehicleRow:
+def get_vehicle_row(db: SessionDep, vehicle_id: str) -> VehicleRow:
     row = db.get(VehicleRow, vehicle_id)
     if row is None:
         raise NotFoundError(f"no vehicle {vehicle_id!r}")
@@ -41,7 +41,7 @@ def get_vehicle_row(db: DbDep, vehicle_id: str) -> VehicleRow:
 
 
 @router.post("/vehicles", status_code=201, tags=["vehicles"], dependencies=[KeyDep], responses=_ERRORS)
-def register_vehicle(body: VehicleIn, db: DbDep, fleet: FleetDep) -> VehicleOut:
+def register_vehicle(body: VehicleIn, db: SessionDep, fleet: FleetDep) -> VehicleOut:
     """Register a MAVLink endpoint; the service starts watching its heartbeat and telemetry."""
     from gcs_planner.link import parse_connection
 
@@ -60,18 +60,18 @@ def register_vehicle(body: VehicleIn, db: DbDep, fleet: FleetDep) -> VehicleOut:
 
 
 @router.get("/vehicles", tags=["vehicles"])
-def list_vehicles(db: DbDep, fleet: FleetDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[VehicleOut]:
+def list_vehicles(db: SessionDep, fleet: FleetDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[VehicleOut]:
     rows = db.exec(select(VehicleRow).order_by(col(VehicleRow.created_at)).limit(limit)).all()
     return [_vehicle_out(r, fleet) for r in rows]
 
 
 @router.get("/vehicles/{vehicle_id}", tags=["vehicles"], responses=_ERRORS)
-def get_vehicle(vehicle_id: str, db: DbDep, fleet: FleetDep) -> VehicleOut:
+def get_vehicle(vehicle_id: str, db: SessionDep, fleet: FleetDep) -> VehicleOut:
     return _vehicle_out(get_vehicle_row(db, vehicle_id), fleet)
 
 
 @router.delete("/vehicles/{vehicle_id}", status_code=204, tags=["vehicles"], dependencies=[KeyDep], responses=_ERRORS)
-def delete_vehicle(vehicle_id: str, db: DbDep, fleet: FleetDep) -> Response:
+def delete_vehicle(vehicle_id: str, db: SessionDep, fleet: FleetDep) -> Response:
     row = get_vehicle_row(db, vehicle_id)
     fleet.forget(row.id)
     db.delete(row)
@@ -86,7 +86,7 @@ def delete_vehicle(vehicle_id: str, db: DbDep, fleet: FleetDep) -> Response:
     responses={**_ERRORS, 200: {"content": {"text/event-stream": {}}}},
 )
 async def vehicle_telemetry(
-    vehicle_id: str, request: Request, db: DbDep, fleet: FleetDep,
+    vehicle_id: str, request: Request, db: SessionDep, fleet: FleetDep,
     rate_hz: Annotated[float, Query(gt=0, le=20)] = 4.0,
 ) -> StreamingResponse:
     """Server-sent events: ``state`` (heartbeat, mode, position, local x/y once a plan is on it)
@@ -120,7 +120,7 @@ async def vehicle_telemetry(
     "/uploads", status_code=201, tags=["uploads"], dependencies=[KeyDep],
     responses={**_ERRORS, 502: {"model": ErrorOut, "description": "a vehicle link failed; the body lists each UAV"}},
 )
-def create_upload(body: UploadIn, db: DbDep, fleet: FleetDep) -> UploadOut:
+def create_upload(body: UploadIn, db: SessionDep, fleet: FleetDep) -> UploadOut:
     """Upload a plan's missions to its vehicles, read each back and compare; optionally start them.
 
     201 only when every UAV's mission is verified (and started, if asked); otherwise 502 with the
@@ -135,13 +135,13 @@ def create_upload(body: UploadIn, db: DbDep, fleet: FleetDep) -> UploadOut:
 
 
 @router.get("/uploads", tags=["uploads"])
-def list_uploads(db: DbDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[UploadOut]:
+def list_uploads(db: SessionDep, limit: Annotated[int, Query(ge=1, le=500)] = 100) -> list[UploadOut]:
     rows = db.exec(select(UploadRow).order_by(col(UploadRow.created_at).desc()).limit(limit)).all()
     return [UploadOut.model_validate(r, from_attributes=True) for r in rows]
 
 
 @router.get("/uploads/{upload_id}", tags=["uploads"], responses=_ERRORS)
-def get_upload(upload_id: str, db: DbDep) -> UploadOut:
+def get_upload(upload_id: str, db: SessionDep) -> UploadOut:
     row = db.get(UploadRow, upload_id)
     if row is None:
         raise NotFoundError(f"no upload {upload_id!r}")
@@ -150,7 +150,7 @@ def get_upload(upload_id: str, db: DbDep) -> UploadOut:
 
 @router.get("/deliveries", tags=["uploads"])
 def list_deliveries(
-    db: DbDep,
+    db: SessionDep,
     upload_id: Annotated[str | None, Query(max_length=32)] = None,
     plan_id: Annotated[str | None, Query(max_length=32)] = None,
     vehicle_id: Annotated[str | None, Query(max_length=32)] = None,

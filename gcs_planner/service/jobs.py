@@ -17,7 +17,7 @@ from sqlalchemy.engine import Engine
 
 from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
 from gcs_planner.service import logs
-from gcs_planner.service.db import Db, JobState, PlanJobRow, PlanRow, ScenarioRow, utcnow
+from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, Session, utcnow
 from gcs_planner.service.settings import Settings
 
 _DB_WRITE_INTERVAL_S = 1.0
@@ -94,7 +94,7 @@ class JobManager:
     def cancel(self, job_id: str) -> None:
         live = self.live(job_id)
         if live is None or live.state.finished:
-            with Db(self._engine) as s:
+            with Session(self._engine) as s:
                 row = s.get(PlanJobRow, job_id)
                 if row is None:
                     raise NotFoundError(f"no plan job {job_id!r}")
@@ -123,7 +123,7 @@ class JobManager:
     # -- the job thread ------------------------------------------------------------------------
 
     def _write(self, live: LiveJob, **fields: Any) -> None:
-        with Db(self._engine) as s:
+        with Session(self._engine) as s:
             row = s.get(PlanJobRow, live.id)
             if row is None:
                 return
@@ -147,7 +147,7 @@ class JobManager:
                 self._finish(live, JobState.FAILED, "internal error", error=f"internal error: {type(exc).__name__}: {exc}")
 
     def _run_inner(self, live: LiveJob) -> None:
-        with Db(self._engine) as s:
+        with Session(self._engine) as s:
             job = s.get(PlanJobRow, live.id)
             if job is None:
                 return
@@ -196,7 +196,7 @@ class JobManager:
             self._finish(live, JobState.FAILED, "failed", error=str(exc))
             return
 
-        with Db(self._engine) as s:
+        with Session(self._engine) as s:
             row = PlanRow(
                 job_id=live.id,
                 scenario_id=job.scenario_id,

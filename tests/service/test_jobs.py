@@ -10,7 +10,7 @@ import pytest
 
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario
-from gcs_planner.service.db import Db, JobState, PlanJobRow, ScenarioRow, make_engine
+from gcs_planner.service.db import JobState, PlanJobRow, ScenarioRow, Session, make_engine
 
 from .conftest import PAPER_TWO_UAV_SEQUENCES, start_service, wait_job
 
@@ -116,7 +116,7 @@ def test_a_job_cut_off_by_a_stop_is_interrupted_and_can_be_rerun(settings):
     from sqlmodel import SQLModel
 
     SQLModel.metadata.create_all(engine)
-    with Db(engine) as s:
+    with Session(engine) as s:
         sc = ScenarioRow(name="paper-single-uav-5-sites", body=load_scenario("paper-single-uav-5-sites").model_dump(mode="json"))
         s.add(sc)
         s.commit()
