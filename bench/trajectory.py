@@ -1,7 +1,7 @@
 """Lower-level benchmark: paper figures, the K study, wall time against a rebuild-every-call baseline,
-and convergence on random routes.
+convergence on random routes, and our unicycle transcription side by side with the paper's flat one.
 
-    python bench/trajectory.py [--repeats 15] [--random 50] [--seed 0]
+    python bench/trajectory.py [--repeats 15] [--random 50] [--seed 0] [--only-transcriptions]
 
 Prints tables; wall times are medians over the repeats, the baseline (the same transcription with its
 NLP rebuilt on every call, i.e. no per-process cache) is measured in the same run.
@@ -21,9 +21,10 @@ from rich.table import Table
 
 from gcs_planner.model import Disturbance, Problem, Site, Vehicle, problem_from_scenario
 from gcs_planner.scenario import load_scenario
-from gcs_planner.trajectory import DEFAULT_K, TrajectoryOptions, _nlp, check_route, plan_route
+from gcs_planner.trajectory import DEFAULT_K, TrajectoryOptions, _nlp, check_route, limit_excess, plan_route
 
 console = Console()
+wide = Console(width=220)  # the side-by-side tables have many columns
 FIVE = ["1", "2", "3", "4", "5"]
 
 
@@ -199,18 +200,127 @@ def random_routes(n: int, seed: int) -> None:
         console.print(f"  failure: {f}")
 
 
+def _paper_routes() -> list[tuple[str, Problem, str, list[str], bool]]:
+    five = problem_from_scenario(load_scenario("paper-single-uav-5-sites"))
+    det12 = problem_from_scenario(load_scenario("paper-two-uav-12-sites-deterministic"))
+    rob12 = problem_from_scenario(load_scenario("paper-two-uav-12-sites"))
+    return [
+        ("5 sites det.", five, "uav1", FIVE, True),
+        ("5 sites robust", five, "uav1", FIVE, False),
+        ("12 det. uav1 1,2,9,10,11,6", det12, "uav1", ["1", "2", "9", "10", "11", "6"], True),
+        ("12 det. uav2 7,8,3,4,5,12", det12, "uav2", ["7", "8", "3", "4", "5", "12"], True),
+        ("12 robust uav1 1,2,9,10,5,6", rob12, "uav1", ["1", "2", "9", "10", "5", "6"], False),
+        ("12 robust uav2 7,8,3,4,11,12", rob12, "uav2", ["7", "8", "3", "4", "11", "12"], False),
+    ]
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}"
+
+
+def transcriptions(repeats: int) -> None:
+    """Unicycle (ours) vs paper-flat on the paper's routes: time, between-node excess, wall time."""
+    t = Table(
+        "route",
+        "unicycle s",
+        "paper-flat s",
+        "flat/uni",
+        "flat turn-rate excess %",
+        "flat min-speed dip %",
+        "flat tangential excess %",
+        "uni wall s",
+        "flat wall s",
+        "wall flat/uni",
+        "IPOPT iter uni | flat",
+        title=f"transcriptions side by side (K = {DEFAULT_K}; wall = median of {repeats}, same run)",
+    )
+    for name, pb, uav, seq, det in _paper_routes():
+        cells = {}
+        for tr in ("unicycle", "paper-flat"):
+            opts = TrajectoryOptions(deterministic=det, transcription=tr)
+            plan_route(pb, uav, seq, opts)  # build the NLP once
+            wall, r = _timed(
+                lambda pb=pb, uav=uav, seq=seq, opts=opts: plan_route(pb, uav, seq, opts), repeats
+            )
+            cells[tr] = (r, wall)
+        (u, uw), (f, fw) = cells["unicycle"], cells["paper-flat"]
+        ex = limit_excess(pb, uav, f)
+        t.add_row(
+            name,
+            f"{u.total_time_s:.2f}" if u.ok else u.status.value,
+            f"{f.total_time_s:.2f}" if f.ok else f.status.value,
+            f"{f.total_time_s / u.total_time_s:.4f}",
+            _pct(ex["turn_rate"]),
+            _pct(ex["min_speed"]),
+            _pct(ex["tangential_accel"]),
+            f"{uw:.3f}",
+            f"{fw:.3f}",
+            f"{fw / uw:.1f}×",
+            f"{list(u.solver.iterations)} | {list(f.solver.iterations)}",
+        )
+    wide.print(t)
+
+
+def transcription_k_study() -> None:
+    five = problem_from_scenario(load_scenario("paper-single-uav-5-sites"))
+    t = Table(
+        "K",
+        "uni det. s",
+        "flat det. s",
+        "uni robust s",
+        "flat robust s",
+        "flat/uni robust",
+        "flat turn-rate excess %",
+        "flat min-speed dip %",
+        "flat tangential excess %",
+        "flat robust wall s",
+        title="K study, both transcriptions (5 sites, paper: 239.87 det., 244.71 robust)",
+    )
+    for k in (4, 6, 8, 12, 16, 24, 32):
+        row = {}
+        for tr in ("unicycle", "paper-flat"):
+            d = plan_route(five, "uav1", FIVE, TrajectoryOptions(deterministic=True, K=k, transcription=tr))
+            wall, r = _timed(
+                lambda k=k, tr=tr: plan_route(five, "uav1", FIVE, TrajectoryOptions(K=k, transcription=tr)), 3
+            )
+            row[tr] = (d, r, wall)
+        (ud, ur, _), (fd, fr, fw) = row["unicycle"], row["paper-flat"]
+        ex = limit_excess(five, "uav1", fr)
+        t.add_row(
+            str(k),
+            f"{ud.total_time_s:.3f}",
+            f"{fd.total_time_s:.3f}" if fd.ok else fd.status.value,
+            f"{ur.total_time_s:.3f}",
+            f"{fr.total_time_s:.3f}" if fr.ok else fr.status.value,
+            f"{fr.total_time_s / ur.total_time_s:.4f}",
+            _pct(ex["turn_rate"]),
+            _pct(ex["min_speed"]),
+            _pct(ex["tangential_accel"]),
+            f"{fw:.3f}",
+        )
+    wide.print(t)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--random", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-k-study", action="store_true")
+    ap.add_argument("--only-transcriptions", action="store_true", help="only the side-by-side tables")
     args = ap.parse_args()
+    if args.only_transcriptions:
+        transcriptions(args.repeats)
+        transcription_k_study()
+        return
     paper_figures()
     if not args.skip_k_study:
         k_study()
     speed(args.repeats)
     random_routes(args.random, args.seed)
+    transcriptions(args.repeats)
+    if not args.skip_k_study:
+        transcription_k_study()
 
 
 if __name__ == "__main__":
