@@ -60,9 +60,10 @@ class VehicleConfig:
     cruise_alt_m: float = 100.0
     autopilot: Autopilot = "generic"
     climb_rate_m_s: float = 5.0
-    # L1 guidance period: ArduPlane's NAVL1_PERIOD default is 17-20 s; shorter tracks a dense polyline
-    # of pass-through waypoints more tightly while still respecting the turn-rate limit.
-    l1_period_s: float = 12.0
+    # L1 guidance period. ArduPlane's NAVL1_PERIOD default (17-20 s) allows for a real roll response;
+    # these kinematics turn at once, and the look-ahead (L1 = ζ·P·V/π, 127 m at 50 m/s) is what makes
+    # the vehicle start a turn early: 8 s keeps a max-rate turn of the plan within ~3 m (12 s: ~5 m).
+    l1_period_s: float = 8.0
     l1_damping: float = 0.75
 
     def __post_init__(self) -> None:

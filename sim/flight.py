@@ -2,8 +2,12 @@
 
 The airframe follows the planner's model: the air-relative velocity has magnitude V (airspeed) and
 heading ψ (from east, counter-clockwise); V' is limited by the tangential acceleration bounds, ψ' by
-the turn-rate bounds; the ground velocity is the air velocity plus the wind. Guidance is ArduPlane's
-L1 law on the believed position: towards the next waypoint along the segment from the previous one.
+the turn-rate bounds; the ground velocity is the air velocity plus the wind. Guidance is the L1 law
+(Park, Deyst & How, 2004) on the believed position: the reference point lies one L1 distance ahead
+on the path the coming waypoints draw, from the previous waypoint through the current one and on,
+so the vehicle starts a turn as the path bends instead of after it passed the waypoint. On a
+straight leg this is ArduPlane's L1 controller; on a path of short chords it flies the arc they
+sample, as a pure-pursuit tracker does.
 """
 
 from __future__ import annotations
@@ -139,6 +143,9 @@ class Flight:
         self.wind_x = self.mu_x
         self.wind_y = self.mu_y
         self._jump_counts: dict[int, int] = {}
+        self._path_key: tuple[int, tuple[float, float]] | None = None
+        self._path: list[tuple[float, float]] = []
+        self._leg_dir = (math.cos(vehicle.start_heading_rad), math.sin(vehicle.start_heading_rad))
         self._reset_airframe()
 
     # -- set-up --------------------------------------------------------------------------------
@@ -183,6 +190,7 @@ class Flight:
             radius = it.param2 if it.command == d.MAV_CMD_NAV_WAYPOINT and math.isfinite(it.param2) else 0.0
             targets.append(_Target(it.seq, it.command, xy, alt, max(radius, 0.0), it))
         self.targets = targets
+        self._path_key = None
         self._jump_counts = {}
         self.mission_complete = False
         self.set_current(self.cfg.first_mission_seq if len(targets) > self.cfg.first_mission_seq else 0)
@@ -239,6 +247,11 @@ class Flight:
         self.wind_x, self.wind_y = wind_x, wind_y
         if not self.armed:
             return
+        if self.mission_start_s is None and self.mode == "MANUAL":
+            # Armed on the launcher: the plan's t = 0 is the start state (position, airspeed, heading)
+            # at the moment the mission starts, so the airframe waits in it rather than drifting
+            # ahead for however long the ground station takes between ARM and AUTO.
+            return
         turn_cmd = self._guidance()
         w = _clip(turn_cmd, self.wmin, self.wmax)
         a = _clip((self.speed_cmd - self.airspeed) / dt, self.amin, self.amax)
@@ -292,6 +305,8 @@ class Flight:
                 dest = tgt.xy_m if tgt.xy_m is not None else self.home_xy_m
                 if tgt.alt_rel_m is not None:
                     self.alt_cmd = tgt.alt_rel_m
+                if tgt.command == d.MAV_CMD_NAV_WAYPOINT:
+                    return self._pursue(self._path_ahead())
                 return self._l1(self.leg_from, dest)
         if self.mode == "RTL" and self.loiter_center is None:
             if math.hypot(self.bx - self.home_xy_m[0], self.by - self.home_xy_m[1]) <= self.loiter_radius_m:
@@ -310,28 +325,87 @@ class Flight:
         return 1.5 * (self.airspeed + math.hypot(self.mu_x, self.mu_y)) / self.wmax
 
     def _l1(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        return self._pursue([a, b])
+
+    @staticmethod
+    def _completes_on_arrival(prev: tuple[float, float], tgt: _Target) -> bool:
+        """Whether a waypoint is reached the moment it becomes current after ``prev`` is reached.
+
+        Such a waypoint (a delivery whose acceptance circle holds the approach point) does not bend
+        the path: the vehicle never flies towards it.
+        """
+        assert tgt.xy_m is not None
+        return math.hypot(tgt.xy_m[0] - prev[0], tgt.xy_m[1] - prev[1]) <= tgt.radius_m
+
+    def _path_ahead(self) -> list[tuple[float, float]]:
+        """The path the guidance follows: the leg's start, then where each coming waypoint completes.
+
+        It runs over the coming NAV_WAYPOINTs (DO items in between do not move the vehicle) until a
+        command that does not simply pass a point, or until it is long enough for the L1 look-ahead.
+        """
+        key = (self.current_seq, self.leg_from)
+        if self._path_key == key:
+            return self._path
+        pts = [self.leg_from]
+        length, horizon = 0.0, 4.0 * self.cfg.l1_damping * self.cfg.l1_period_s * self.vmax / math.pi
+        for tgt in self.targets[self.current_seq :]:
+            if tgt.command >= 176:
+                continue
+            if tgt.command != d.MAV_CMD_NAV_WAYPOINT or tgt.xy_m is None:
+                break
+            if self._completes_on_arrival(pts[-1], tgt):
+                continue
+            length += math.hypot(tgt.xy_m[0] - pts[-1][0], tgt.xy_m[1] - pts[-1][1])
+            pts.append(tgt.xy_m)
+            if length > horizon:
+                break
+        if len(pts) == 1:
+            cur = self._current_target()
+            pts.append(cur.xy_m if cur is not None and cur.xy_m is not None else (self.bx, self.by))
+        self._path_key, self._path = key, pts
+        return pts
+
+    def _pursue(self, path: list[tuple[float, float]]) -> float:
+        """Turn-rate command of the L1 law towards the point one L1 distance ahead on ``path``."""
         vgx, vgy = self.believed_ground_velocity
         vg = max(math.hypot(vgx, vgy), 0.1)
         l1 = max(self.cfg.l1_damping * self.cfg.l1_period_s * vg / math.pi, 1.0)
-        abx, aby = b[0] - a[0], b[1] - a[1]
+        ax_, ay_ = path[0]
+        bx_, by_ = path[1]
+        abx, aby = bx_ - ax_, by_ - ay_
         ab = math.hypot(abx, aby)
-        px, py = self.bx - a[0], self.by - a[1]
-        if ab < 1.0 or (px * abx + py * aby < 0 and math.hypot(px, py) > l1):
-            # behind the segment start (or no segment): fly straight at the point
-            tx, ty = b[0] - self.bx, b[1] - self.by
-            if ab >= 1.0:
-                tx, ty = a[0] - self.bx, a[1] - self.by
-            nu = math.atan2(vgx * ty - vgy * tx, vgx * tx + vgy * ty)
+        if ab < 1e-6:
+            rx, ry = bx_, by_
         else:
             ux, uy = abx / ab, aby / ab
-            xtrack = ux * py - uy * px  # > 0: left of the track
-            nu1 = -math.asin(_clip(xtrack / l1, -0.7071, 0.7071))
-            nu2 = math.atan2(vgx * uy - vgy * ux, vgx * ux + vgy * uy)
-            nu = nu1 + nu2
+            px, py = self.bx - ax_, self.by - ay_
+            along = px * ux + py * uy
+            xtrack = ux * py - uy * px
+            # Far off the path the look-ahead shrinks to the 45° intercept ArduPlane also flies.
+            ahead = math.sqrt(max(l1 * l1 - xtrack * xtrack, 0.5 * l1 * l1))
+            rx, ry = self._point_along(path, max(along, 0.0) + ahead)
+        tx, ty = rx - self.bx, ry - self.by
+        dist = max(math.hypot(tx, ty), 1.0)
+        nu = math.atan2(vgx * ty - vgy * tx, vgx * tx + vgy * ty)
         nu = _clip(nu, -math.pi / 2, math.pi / 2)
         k_l1 = 4.0 * self.cfg.l1_damping**2
-        lat_acc = k_l1 * vg * vg / l1 * math.sin(nu)
+        lat_acc = k_l1 * vg * vg / dist * math.sin(nu)
         return lat_acc / vg
+
+    @staticmethod
+    def _point_along(path: list[tuple[float, float]], s_m: float) -> tuple[float, float]:
+        """The point ``s_m`` metres along the polyline, continuing its last leg beyond the end."""
+        last = len(path) - 2
+        for i in range(last + 1):
+            (x0, y0), (x1, y1) = path[i], path[i + 1]
+            seg = math.hypot(x1 - x0, y1 - y0)
+            if s_m <= seg or i == last:
+                if seg < 1e-9:
+                    return x1, y1
+                f = s_m / seg
+                return x0 + f * (x1 - x0), y0 + f * (y1 - y0)
+            s_m -= seg
+        return path[-1]
 
     def _loiter(self, center: tuple[float, float]) -> float:
         r_target = self.loiter_radius_m
@@ -372,9 +446,25 @@ class Flight:
         dest = tgt.xy_m if tgt.xy_m is not None else (self.home_xy_m if tgt.command == d.MAV_CMD_NAV_RETURN_TO_LAUNCH else None)
         if tgt.command == d.MAV_CMD_NAV_WAYPOINT:
             assert dest is not None
-            if self._passed(self.leg_from, dest, tgt.radius_m):
+            on_arrival = self._completes_on_arrival(self.leg_from, tgt)
+            if on_arrival:
+                # Its circle holds the point where the last leg ended, but that waypoint completed a
+                # few metres short (inside its own radius): the finish line is then the one through
+                # that point, square to the last leg, so the vehicle never turns back for it.
+                dx, dy = self.bx - self.leg_from[0], self.by - self.leg_from[1]
+                passed = math.hypot(self.bx - dest[0], self.by - dest[1]) <= tgt.radius_m or (
+                    dx * self._leg_dir[0] + dy * self._leg_dir[1] >= 0.0
+                )
+            else:
+                passed = self._passed(self.leg_from, dest, tgt.radius_m)
+            if passed:
                 self._reach(tgt)
-                self.leg_from = dest
+                if not on_arrival:
+                    lx, ly = dest[0] - self.leg_from[0], dest[1] - self.leg_from[1]
+                    norm = math.hypot(lx, ly)
+                    if norm > 1e-6:
+                        self._leg_dir = (lx / norm, ly / norm)
+                    self.leg_from = dest
                 self._advance()
         elif tgt.command in LOITER_COMMANDS or tgt.command == d.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             center = dest if dest is not None else (self.bx, self.by)

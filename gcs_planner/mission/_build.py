@@ -43,10 +43,24 @@ ARDUPLANE_MAX_RADIUS_M = 255  # ArduPlane packs p2/p3 of NAV_WAYPOINT into one b
 class MissionOptions:
     """How a route becomes mission items. Distances in metres, speeds in m/s, angles in degrees."""
 
-    waypoint_spacing_m: float = 200.0  # path length between pass-through waypoints
+    waypoint_spacing_m: float = 200.0  # longest path between pass-through waypoints
     heading_change_deg: float = 30.0  # a turn this large since the last waypoint also places one
-    pass_radius_m: float = 60.0  # acceptance radius of pass-through waypoints (generous: not a target)
-    speed_change_m_s: float = 2.0  # DO_CHANGE_SPEED when the planned airspeed moves by more than this
+    # Farthest the nominal path may bow away from the straight leg between two pass-through waypoints:
+    # an autopilot flies the chords, so this bounds how far the flown track can leave the plan's.
+    chord_tolerance_m: float = 2.0
+    # Small on purpose: with waypoints a few tens of metres apart on turns, a generous radius would
+    # complete the next waypoint the moment it becomes current; the finish line completes the rest.
+    pass_radius_m: float = 5.0
+    # DO_CHANGE_SPEED when the planned airspeed (rounded to 0.1 m/s) moves by more than this; small,
+    # because an offset left standing accumulates: 0.5 m/s at 50 m/s is 2 s late after 240 s
+    speed_change_m_s: float = 0.05
+    # Pass-through waypoints at the nominal arrival point before and after each delivery waypoint, so
+    # the release happens where the plan arrives (the planned path only touches the ε − γ circle) and
+    # the next leg starts on the planned path, not at the site.
+    mark_arrivals: bool = True
+    # How far inside the ε − γ circle the approach point is moved: more than the few metres the
+    # vehicle tracks the chords by, so the delivery waypoint completes as the approach point does.
+    arrival_inset_m: float = 4.0
     release: Release = "gripper"
     gripper_instance: int = 1
     servo_number: int = 9
@@ -60,12 +74,14 @@ class MissionOptions:
 
     def __post_init__(self) -> None:
         problems = []
-        for name in ("waypoint_spacing_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m"):
+        for name in ("waypoint_spacing_m", "chord_tolerance_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 problems.append(f"{name} must be a positive number, got {value!r}")
         if not (0 < self.heading_change_deg <= 180):
             problems.append(f"heading_change_deg must be in (0, 180], got {self.heading_change_deg!r}")
+        if not (math.isfinite(self.arrival_inset_m) and self.arrival_inset_m >= 0):
+            problems.append(f"arrival_inset_m must be >= 0, got {self.arrival_inset_m!r}")
         if not (math.isfinite(self.speed_change_m_s) and self.speed_change_m_s >= 0):
             problems.append(f"speed_change_m_s must be >= 0, got {self.speed_change_m_s!r}")
         if self.release not in ("gripper", "servo"):
@@ -257,27 +273,63 @@ def _course_deg(traj_x: np.ndarray, traj_y: np.ndarray, i: int) -> float:
 def _sample_indices(
     x: np.ndarray, y: np.ndarray, lo: int, hi: int, options: MissionOptions
 ) -> list[int]:
-    """Indices strictly between lo and hi where pass-through waypoints go (by spacing or by turn)."""
+    """Indices strictly between lo and hi where pass-through waypoints go.
+
+    Greedy: each waypoint is the farthest sample whose straight leg from the previous one keeps every
+    nominal sample in between within ``chord_tolerance_m`` (so a turn of radius R gets waypoints about
+    sqrt(8·R·tolerance) apart), no longer than ``waypoint_spacing_m`` of path and turning less than
+    ``heading_change_deg``.
+    """
     if hi - lo < 2:
         return []
-    seg = np.hypot(np.diff(x[lo : hi + 1]), np.diff(y[lo : hi + 1]))
+    xs, ys = x[lo : hi + 1], y[lo : hi + 1]
+    seg = np.hypot(np.diff(xs), np.diff(ys))
     s = np.concatenate([[0.0], np.cumsum(seg)])  # path length from index lo
-    total = s[-1]
-    heading = np.unwrap(np.arctan2(np.diff(y[lo : hi + 1]), np.diff(x[lo : hi + 1])))
-    spacing = options.waypoint_spacing_m
+    heading = np.unwrap(np.arctan2(np.diff(ys), np.diff(xs)))
     turn = math.radians(options.heading_change_deg)
+    tol = options.chord_tolerance_m
+    n = hi - lo
+
+    def fits(j: int, k: int) -> bool:
+        if s[k] - s[j] > options.waypoint_spacing_m:
+            return False
+        if k - j >= 2 and abs(heading[k - 1] - heading[j]) >= turn:
+            return False
+        dx, dy = xs[k] - xs[j], ys[k] - ys[j]
+        chord = math.hypot(dx, dy)
+        if chord < 1e-9 or k - j < 2:
+            return True
+        px, py = xs[j + 1 : k] - xs[j], ys[j + 1 : k] - ys[j]
+        return bool(np.max(np.abs(dx * py - dy * px)) / chord <= tol)
+
     out: list[int] = []
-    last_s, last_heading = 0.0, heading[0]
-    for k in range(1, hi - lo):
-        travelled = s[k] - last_s
-        if total - s[k] < 0.5 * spacing:
-            break  # the segment's end (a delivery or the return) is its own waypoint
-        by_spacing = travelled >= spacing
-        by_turn = abs(heading[k] - last_heading) >= turn and travelled >= 0.25 * spacing
-        if by_spacing or by_turn:
-            out.append(lo + k)
-            last_s, last_heading = s[k], heading[k]
+    j = 0
+    while not fits(j, n):
+        k = j + 1
+        while k + 1 < n and fits(j, k + 1):
+            k += 1
+        out.append(lo + k)
+        j = k
     return out
+
+
+def _approach_point(
+    nominal_xy_m: tuple[float, float], site_xy_m: tuple[float, float], radius_m: float, inset_m: float
+) -> tuple[float, float]:
+    """The nominal arrival point, moved towards the site until it is ``inset_m`` inside the circle.
+
+    The planner's delivery constraint is usually active, so the nominal arrival lies on the ε − γ
+    circle itself; a vehicle tracking the path to within the chord tolerance then reaches its
+    delivery waypoint at once instead of skimming past the circle.
+    """
+    ax, ay = float(nominal_xy_m[0]), float(nominal_xy_m[1])
+    sx, sy = float(site_xy_m[0]), float(site_xy_m[1])
+    dist = math.hypot(ax - sx, ay - sy)
+    want = max(radius_m - inset_m, 0.5 * radius_m)
+    if dist <= want:
+        return ax, ay
+    f = want / dist
+    return sx + f * (ax - sx), sy + f * (ay - sy)
 
 
 def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = None) -> Mission:
@@ -347,8 +399,10 @@ def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = 
 
     def speed_for(i0: int, i1: int) -> None:
         """DO_CHANGE_SPEED for the stretch of trajectory between samples i0 and i1, if it changed."""
-        span = tv[i0 + 1 : i1 + 1] if i1 > i0 else tv[i0 : i0 + 1]
-        speed = round(float(np.mean(span)), 1)
+        # The speed planned at the stretch's end, not its mean: the autopilot moves its airspeed to the
+        # command at its acceleration limit, as the minimum-time plan does, so the vehicle keeps the
+        # plan's schedule; a mean lags every acceleration by half a stretch.
+        speed = round(float(tv[max(i1, i0)]), 1)
         if commanded_speed and abs(speed - commanded_speed[-1]) <= options.speed_change_m_s:
             return
         commanded_speed.append(speed)
@@ -365,6 +419,10 @@ def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = 
                 radius, note = _radius_for_autopilot(arrival.radius_m, vehicle, autopilot, options)
                 course = _course_deg(tx, ty, hi)
                 yaw = course if options.yaw_at_deliveries else math.nan
+                arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, options.arrival_inset_m)
+                mark = options.mark_arrivals and math.dist(arrive_xy, site.xy_m) >= 1.0
+                if mark:
+                    nav(arrive_xy, options.pass_radius_m)
                 seq = nav(site.xy_m, radius, yaw)
                 if options.release == "gripper":
                     rseq = out.add(frame=FRAME_MISSION, command=CMD_DO_GRIPPER, param1=options.gripper_instance, param2=0.0)
@@ -373,6 +431,8 @@ def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = 
                         frame=FRAME_MISSION, command=CMD_DO_SET_SERVO, param1=options.servo_number, param2=options.servo_release_pwm
                     )
                 item = out.items[-2]
+                if mark:
+                    nav(arrive_xy, options.pass_radius_m)
                 deliveries.append(
                     DeliveryNote(
                         site=site.id,
