@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from conftest import square_mission
+from sim_missions import square_mission
 
 from sim import VehicleConfig, WindConfig
 

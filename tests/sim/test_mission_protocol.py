@@ -3,7 +3,7 @@
 import time
 
 import pytest
-from conftest import do, square_mission, wp
+from sim_missions import do, square_mission, wp
 
 from sim import FaultConfig, LinkFaults, VehicleConfig
 

@@ -4,7 +4,7 @@ import shutil
 import subprocess
 
 import pytest
-from conftest import do, wp
+from sim_missions import do, wp
 
 FIELDS = ("seq", "frame", "command", "param1", "param2", "param3", "param4", "z", "autocontinue")
 
