@@ -132,7 +132,7 @@ def speed(repeats: int) -> None:
         fast, r = _timed(lambda pb=pb, uav=uav, seq=seq, opts=opts: plan_route(pb, uav, seq, opts), repeats)
 
         def rebuilt(pb=pb, uav=uav, seq=seq, opts=opts):
-            _nlp._CACHE.clear()
+            _nlp.SOLVERS.clear()
             return plan_route(pb, uav, seq, opts)
 
         slow, _ = _timed(rebuilt, max(3, repeats // 3))

@@ -17,11 +17,15 @@ bounds, so one ``nlpsol`` serves every route of that shape in a process.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import casadi as ca
 import numpy as np
+
+_K = TypeVar("_K", bound=Hashable)
+_V = TypeVar("_V")
 
 NX = 4  # x, y, v, θ
 NU = 2  # a, ω
@@ -144,18 +148,40 @@ def _build(st: Structure) -> BuiltNlp:
     return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites)
 
 
-_CACHE: dict[Structure, BuiltNlp] = {}
-_LOCK = threading.Lock()
+class SolverCache(Generic[_K, _V]):
+    """Compiled solvers by structure, built on first use and kept for the process's life.
+
+    Building an IPOPT solver costs far more than a solve, and process-pool workers plan many routes
+    of the same shape; the lock keeps threads of one process from building a shape twice.
+    """
+
+    def __init__(self, build: Callable[[_K], _V]):
+        self._build = build
+        self._built: dict[_K, _V] = {}
+        self._lock = threading.Lock()
+
+    def get(self, key: _K) -> _V:
+        with self._lock:
+            built = self._built.get(key)
+            if built is None:
+                built = self._built[key] = self._build(key)
+            return built
+
+    def clear(self) -> None:
+        with self._lock:
+            self._built.clear()
+
+    def __len__(self) -> int:
+        return len(self._built)
+
+
+SOLVERS: SolverCache[Structure, BuiltNlp] = SolverCache(_build)
 
 
 def get_nlp(st: Structure) -> BuiltNlp:
-    """The compiled solver for this structure, built on first use and kept for the process's life."""
-    with _LOCK:
-        built = _CACHE.get(st)
-        if built is None:
-            built = _CACHE[st] = _build(st)
-        return built
+    """The compiled solver for this structure (see :class:`SolverCache`)."""
+    return SOLVERS.get(st)
 
 
 def cache_size() -> int:
-    return len(_CACHE)
+    return len(SOLVERS)

@@ -25,7 +25,6 @@ same :func:`~gcs_planner.trajectory.check.check_route`, but for this baseline th
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -37,7 +36,8 @@ import numpy as np
 from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
 from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
+from gcs_planner.trajectory.planner import assemble_result
+from gcs_planner.trajectory.result import RouteResult, RouteStatus, SolverStats, Trajectory
 
 if TYPE_CHECKING:
     from gcs_planner.trajectory.planner import RoutePlanner, _Route, _Solve
@@ -134,21 +134,16 @@ def _build(st: FlatStructure) -> BuiltFlatNlp:
     )
 
 
-_CACHE: dict[FlatStructure, BuiltFlatNlp] = {}
-_LOCK = threading.Lock()
+SOLVERS: _nlp.SolverCache[FlatStructure, BuiltFlatNlp] = _nlp.SolverCache(_build)
 
 
 def get_nlp(st: FlatStructure) -> BuiltFlatNlp:
-    """The compiled solver for this structure, built on first use and kept for the process's life."""
-    with _LOCK:
-        built = _CACHE.get(st)
-        if built is None:
-            built = _CACHE[st] = _build(st)
-        return built
+    """The compiled solver for this structure (see :class:`_nlp.SolverCache`)."""
+    return SOLVERS.get(st)
 
 
 def cache_size() -> int:
-    return len(_CACHE)
+    return len(SOLVERS)
 
 
 def _symmetric(veh: Vehicle) -> bool:
@@ -457,47 +452,12 @@ def result(
     seg_t, xs, us, _ = st.layout.split(w)
     node_t = np.concatenate([[0.0], np.cumsum(np.repeat(seg_t / st.k, st.k))])
     traj, node_idx = sample_flat(node_t, xs, us, route.mu, planner.options.sample_dt_s)
-    eps = route.eps_m
-    arrival_node = tuple((i + 1) * st.k for i in range(len(route.sequence)))
-    arrivals = []
-    for i, site_id in enumerate(route.sequence):
-        j = node_idx[arrival_node[i]]
-        xy = (float(traj.x_m[j]), float(traj.y_m[j]))
-        site = route.sites_xy_m[:, i]
-        arrivals.append(
-            Arrival(
-                site=site_id,
-                time_s=float(node_t[arrival_node[i]]),
-                margin_m=float(gammas[i]),
-                distance_m=float(math.hypot(xy[0] - site[0], xy[1] - site[1])),
-                radius_m=float(max(eps - gammas[i], 0.0)),
-                nominal_xy_m=xy,
-                fallback=bool(fallback[i]),
-                fallback_reason=notes[i],
-            )
-        )
-    status = RouteStatus.FALLBACK_USED if fallback.any() else RouteStatus.OPTIMAL
-    reason = (
-        "margin fell back at site(s) "
-        + ", ".join(s for s, f in zip(route.sequence, fallback, strict=True) if f)
-        if fallback.any()
-        else "locally optimal"
-    )
-    out = RouteResult(
-        status,
-        reason,
-        total_time_s=float(node_t[-1]),
-        arrivals=tuple(arrivals),
-        trajectory=traj,
-        steps=StepGrid(node_t, arrival_node),
-        solver=stats,
-        **base,
-    )
+    out = assemble_result(route, node_t, traj, node_idx, gammas, fallback, notes, base, stats)
     findings = check_route(planner.problem, route.vehicle.id, out, rel_tol=planner.options.check_rel_tol)
     if findings:
         out = replace(
             out,
-            reason=f"{reason}; the flown path breaks {len(findings)} limit(s) between nodes (see violations)",
+            reason=f"{out.reason}; the flown path breaks {len(findings)} limit(s) between nodes (see violations)",
             violations=tuple(findings),
         )
     return out

@@ -12,7 +12,7 @@ import functools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,7 @@ from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
 from gcs_planner.trajectory.check import check_route
 from gcs_planner.trajectory.options import TRANSCRIPTIONS, TrajectoryOptions
-from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid
+from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
 from gcs_planner.trajectory.sampling import sample_trajectory
 
 _OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
@@ -351,7 +351,6 @@ def _cold_starts(route: _Route) -> list[Callable[[], tuple[np.ndarray, Any, Any]
 
 
 def _replace_k(options: TrajectoryOptions, k: int) -> TrajectoryOptions:
-    from dataclasses import replace
 
     return replace(options, K=k)
 
@@ -569,55 +568,71 @@ class RoutePlanner:
             route.mu,
             self.options.sample_dt_s,
         )
-        eps = route.eps_m
-        arrival_node = tuple((i + 1) * st.k for i in range(len(route.sequence)))
-        arrivals = []
-        for i, site_id in enumerate(route.sequence):
-            j = node_idx[arrival_node[i]]
-            xy = (float(traj.x_m[j]), float(traj.y_m[j]))
-            site = route.sites_xy_m[:, i]
-            arrivals.append(
-                Arrival(
-                    site=site_id,
-                    time_s=float(node_t[arrival_node[i]]),
-                    margin_m=float(gammas[i]),
-                    distance_m=float(math.hypot(xy[0] - site[0], xy[1] - site[1])),
-                    radius_m=float(max(eps - gammas[i], 0.0)),
-                    nominal_xy_m=xy,
-                    fallback=bool(fallback[i]),
-                    fallback_reason=notes[i],
-                )
-            )
-        status = RouteStatus.FALLBACK_USED if fallback.any() else RouteStatus.OPTIMAL
-        reason = (
-            "margin fell back at site(s) "
-            + ", ".join(s for s, f in zip(route.sequence, fallback, strict=True) if f)
-            if fallback.any()
-            else "locally optimal"
-        )
-        result = RouteResult(
-            status,
-            reason,
-            total_time_s=float(node_t[-1]),
-            arrivals=tuple(arrivals),
-            trajectory=traj,
-            steps=StepGrid(node_t, arrival_node),
-            solver=stats,
-            **base,
-        )
+        result = assemble_result(route, node_t, traj, node_idx, gammas, fallback, notes, base, stats)
         findings = check_route(self.problem, veh.id, result, rel_tol=self.options.check_rel_tol)
         if findings:
-            return RouteResult(
-                RouteStatus.SOLVER_FAILED,
-                "solution failed the independent check: " + "; ".join(findings),
+            return replace(
+                result,
+                status=RouteStatus.SOLVER_FAILED,
+                reason="solution failed the independent check: " + "; ".join(findings),
                 total_time_s=math.inf,
-                arrivals=tuple(arrivals),
-                trajectory=traj,
-                steps=StepGrid(node_t, arrival_node),
-                solver=stats,
-                **base,
             )
         return result
+
+
+def assemble_result(
+    route: Any,
+    node_t: np.ndarray,
+    traj: Trajectory,
+    node_idx: np.ndarray,
+    gammas: np.ndarray,
+    fallback: np.ndarray,
+    notes: list[str],
+    base: dict[str, Any],
+    stats: SolverStats,
+) -> RouteResult:
+    """A solved grid as a RouteResult (arrivals, status, reason); shared by every transcription.
+
+    ``route`` gives ``sequence``, ``sites_xy_m`` (2 × N), ``eps_m`` and ``structure.k``; ``node_idx[k]``
+    is the sample index of node k in ``traj``. The caller runs the independent check.
+    """
+    k = route.structure.k
+    eps = route.eps_m
+    arrival_node = tuple((i + 1) * k for i in range(len(route.sequence)))
+    arrivals = []
+    for i, site_id in enumerate(route.sequence):
+        j = node_idx[arrival_node[i]]
+        xy = (float(traj.x_m[j]), float(traj.y_m[j]))
+        site = route.sites_xy_m[:, i]
+        arrivals.append(
+            Arrival(
+                site=site_id,
+                time_s=float(node_t[arrival_node[i]]),
+                margin_m=float(gammas[i]),
+                distance_m=float(math.hypot(xy[0] - site[0], xy[1] - site[1])),
+                radius_m=float(max(eps - gammas[i], 0.0)),
+                nominal_xy_m=xy,
+                fallback=bool(fallback[i]),
+                fallback_reason=notes[i],
+            )
+        )
+    if fallback.any():
+        status = RouteStatus.FALLBACK_USED
+        reason = "margin fell back at site(s) " + ", ".join(
+            s for s, f in zip(route.sequence, fallback, strict=True) if f
+        )
+    else:
+        status, reason = RouteStatus.OPTIMAL, "locally optimal"
+    return RouteResult(
+        status,
+        reason,
+        total_time_s=float(node_t[-1]),
+        arrivals=tuple(arrivals),
+        trajectory=traj,
+        steps=StepGrid(node_t, arrival_node),
+        solver=stats,
+        **base,
+    )
 
 
 def plan_route(
