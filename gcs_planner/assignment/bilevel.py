@@ -27,16 +27,14 @@ from gcs_planner.assignment.constraints import (
     Instance,
     Routes,
     assignment_problems,
-    demand_bound,
-    routes_from_owner,
 )
 from gcs_planner.assignment.context import Evaluated, SearchContext
 from gcs_planner.assignment.euclidean import euclidean_assignment
 from gcs_planner.assignment.search import (
     Neighbourhood,
+    demand_seed,
     key_better,
     local_search,
-    nearest_neighbour_order,
     random_assignment,
     regret_insertion,
     solution_key,
@@ -141,12 +139,9 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
     # On large instances one surrogate descent costs seconds; the constructed starts are already good.
     restarts = settings.restarts if not nb.granular else min(settings.restarts, 1)
     starts: list[Routes] = [euclidean_assignment(inst, rng, restarts=restarts), regret_insertion(inst, ctx.surrogate)]
-    bound = demand_bound(inst)
-    if bound.owner:
-        owner = routes_from_owner(inst, bound.owner)
-        starts.append(
-            tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
-        )
+    owners = demand_seed(inst)
+    if owners is not None:
+        starts.append(owners)
     starts.extend(random_assignment(inst, rng) for _ in range(restarts))
     optima: dict[Routes, tuple[float, float, float]] = {}
     for s in starts:

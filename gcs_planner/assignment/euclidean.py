@@ -12,12 +12,12 @@ import math
 
 import numpy as np
 
-from gcs_planner.assignment.constraints import Instance, Routes, demand_bound, routes_from_owner
+from gcs_planner.assignment.constraints import Instance, Routes
 from gcs_planner.assignment.search import (
     Neighbourhood,
+    demand_seed,
     key_better,
     local_search,
-    nearest_neighbour_order,
     random_assignment,
     regret_insertion,
 )
@@ -52,12 +52,9 @@ def euclidean_assignment(inst: Instance, rng: np.random.Generator, restarts: int
     cost = EuclideanCost(inst)
     nb = Neighbourhood(inst)
     seeds: list[Routes] = [regret_insertion(inst, cost)]
-    bound = demand_bound(inst)
-    if bound.owner:
-        owner = routes_from_owner(inst, bound.owner)
-        seeds.append(
-            tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
-        )
+    owners = demand_seed(inst)
+    if owners is not None:
+        seeds.append(owners)
     seeds.extend(random_assignment(inst, rng) for _ in range(restarts))
     best: Routes | None = None
     best_key = (math.inf, math.inf, math.inf)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_planner.assignment.constraints import Instance, Routes, violation
+from gcs_planner.assignment.constraints import Instance, Routes, demand_bound, routes_from_owner, violation
 
 RouteCost = Callable[[int, tuple[str, ...]], float]
 Key = tuple[float, float, float]
@@ -170,6 +170,18 @@ def nearest_neighbour_order(inst: Instance, m: int, sites: tuple[str, ...]) -> t
         out.append(left.pop(j))
         here = np.array(inst.problem.site(out[-1]).xy_m, dtype=float)
     return tuple(out)
+
+
+def demand_seed(inst: Instance) -> Routes | None:
+    """A start that meets the demand rule: each site with the UAV of best λ·V, in nearest-neighbour order.
+
+    None when the rule does not single out owners (no V_min, or no best owner is needed).
+    """
+    bound = demand_bound(inst)
+    if not bound.owner:
+        return None
+    owner = routes_from_owner(inst, bound.owner)
+    return tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
 
 
 def regret_insertion(inst: Instance, cost: RouteCost, order: list[str] | None = None) -> Routes:
