@@ -25,7 +25,6 @@ same :func:`~gcs_planner.trajectory.check.check_route`, but for this baseline th
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -36,8 +35,8 @@ import numpy as np
 from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
 from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.planner import assemble_result
-from gcs_planner.trajectory.result import RouteResult, RouteStatus, SolverStats, Trajectory
+from gcs_planner.trajectory.planner import assemble_result, solve_from_starts, solver_args
+from gcs_planner.trajectory.result import RouteResult, SolverStats, Trajectory
 
 if TYPE_CHECKING:
     from gcs_planner.trajectory.planner import RoutePlanner, _Route, _Solve
@@ -316,57 +315,19 @@ def polygon_of(route: FlatRoute, speed_m_s: float) -> Guess:
 
 def solve(route: FlatRoute, radii_m: np.ndarray, guesses: Sequence[Guess]) -> _Solve:
     """IPOPT from each guess in turn until one converges; the outcome as the planner's ``_Solve``."""
-    from gcs_planner.trajectory.planner import _INFEASIBLE, _OK, _TIME, _Solve
-
     nb = get_nlp(route.structure)
     p = route.params()
     lbx, ubx, lbg, ubg = route.bounds(radii_m)
-    statuses: list[str] = []
-    iters = 0
-    wall = 0.0
-    for n, make in enumerate(guesses, start=1):
-        w0, lam_x, lam_g = make()
-        args: dict[str, Any] = {
-            "x0": np.clip(w0, lbx, ubx),
-            "p": p,
-            "lbx": lbx,
-            "ubx": ubx,
-            "lbg": lbg,
-            "ubg": ubg,
-        }
-        if lam_x is not None:
-            args["lam_x0"], args["lam_g0"] = lam_x, lam_g
-        t0 = time.perf_counter()
-        try:
-            sol = nb.solver(**args)
-        except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN) in the callbacks
-            statuses.append(f"casadi error: {exc}")
-            wall += time.perf_counter() - t0
-            continue
-        wall += time.perf_counter() - t0
-        stats = nb.solver.stats()
-        iters += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "unknown"))
-        statuses.append(status)
-        if status in _OK:
-            return _Solve(
-                RouteStatus.OPTIMAL,
-                status,
-                np.asarray(sol["x"]).ravel(),
-                np.asarray(sol["lam_g"]).ravel(),
-                np.asarray(sol["lam_x"]).ravel(),
-                iters,
-                wall,
-                n,
-            )
-        if status in _TIME:
-            return _Solve(RouteStatus.TIME_LIMIT, status, None, None, None, iters, wall, n)
-    final = (
-        RouteStatus.INFEASIBLE
-        if statuses and all(s in _INFEASIBLE for s in statuses)
-        else RouteStatus.SOLVER_FAILED
-    )
-    return _Solve(final, "; ".join(statuses), None, None, None, iters, wall, len(statuses))
+    bounds = (lbx, ubx, lbg, ubg)
+
+    def start_from(make: Guess) -> Callable[[], dict[str, Any]]:
+        def args() -> dict[str, Any]:
+            w0, lam_x, lam_g = make()
+            return solver_args(w0, p, bounds, lam_x, lam_g)
+
+        return args
+
+    return solve_from_starts(nb.solver, [start_from(g) for g in guesses])
 
 
 def arrival_times(route: FlatRoute, w: np.ndarray) -> np.ndarray:

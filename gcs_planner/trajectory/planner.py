@@ -261,28 +261,52 @@ def _solve(
     nb = _nlp.get_nlp(route.structure)
     p = route.params()
     theta0 = route.vehicle.start_heading_rad
+
+    def start_from(make: Callable[[], tuple[np.ndarray, Any, Any]]) -> Callable[[], dict[str, Any]]:
+        def args() -> dict[str, Any]:
+            w0, lam_x, lam_g = make()
+            # the terminal heading's winding is the one nearest the guess's final heading
+            guess_end = float(w0[nb.layout.u0 - 1])
+            end_heading = theta0 + 2 * math.pi * round((guess_end - theta0) / (2 * math.pi))
+            lbx, ubx, lbg, ubg = route.bounds(radii_m, end_heading)
+            return solver_args(w0, p, (lbx, ubx, lbg, ubg), lam_x, lam_g)
+
+        return args
+
+    return solve_from_starts(nb.solver, [start_from(g) for g in guesses])
+
+
+def solver_args(
+    w0: np.ndarray,
+    p: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    lam_x: Any = None,
+    lam_g: Any = None,
+) -> dict[str, Any]:
+    """IPOPT's arguments for one start: the guess clipped into the bounds, multipliers if warm."""
+    lbx, ubx, lbg, ubg = bounds
+    args: dict[str, Any] = {"x0": np.clip(w0, lbx, ubx), "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+    if lam_x is not None:
+        args["lam_x0"], args["lam_g0"] = lam_x, lam_g
+    return args
+
+
+def solve_from_starts(solver: Any, starts: Sequence[Callable[[], dict[str, Any]]]) -> _Solve:
+    """IPOPT from each start in turn until one converges; IPOPT's return codes mapped to our statuses."""
     statuses: list[str] = []
     iters = 0
     wall = 0.0
-    for n, make in enumerate(guesses, start=1):
-        w0, lam_x, lam_g = make()
-        # the terminal heading's winding is the one nearest the guess's final heading
-        guess_end = float(w0[nb.layout.u0 - 1])
-        end_heading = theta0 + 2 * math.pi * round((guess_end - theta0) / (2 * math.pi))
-        lbx, ubx, lbg, ubg = route.bounds(radii_m, end_heading)
-        w0 = np.clip(w0, lbx, ubx)
-        args: dict[str, Any] = {"x0": w0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        if lam_x is not None:
-            args["lam_x0"], args["lam_g0"] = lam_x, lam_g
+    for n, make_args in enumerate(starts, start=1):
+        args = make_args()
         t0 = time.perf_counter()
         try:
-            sol = nb.solver(**args)
+            sol = solver(**args)
         except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN) in the callbacks
             statuses.append(f"casadi error: {exc}")
             wall += time.perf_counter() - t0
             continue
         wall += time.perf_counter() - t0
-        stats = nb.solver.stats()
+        stats = solver.stats()
         iters += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
         statuses.append(status)
