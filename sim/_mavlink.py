@@ -52,6 +52,7 @@ class Codec:
         s.link_id = link_id
         s.timestamp = int((max(time.time(), SIGNING_EPOCH_UNIX_S) - SIGNING_EPOCH_UNIX_S) * 100_000)
         s.allow_unsigned_callback = None if required else _accept_unsigned
+        guard_stream_timestamps(self.mav)
 
     def encode(self, name: str, **fields: Any) -> tuple[str, bytes]:
         """Pack one message; fields the dialect lacks (e.g. ``opaque_id`` in older ones) are dropped."""
@@ -92,6 +93,31 @@ class Codec:
             return str(dialect.mavlink_map[msg_id].msgname)
         except (KeyError, IndexError):
             return "UNKNOWN"
+
+
+def guard_stream_timestamps(mav: Any) -> None:
+    """Let only a correctly signed packet move a stream's replay timestamp.
+
+    pymavlink records a packet's timestamp for its (link id, system, component) stream before it
+    checks the signature, so one forged packet with a far-future timestamp would make every later,
+    genuine packet of that stream look like a replay: a lock-out by anyone who can send a datagram.
+    MAVLink's signing spec updates the timestamp only once the signature matched.
+    """
+    check = mav.check_signature
+
+    def checked(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        streams = mav.signing.stream_timestamps
+        key = (msgbuf[-13], src_system, src_component)
+        had, before = key in streams, streams.get(key)
+        ok = bool(check(msgbuf, src_system, src_component))
+        if not ok:
+            if had:
+                streams[key] = before
+            else:
+                streams.pop(key, None)
+        return ok
+
+    mav.check_signature = checked
 
 
 def _accept_unsigned(_mav: Any, _msg_id: int) -> bool:

@@ -224,3 +224,26 @@ def test_set_mode_is_read_as_each_autopilot_reads_it(autopilot, param2, param3, 
     from sim.vehicle import decode_set_mode
 
     assert decode_set_mode(autopilot, float(param2), float(param3)) == mode
+
+
+def test_a_forged_signature_does_not_lock_out_the_real_ground_station(emulator_factory, gcs_for):
+    # A packet signed with the wrong key but a far-future timestamp, on the ground station's own
+    # stream (link 0, system 255, component 190): it must be ignored without moving the replay
+    # timestamp, or every genuine packet after it would be refused as old.
+    import socket
+
+    from sim._mavlink import Codec
+
+    emu = emulator_factory(signing_key=KEY)
+    v = emu.vehicle("uav1")
+    forger = Codec(255, 190)
+    forger.setup_signing(bytes(32), required=True)
+    forger.mav.signing.timestamp = 1 << 47
+    _, frame = forger.encode("heartbeat", type=6, autopilot=8, base_mode=0, custom_mode=0, system_status=0, mavlink_version=3)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.sendto(frame, emu.endpoints["uav1"])
+    assert v.wait_until(lambda x: x.state["rejected"] >= 1, 2.0)
+    g = gcs_for(emu, signing_key=KEY)
+    g.connect()
+    assert g.upload(_items(4)).result == ACCEPTED
+    assert len(v.mission_items) == 4
