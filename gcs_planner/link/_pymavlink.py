@@ -82,6 +82,7 @@ class MavLink:
         self.signed = signing_key is not None
         if signing_key is not None:
             if len(signing_key) != 32:
+                self._conn.close()
                 raise InputError(f"a MAVLink 2 signing key has 32 bytes, got {len(signing_key)}")
             # no allow_unsigned_callback: unsigned packets from the vehicle are rejected
             self._conn.setup_signing(signing_key, sign_outgoing=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import time
 
 import pytest
 from link_helpers import as_tuples, held, mission_for, vehicle_config
@@ -105,3 +106,16 @@ def test_link_cut_mid_transfer_fails_cleanly_and_keeps_the_old_mission(emulator_
     emu.vehicle("uav1").restore_link()
     assert emu.vehicle("uav1").wait_until(lambda v: not v.state["upload_in_progress"], 5.0)
     assert held(emu) == as_tuples(old)
+
+
+def test_a_short_signing_key_is_refused_without_leaking_the_socket():
+    import os
+
+    from gcs_planner.link import parse_connection
+    from gcs_planner.link._pymavlink import MavLink
+
+    before = len(os.listdir("/proc/self/fd"))
+    for _ in range(20):
+        with pytest.raises(InputError, match="32 bytes"):
+            MavLink(parse_connection("udpout:127.0.0.1:9"), signing_key=b"short", heartbeat_hz=0)
+    assert len(os.listdir("/proc/self/fd")) - before < 5
