@@ -54,6 +54,31 @@ class Heartbeat:
     system_status: int
 
 
+def _guard_stream_timestamps(mav: Any) -> None:
+    """Let only a correctly signed packet move a stream's replay timestamp.
+
+    pymavlink records a packet's timestamp for its (link id, system, component) stream before it
+    checks the signature, so one forged packet with a far-future timestamp would make every genuine
+    packet of that vehicle look like a replay and the link go silent. MAVLink's signing spec updates
+    the timestamp only once the signature matched.
+    """
+    check = mav.check_signature
+
+    def checked(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        streams = mav.signing.stream_timestamps
+        key = (msgbuf[-13], src_system, src_component)
+        had, before = key in streams, streams.get(key)
+        ok = bool(check(msgbuf, src_system, src_component))
+        if not ok:
+            if had:
+                streams[key] = before
+            else:
+                streams.pop(key, None)
+        return ok
+
+    mav.check_signature = checked
+
+
 class MavLink:
     """A MAVLink 2 connection to one vehicle; sends a 1 Hz GCS heartbeat while open.
 
@@ -86,6 +111,7 @@ class MavLink:
                 raise InputError(f"a MAVLink 2 signing key has 32 bytes, got {len(signing_key)}")
             # no allow_unsigned_callback: unsigned packets from the vehicle are rejected
             self._conn.setup_signing(signing_key, sign_outgoing=True)
+            _guard_stream_timestamps(self._conn.mav)
         self._fields: dict[str, frozenset[str]] = {}
         self.send_heartbeat()
         self._hb_thread: threading.Thread | None = None

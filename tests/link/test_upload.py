@@ -108,6 +108,35 @@ def test_link_cut_mid_transfer_fails_cleanly_and_keeps_the_old_mission(emulator_
     assert held(emu) == as_tuples(old)
 
 
+def test_a_forged_signature_does_not_silence_the_vehicle(emulator_factory):
+    # One packet "from" the vehicle's stream (link 0, system 1, component 1), signed with a wrong key
+    # and a far-future timestamp, must not move that stream's replay timestamp: otherwise every
+    # genuine packet after it is refused as old and the vehicle goes silent.
+    from gcs_planner.link import parse_connection
+    from gcs_planner.link._pymavlink import MavLink
+    from sim._mavlink import Codec
+
+    key = bytes(range(32))
+    emu = emulator_factory([vehicle_config()], speedup=50.0, signing_key=key)
+    host, port = emu.endpoints["uav1"]
+    forger = Codec(1, 1)
+    forger.setup_signing(bytes(32), required=True)
+    forger.mav.signing.timestamp = 1 << 47
+    _, frame = forger.encode("heartbeat", type=1, autopilot=0, base_mode=0, custom_mode=0, system_status=3, mavlink_version=3)
+    with MavLink(parse_connection(f"udpout:{host}:{port}"), signing_key=key, heartbeat_hz=0) as link:
+        assert link.wait_heartbeat(system_id=1, timeout_s=3.0).system_id == 1
+        local_port = link._conn.port.getsockname()[1]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(frame, ("127.0.0.1", local_port))
+        # positions stream at 4 Hz: two seconds bring several, not just the one or two already queued
+        got = 0
+        deadline = time.monotonic() + 2.0
+        while (left := deadline - time.monotonic()) > 0:
+            m = link.recv({"GLOBAL_POSITION_INT"}, left)
+            got += m is not None and m.src_system == 1
+    assert got >= 5
+
+
 def test_a_short_signing_key_is_refused_without_leaking_the_socket():
     import os
 
