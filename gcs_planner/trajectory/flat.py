@@ -35,7 +35,12 @@ import numpy as np
 from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
 from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.planner import assemble_result, solve_from_starts, solver_args
+from gcs_planner.trajectory.planner import (
+    assemble_result,
+    segment_time_bounds,
+    solve_from_starts,
+    solver_args,
+)
 from gcs_planner.trajectory.result import RouteResult, SolverStats, Trajectory
 
 if TYPE_CHECKING:
@@ -196,8 +201,7 @@ class FlatRoute:
         vmin, vmax = veh.speed_bounds_m_s
         amin, amax = veh.accel_bounds_m_s2
         wmin, wmax = veh.turn_rate_bounds_rad_s
-        t_lo = np.full(st.segments, 0.01 * st.k)
-        t_hi = np.full(st.segments, 1e5)
+        t_lo, t_hi = segment_time_bounds(st.segments, st.k, self.options)
         # |vx|, |vy| ≤ vmax and the |a| box below are implied by the node constraints (for vmin > 0);
         # they only keep IPOPT's iterates in a sane region
         x_lo = np.tile([[-inf], [-inf], [-vmax], [-vmax]], (1, n_nodes))

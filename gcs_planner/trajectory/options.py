@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,24 @@ class TrajectoryOptions:
     @property
     def k(self) -> int:
         return DEFAULT_K if self.K is None else int(self.K)
+
+    @property
+    def max_step_s(self) -> float | None:
+        """The longest control interval the margin model is valid for (None: any length).
+
+        The ``independent`` margin is proved only for steps of at most its ``step_s`` (assumption A3
+        of :mod:`gcs_planner.margins.independent`), so a robust route planned with it must keep
+        every step that short; a ``step_s`` that is not a positive number is left for the margin
+        call to reject by name.
+        """
+        if self.deterministic or self.margin_method != "independent":
+            return None
+        from gcs_planner.margins.independent import DEFAULT_STEP_S
+
+        step = dict(self.margin_options).get("step_s", DEFAULT_STEP_S)
+        if isinstance(step, bool) or not isinstance(step, int | float) or not math.isfinite(step) or step <= 0:
+            return None
+        return float(step)
 
     def to_dict(self) -> dict[str, Any]:
         return {

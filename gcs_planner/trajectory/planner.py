@@ -98,8 +98,7 @@ class _Route:
         lay = _nlp.Layout(st)
         inf = np.inf
         n_nodes = st.intervals + 1
-        t_lo = np.full(st.segments, 0.01 * st.k)
-        t_hi = np.full(st.segments, 1e5)
+        t_lo, t_hi = segment_time_bounds(st.segments, st.k, self.options)
         x_lo = np.tile([[-inf], [-inf], [veh.speed_bounds_m_s[0]], [-inf]], (1, n_nodes))
         x_hi = np.tile([[inf], [inf], [veh.speed_bounds_m_s[1]], [inf]], (1, n_nodes))
         x0, y0 = veh.start_xy_m
@@ -253,6 +252,28 @@ class _Route:
             idx = np.minimum((mids * k_from).astype(int), k_from - 1)
             us_new[:, j * k : (j + 1) * k] = us[:, j * k_from + idx]
         return dst.join(t, xs_new, us_new, d)
+
+
+def segment_time_bounds(segments: int, k: int, options: TrajectoryOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on each segment's duration; a segment's K equal steps must not exceed the margin's step."""
+    t_hi = np.full(segments, 1e5)
+    if options.max_step_s is not None:
+        t_hi = np.minimum(t_hi, k * options.max_step_s)
+    return np.minimum(np.full(segments, 0.01 * k), t_hi), t_hi
+
+
+def step_limit_finding(options: TrajectoryOptions, node_t_s: np.ndarray) -> str:
+    """Why a grid breaks the margin model's step assumption ("" when it does not)."""
+    limit = options.max_step_s
+    if limit is None or len(node_t_s) < 2:
+        return ""
+    longest = float(np.max(np.diff(node_t_s)))
+    if longest <= limit * (1.0 + 1e-6):
+        return ""
+    return (
+        f"the longest step is {longest:.3f} s but the {options.margin_method} margin holds only for "
+        f"steps of at most step_s = {limit:g} s"
+    )
 
 
 def _solve(
@@ -484,6 +505,12 @@ class RoutePlanner:
                 RouteStatus.INFEASIBLE: f"{stage}: IPOPT found the route locally infeasible from every start ({res.ipopt_status})",
                 RouteStatus.TIME_LIMIT: f"{stage}: stopped by the solver time limit of {opts.max_wall_time_s} s",
             }.get(res.status, f"{stage}: IPOPT failed from every start ({res.ipopt_status})")
+            if opts.max_step_s is not None and res.status != RouteStatus.TIME_LIMIT:
+                reason += (
+                    f"; the {opts.margin_method} margin caps every step at step_s = {opts.max_step_s:g} s, "
+                    f"so no segment may last longer than K × step_s = {opts.k * opts.max_step_s:g} s "
+                    "(raise K or step_s)"
+                )
             return RouteResult(
                 res.status,
                 reason,
@@ -558,7 +585,7 @@ class RoutePlanner:
                         break
                     gammas, prev_t = g_next, t_k
         assert final.w is not None
-        return build(
+        result = build(
             route,
             final.w,
             gammas,
@@ -567,6 +594,11 @@ class RoutePlanner:
             base,
             SolverStats(tuple(stages), tuple(iters), tuple(walls), starts, opts.k),
         )
+        broken = step_limit_finding(opts, result.steps.node_t_s) if result.ok and result.steps is not None else ""
+        if broken:
+            # the margins were computed under an assumption this grid does not meet: not a valid plan
+            return replace(result, status=RouteStatus.SOLVER_FAILED, reason=broken, total_time_s=math.inf)
+        return result
 
     def _result(
         self,
