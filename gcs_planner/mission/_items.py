@@ -180,7 +180,8 @@ def first_mismatch(
     """Compare a mission with its read-back item by item; None when they agree, else the first difference.
 
     Tolerances are the wire's: 1 unit of 1e-7° in x/y, float32 in params and z. ``current`` is not
-    compared (the vehicle owns it). With ``ardupilot_home`` the position of seq 0 is not compared:
+    compared (the vehicle owns it); x, y, z are compared for every item (param5..7 of a DO command).
+    With ``ardupilot_home`` the position of seq 0 is not compared:
     ArduPilot replaces it with the vehicle's own home.
     """
     if len(sent) != len(received):
@@ -197,9 +198,11 @@ def first_mismatch(
         for i, (pa, pb) in enumerate(zip(a.params, b.params, strict=True), start=1):
             if not _param_equal(pa, pb):
                 return f"{where}: param{i} sent {pa!r}, read back {pb!r}"
-        if a.has_position:
-            if abs(a.x - b.x) > 1 or abs(a.y - b.y) > 1:
+        # Without a position (frame MISSION) x, y, z are param5..7 and count just the same.
+        if abs(a.x - b.x) > 1 or abs(a.y - b.y) > 1:
+            if a.has_position:
                 return f"{where}: position sent ({a.x}, {a.y}), read back ({b.x}, {b.y}) [deg·1e7]"
-            if not _param_equal(a.z, b.z):
-                return f"{where}: z sent {a.z!r}, read back {b.z!r}"
+            return f"{where}: param5/param6 (x, y) sent ({a.x}, {a.y}), read back ({b.x}, {b.y})"
+        if not _param_equal(a.z, b.z):
+            return f"{where}: {'z' if a.has_position else 'param7 (z)'} sent {a.z!r}, read back {b.z!r}"
     return None

@@ -104,3 +104,19 @@ def test_first_mismatch_names_the_field():
     nan_yaw = [replace(it, param4=0.0) if it.seq == m.deliveries[0].seq else it for it in items]
     assert "param4" in first_mismatch(items, nan_yaw)
     assert math.isnan(items[m.deliveries[0].seq].param4)
+
+
+def test_first_mismatch_compares_param5_to_7_of_commands_without_a_position():
+    # A DO command's x, y, z are its param5..7: a vehicle that stores other values there holds a
+    # different mission, so the read-back must not be reported verified.
+    from dataclasses import replace
+
+    m = build_mission(make_plan(), "uav1")
+    items = list(m.items)
+    release = next(it for it in items if it.seq == m.deliveries[0].release_seq)
+    assert not release.has_position
+    for field, value in (("x", release.x + 1234), ("y", release.y - 50), ("z", release.z + 2.5)):
+        changed = [replace(it, **{field: value}) if it.seq == release.seq else it for it in items]
+        problem = first_mismatch(items, changed)
+        assert problem is not None and f"item {release.seq}" in problem, field
+
