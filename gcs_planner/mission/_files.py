@@ -35,14 +35,14 @@ def _num(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
-def _item_to_qgc(item: MissionItem) -> dict[str, Any]:
+def _item_to_qgc(item: MissionItem, jump_id: int) -> dict[str, Any]:
     lat, lon = (item.lat_deg, item.lon_deg) if item.has_position else (0.0, 0.0)
     alt = item.z if item.has_position else 0.0
     out: dict[str, Any] = {
         "type": "SimpleItem",
         "autoContinue": bool(item.autocontinue),
         "command": item.command,
-        "doJumpId": item.seq + 1,
+        "doJumpId": jump_id,
         "frame": item.frame,
         "params": [_num(p) for p in item.params] + [lat, lon, alt],
     }
@@ -67,7 +67,9 @@ def to_qgc_plan(mission: Mission) -> dict[str, Any]:
             "cruiseSpeed": mission.cruise_speed_m_s,
             "hoverSpeed": 5,
             "plannedHomePosition": list(mission.home),
-            "items": [_item_to_qgc(it) for it in items],
+            # QGC numbers its list from 1 (its home is 0, whatever the firmware), and DO_JUMP targets
+            # in the file refer to these numbers
+            "items": [_item_to_qgc(it, k) for k, it in enumerate(items, start=1)],
         },
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "rallyPoints": {"points": [], "version": 2},

@@ -120,3 +120,9 @@ def test_first_mismatch_compares_param5_to_7_of_commands_without_a_position():
         problem = first_mismatch(items, changed)
         assert problem is not None and f"item {release.seq}" in problem, field
 
+
+def test_qgc_items_are_numbered_from_one_as_qgc_numbers_them(mission):
+    # QGC's home is its item 0 for every firmware, so the first mission item is doJumpId 1 also when
+    # ArduPilot's home (seq 0) is left out of the list.
+    items = to_qgc_plan(mission)["mission"]["items"]
+    assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
