@@ -24,6 +24,7 @@ from gcs_planner.validation.montecarlo import MonteCarloOptions, run_monte_carlo
 
 TEMPLATE = "paper-single-uav-5-sites"
 ORDER = ("1", "2", "3", "4", "5")
+PAPER_K = 16
 # Paper, Table 5 / Table 6 overall success (%), Table 4 parameter sets 1–3.
 PAPER_T5_OVERALL = (0.721, 0.702, 0.520)
 PAPER_T6_OVERALL = (99.989, 99.988, 99.668)
@@ -58,7 +59,9 @@ def _problem(disturbance: str) -> Problem:
 
 
 def _route(problem: Problem, **opts: Any) -> RouteResult:
-    return plan_route(problem, "uav1", ORDER, TrajectoryOptions(**opts))
+    # The figures in docs/validation.md are for K = 16: there the longest step stays below the
+    # independent margin's step_s = 3.5 s, which the default K's longer steps would break.
+    return plan_route(problem, "uav1", ORDER, TrajectoryOptions(**{"K": PAPER_K, **opts}))
 
 
 def _mc(
