@@ -433,6 +433,18 @@ class RoutePlanner:
             raise InputError(f"the damping κ must lie in (0, 1), got {options.kappa}")
         if not all(0.0 < c < 1.0 for c in options.caps):
             raise InputError(f"the margin caps must be fractions of ε in (0, 1), got {options.caps}")
+        if isinstance(options.refine_max_iterations, bool) or not (
+            isinstance(options.refine_max_iterations, int) and options.refine_max_iterations >= 1
+        ):
+            # with no iteration the refined margins would be reported on the unmargined nominal path
+            raise InputError(
+                f"refine_max_iterations must be a whole number of at least 1, got {options.refine_max_iterations!r}"
+            )
+        if not (options.refine_tol_margin_m > 0.0 and options.refine_tol_time_s > 0.0):
+            raise InputError(
+                "the refinement tolerances must be positive, got "
+                f"{options.refine_tol_margin_m} m and {options.refine_tol_time_s} s"
+            )
         if options.sample_dt_s <= 0.0:
             raise InputError(f"sample_dt_s must be positive, got {options.sample_dt_s}")
         if options.transcription not in TRANSCRIPTIONS:
