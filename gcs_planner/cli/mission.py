@@ -79,6 +79,9 @@ def export(
 def _targets(plan: Plan, to: list[str], vehicle: str | None, all_: bool) -> list[tuple[str, Connection]]:
     """(vehicle id, connection) pairs from --to / --vehicle / --all."""
     ids = [v.vehicle_id for v in plan.vehicles if v.route.ok]
+    # `gcs-plan emulate` gives every UAV of the scenario a port, in fleet order, whether or not it
+    # has a route; a UAV without one must not shift the ports of those after it
+    fleet = [v.id for v in plan.problem().vehicles]
     if not to:
         raise InputError("give --to CONNECTION (or --to ID=CONNECTION per UAV)")
     named = [t for t in to if "=" in t.split(":", 1)[0]]
@@ -102,7 +105,7 @@ def _targets(plan: Plan, to: list[str], vehicle: str | None, all_: bool) -> list
         if base.kind == "serial":
             raise InputError("--all with one --to needs a network connection (consecutive ports)")
         # One address, consecutive ports in the plan's UAV order (how `gcs-plan emulate` listens).
-        return [(vid, Connection(base.kind, host=base.host, port=base.port + i)) for i, vid in enumerate(ids)]
+        return [(vid, Connection(base.kind, host=base.host, port=base.port + fleet.index(vid))) for vid in ids]
     if vehicle is None:
         if len(ids) != 1:
             raise InputError(f"the plan has {len(ids)} UAVs ({', '.join(ids)}): give --vehicle ID or --all")

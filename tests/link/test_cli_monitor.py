@@ -144,3 +144,17 @@ def test_mavproxy_loads_and_lists_our_wpl(emulator_factory, connect, tmp_path):
     ]
     worst = max(max(abs(a.x - b.x), abs(a.y - b.y)) for a, b in zip(listed[1:], mission.items[1:], strict=True))
     assert worst <= 10, worst  # 1e-6° written, plus the float32 MAVProxy keeps
+
+
+def test_upload_all_keeps_each_uav_on_its_fleet_port_when_one_has_no_route():
+    # The emulator listens on base + i for the scenario's i-th UAV; uav1 without a route must not
+    # move uav2 onto uav1's port.
+    from dataclasses import replace
+
+    from gcs_planner.cli.mission import _targets
+    from gcs_planner.trajectory.result import RouteStatus
+
+    plan = make_plan("paper-two-uav-12-sites", sequences={"uav1": ("1", "2"), "uav2": ("8", "9")})
+    failed = replace(plan.vehicles[0], route=replace(plan.vehicles[0].route, status=RouteStatus.INFEASIBLE))
+    plan = replace(plan, vehicles=(failed, plan.vehicles[1]))
+    assert [(vid, c.port) for vid, c in _targets(plan, ["udpout:127.0.0.1:14550"], None, True)] == [("uav2", 14551)]
