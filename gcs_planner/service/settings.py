@@ -63,8 +63,10 @@ class Settings(BaseSettings):
     def key_accepted(self, candidate: str | None) -> bool:
         if not candidate:
             return False
-        # compare_digest on every key: the time taken does not tell which prefix matched
-        return any(secrets.compare_digest(candidate, k.get_secret_value()) for k in self.api_keys)
+        # compare_digest on every key: the time taken does not tell which prefix matched; as bytes,
+        # because on str it raises for non-ASCII text, and a header may carry any Latin-1 character
+        given = candidate.encode("utf-8")
+        return any(secrets.compare_digest(given, k.get_secret_value().encode("utf-8")) for k in self.api_keys)
 
 
 @lru_cache(maxsize=1)
