@@ -182,6 +182,12 @@ def tradeoff(
     budget: Annotated[
         float | None, typer.Option("--budget", help="multi-UAV: upper-level search budget per δ in s")
     ] = None,
+    k: Annotated[
+        int | None,
+        typer.Option(
+            "--K", min=2, help="control intervals per segment (e.g. more for the independent model's step_s bound)"
+        ),
+    ] = None,
     plot: Annotated[
         Path | None,
         typer.Option("--plot", help="write the trade-off figure (PNG and SVG) into this directory"),
@@ -189,6 +195,7 @@ def tradeoff(
     as_json: Annotated[bool, typer.Option("--json", help="print the rows as JSON")] = False,
 ) -> None:
     """Makespan and Monte Carlo success rate for each δ: the risk–time choice, as a table and a plot."""
+    from gcs_planner.trajectory import TrajectoryOptions
     from gcs_planner.validation.tradeoff import risk_time_tradeoff
 
     with cli_errors():
@@ -204,6 +211,7 @@ def tradeoff(
                 margin_options=parse_key_values(margin_option, "--margin-option"),
                 sequences=_parse_sequences(sequence) or None,
                 planner_options=_planner_options(budget),
+                trajectory=TrajectoryOptions(K=k),
                 monte_carlo=mc,
                 progress=lambda f, msg: bar.update(task, completed=f, description=msg),
             )

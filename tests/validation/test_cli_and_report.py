@@ -146,3 +146,16 @@ def test_multi_uav_tradeoff_uses_the_upper_level():
     assert sorted(s for seq in row["sequences"].values() for s in seq) == sorted(str(i) for i in range(1, 13))
     assert row["makespan_s"] == max(row["routes"].values())
     assert row["overall_success_rate"] >= 0.99
+
+
+def test_tradeoff_k_reaches_the_lower_level() -> None:
+    # The independent model holds only for steps ≤ step_s: at the default K the 5-site route's steps
+    # are too long and the route is refused; more intervals per segment shorten them.
+    args = ["tradeoff", "paper-single-uav-5-sites", "--deltas", "0.01", "--margin-model", "independent",
+            "--margin-option", "step_s=3.5", "--samples", "2000", "--json"]
+    coarse = json.loads(runner.invoke(app, [*args, "--K", "8"]).stdout)
+    fine = json.loads(runner.invoke(app, [*args, "--K", "16"]).stdout)
+    row = lambda out: next(r for r in out["rows"] if not r["deterministic"])  # noqa: E731
+    assert row(coarse)["makespan_s"] is None and "step" in json.dumps(row(coarse))
+    assert row(fine)["makespan_s"] is not None and row(fine)["overall_success_rate"] > 0.99
+    assert runner.invoke(app, [*args, "--K", "1"]).exit_code == 2
