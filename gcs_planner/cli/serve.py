@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
+import socket
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
-from pydantic import SecretStr
+from pydantic import SecretStr, ValidationError
 
 from gcs_planner.cli._app import app, cli_errors, console
 from gcs_planner.errors import InputError
+
+if TYPE_CHECKING:
+    from gcs_planner.service import Settings
 
 
 def write_key_file(path: Path) -> str:
@@ -26,6 +32,38 @@ def write_key_file(path: Path) -> str:
     return key
 
 
+def listening_socket(host: str, port: int) -> socket.socket:
+    """Bind the service's socket here, so a taken port or an unknown host is one clear line."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(
+            host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )[0]
+        sock = socket.socket(family, kind, proto)
+    except OSError as exc:
+        raise InputError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(address)
+    except OSError as exc:
+        sock.close()
+        hint = "; another process holds it (choose another --port)" if exc.errno == errno.EADDRINUSE else ""
+        raise InputError(f"cannot listen on {host}:{port}: {exc.strerror or exc}{hint}") from exc
+    return sock
+
+
+def _settings(overrides: Mapping[str, object]) -> Settings:
+    from gcs_planner.service import Settings
+
+    try:
+        return Settings(**overrides)  # type: ignore[arg-type]
+    except ValidationError as exc:
+        # locations and messages only: an input value here may be one of the API keys
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors(include_url=False)
+        )
+        raise InputError(f"service settings (options or GCS_* environment): {problems}") from None
+
+
 @app.command()
 def serve(
     host: Annotated[str | None, typer.Option(help="address to listen on (default GCS_HOST or 127.0.0.1)")] = None,
@@ -36,17 +74,23 @@ def serve(
     """Run the REST service and the operator page (settings from GCS_* environment variables)."""
     import uvicorn
 
-    from gcs_planner.service import Settings, create_app
+    from gcs_planner.service import create_app
 
     with cli_errors():
         overrides = {
             k: v for k, v in {"host": host, "port": port, "database_url": database_url, "executor": executor}.items()
             if v is not None
         }
-        settings = Settings(**overrides)  # type: ignore[arg-type]
+        settings = _settings(overrides)
         if not settings.api_keys:
             key = write_key_file(Path(settings.key_file))
             settings = settings.model_copy(update={"api_keys": (*settings.api_keys, SecretStr(key))})
             console.print(f"no GCS_API_KEYS set: made a key for this run in [bold]{settings.key_file}[/] (mode 600)")
-    console.print(f"operator page: http://{settings.host}:{settings.port}/   API docs: /docs")
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+        sock = listening_socket(settings.host, settings.port)
+    port_bound = sock.getsockname()[1]
+    console.print(f"operator page: http://{settings.host}:{port_bound}/   API docs: /docs")
+    server = uvicorn.Server(uvicorn.Config(create_app(settings), log_level="warning"))
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()

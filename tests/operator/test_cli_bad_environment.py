@@ -1,0 +1,53 @@
+"""`gcs-plan` commands where the machine, not the scenario, is in the way: one line and exit 2, no traceback."""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Iterator
+
+import pytest
+from typer.testing import CliRunner
+
+from gcs_planner.cli import app
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def taken_port() -> Iterator[int]:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        yield s.getsockname()[1]
+
+
+def _refused(args: list[str]) -> str:
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
+    assert isinstance(result.exception, SystemExit)  # not an exception escaping the command
+    assert "Traceback" not in result.output
+    return result.output
+
+
+def test_serve_on_a_port_in_use(taken_port: int, monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:
+    monkeypatch.setenv("GCS_API_KEYS", "k-serve-test")
+    monkeypatch.setenv("GCS_DATABASE_URL", f"sqlite:///{tmp_path / 'gcs.db'}")
+    out = _refused(["serve", "--port", str(taken_port)])
+    assert f"cannot listen on 127.0.0.1:{taken_port}" in out and "in use" in out
+
+
+@pytest.mark.parametrize(("env", "args", "field"), [
+    ({"GCS_PORT": "eighty"}, [], "port"),
+    ({}, ["--port", "70000"], "port"),
+    ({"GCS_VEHICLES": '[{"name": "x"}]'}, [], "vehicles.0.connection"),
+])
+def test_serve_with_bad_settings_names_the_setting_and_never_the_keys(
+    env: dict[str, str], args: list[str], field: str, monkeypatch: pytest.MonkeyPatch, tmp_path
+) -> None:
+    monkeypatch.setenv("GCS_API_KEYS", "k-never-shown-123")
+    monkeypatch.setenv("GCS_DATABASE_URL", f"sqlite:///{tmp_path / 'gcs.db'}")
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    out = _refused(["serve", *args])
+    assert field in out
+    assert "k-never-shown-123" not in out
