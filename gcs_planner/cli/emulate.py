@@ -54,4 +54,11 @@ def emulate(
             )
         except EmulatorError as exc:
             raise InputError(str(exc)) from exc
-    run_until_stopped(emu, duration_s=duration, announce=lambda s: console.print(s, highlight=False, markup=False, soft_wrap=True))
+    with cli_errors():
+        try:
+            run_until_stopped(
+                emu, duration_s=duration, announce=lambda s: console.print(s, highlight=False, markup=False, soft_wrap=True)
+            )
+        except EmulatorError as exc:
+            # a vehicle could not bind its --listen port (taken, or not an address of this machine)
+            raise InputError(f"{exc}; choose another --listen address or port") from exc

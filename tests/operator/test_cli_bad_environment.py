@@ -51,3 +51,11 @@ def test_serve_with_bad_settings_names_the_setting_and_never_the_keys(
     out = _refused(["serve", *args])
     assert field in out
     assert "k-never-shown-123" not in out
+
+
+def test_emulate_on_a_udp_port_in_use() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        out = _refused(["emulate", "paper-single-uav-5-sites", "--listen", f"udp:127.0.0.1:{port}", "--duration", "1"])
+    assert f"cannot listen on 127.0.0.1:{port}" in out and "--listen" in out
