@@ -128,6 +128,8 @@ class Plan:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as exc:
             raise InputError(f"cannot read plan {str(path)!r}: {exc.strerror}") from exc
+        except UnicodeDecodeError as exc:
+            raise InputError(f"plan {str(path)!r} is not UTF-8 text (byte {exc.start}), so not a plan file") from exc
         try:
             return cls.from_dict(json.loads(text))
         except json.JSONDecodeError as exc:

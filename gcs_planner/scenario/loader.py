@@ -94,6 +94,8 @@ def load_scenario(ref: str | Path, *, disturbance: str | None = None) -> Scenari
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"cannot read {path}: {exc.strerror}", source=str(ref)) from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path} is not UTF-8 text (byte {exc.start}): not a YAML or JSON scenario", source=str(ref)) from exc
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(text)

@@ -59,3 +59,11 @@ def test_emulate_on_a_udp_port_in_use() -> None:
         port = s.getsockname()[1]
         out = _refused(["emulate", "paper-single-uav-5-sites", "--listen", f"udp:127.0.0.1:{port}", "--duration", "1"])
     assert f"cannot listen on 127.0.0.1:{port}" in out and "--listen" in out
+
+
+@pytest.mark.parametrize("command", [["check"], ["margins"], ["validate"], ["export", "--vehicle", "uav1"]])
+def test_a_binary_file_given_as_scenario_or_plan(command: list[str], tmp_path) -> None:
+    blob = tmp_path / "photo.yaml"
+    blob.write_bytes(b"\xff\xd8\xff\xe0\x00\x10JFIF\x00")
+    out = _refused([command[0], str(blob), *command[1:]])
+    assert "not UTF-8 text" in out
