@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -41,6 +43,12 @@ def _render(mission: Mission, fmt: str) -> str:
     if fmt == "json":
         return json.dumps(mission.to_dict(), indent=2, allow_nan=False) + "\n"
     raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+
+
+def _quiet_stdout() -> contextlib.AbstractContextManager[object]:
+    """pymavlink prints connection retries on stdout; keep stdout for the command's own output
+    (the --json document, a mission file) and send such chatter to stderr."""
+    return contextlib.redirect_stdout(sys.stderr)
 
 
 def _emit(text: str, out: Path | None) -> None:
@@ -155,7 +163,8 @@ def upload(
                 def progress(phase: str, done: int, total: int, _task=task, _vid=vid, _conn=conn, _bar=bar) -> None:
                     _bar.update(_task, description=f"{_vid} → {_conn} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
 
-                result = upload_mission(conn, mission, backend=backend, signing_key=key, timeout_s=timeout, progress=progress)  # type: ignore[arg-type]
+                with _quiet_stdout():
+                    result = upload_mission(conn, mission, backend=backend, signing_key=key, timeout_s=timeout, progress=progress)  # type: ignore[arg-type]
             results.append({"vehicle_id": vid, **result.to_dict()})
             if not as_json:
                 colour = "green" if result.verified else "red"
@@ -187,7 +196,8 @@ def download(
         if not 1 <= system_id <= 255:
             raise InputError(f"--system-id must be 1..255, got {system_id}")
         key = read_signing_key(signing_key_file) if signing_key_file is not None else None
-        items = _download(from_, system_id, backend=backend, signing_key=key, timeout_s=timeout)  # type: ignore[arg-type]
+        with _quiet_stdout():
+            items = _download(from_, system_id, backend=backend, signing_key=key, timeout_s=timeout)  # type: ignore[arg-type]
         if not items:
             err_console.print(f"system {system_id} holds no mission", highlight=False)
         # seq 0 in absolute altitude is ArduPilot's home; nothing else in the list says the flavour
