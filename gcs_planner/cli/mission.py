@@ -21,6 +21,7 @@ from gcs_planner.mission._items import CMD_NAV_WAYPOINT, FRAME_GLOBAL
 from gcs_planner.plan import Plan
 
 FORMATS = ("qgc", "wpl", "json")
+HEARTBEAT_WAIT_S = 10.0  # the link's default; a shorter --timeout shortens it too
 
 PlanArg = Annotated[Path, typer.Argument(help="plan file written by `gcs-plan plan --out`")]
 FormatOpt = Annotated[str, typer.Option("--format", help="qgc (QGroundControl .plan), wpl (QGC WPL 110) or json")]
@@ -130,7 +131,7 @@ def upload(
     all_: Annotated[bool, typer.Option("--all", help="every UAV; with one --to, UAV i is on port + i")] = False,
     backend: Annotated[str, typer.Option("--backend", help="pymavlink or mavsdk")] = "pymavlink",
     signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file", help="MAVLink 2 signing key (32 bytes or 64 hex digits)")] = None,
-    timeout: Annotated[float, typer.Option("--timeout", help="seconds per transfer")] = 60.0,
+    timeout: Annotated[float, typer.Option("--timeout", help="seconds per transfer; also caps the wait for a heartbeat (10 s)")] = 60.0,
     as_json: Annotated[bool, typer.Option("--json")] = False,
     spacing: SpacingOpt = 200.0,
     release: ReleaseOpt = "gripper",
@@ -164,7 +165,10 @@ def upload(
                     _bar.update(_task, description=f"{_vid} → {_conn} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
 
                 with _quiet_stdout():
-                    result = upload_mission(conn, mission, backend=backend, signing_key=key, timeout_s=timeout, progress=progress)  # type: ignore[arg-type]
+                    result = upload_mission(
+                        conn, mission, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
+                        heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress,
+                    )
             results.append({"vehicle_id": vid, **result.to_dict()})
             if not as_json:
                 colour = "green" if result.verified else "red"
@@ -187,7 +191,7 @@ def download(
     out: OutOpt = None,
     backend: Annotated[str, typer.Option("--backend", help="pymavlink or mavsdk")] = "pymavlink",
     signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file")] = None,
-    timeout: Annotated[float, typer.Option("--timeout", help="seconds for the transfer")] = 60.0,
+    timeout: Annotated[float, typer.Option("--timeout", help="seconds for the transfer; also caps the wait for a heartbeat (10 s)")] = 60.0,
 ) -> None:
     """Read back the mission a vehicle holds."""
     with cli_errors():
@@ -195,9 +199,14 @@ def download(
             raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
         if not 1 <= system_id <= 255:
             raise InputError(f"--system-id must be 1..255, got {system_id}")
+        if not timeout > 0:
+            raise InputError(f"--timeout must be positive, got {timeout}")
         key = read_signing_key(signing_key_file) if signing_key_file is not None else None
         with _quiet_stdout():
-            items = _download(from_, system_id, backend=backend, signing_key=key, timeout_s=timeout)  # type: ignore[arg-type]
+            items = _download(
+                from_, system_id, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
+                heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout),
+            )
         if not items:
             err_console.print(f"system {system_id} holds no mission", highlight=False)
         # seq 0 in absolute altitude is ArduPilot's home; nothing else in the list says the flavour

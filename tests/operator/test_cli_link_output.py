@@ -46,3 +46,26 @@ def test_download_to_stdout_carries_no_library_chatter() -> None:
     assert result.exit_code == 1, result.output
     assert result.stdout == ""
     assert "cannot open" in result.stderr
+
+
+def _silent_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_short_timeout_also_bounds_the_wait_for_a_heartbeat(plan_file: Path) -> None:
+    port = _silent_udp_port()
+    up = runner.invoke(app, ["upload", str(plan_file), "--to", f"udpout:127.0.0.1:{port}", "--timeout", "1.5"])
+    assert up.exit_code == 1, up.output
+    assert "no heartbeat from system 1" in up.stderr and "within 1.5 s" in up.stderr
+    down = runner.invoke(app, ["download", "--from", f"udpout:127.0.0.1:{port}", "--system-id", "1", "--timeout", "1.5"])
+    assert down.exit_code == 1, down.output
+    assert "within 1.5 s" in down.stderr
+
+
+@pytest.mark.parametrize("timeout", ["0", "-1", "nan"])
+def test_download_refuses_a_timeout_that_is_not_positive(timeout: str) -> None:
+    result = runner.invoke(app, ["download", "--from", "udpout:127.0.0.1:9", "--system-id", "1", "--timeout", timeout])
+    assert result.exit_code == 2, result.output
+    assert "--timeout must be positive" in result.stderr
