@@ -66,8 +66,8 @@ def trajectory(
     with cli_errors():
         seq = _parse_sequence(sequence)
         problem = problem_from_scenario(load_scenario(scenario, disturbance=disturbance))
-        if time_limit_s is not None and time_limit_s <= 0:
-            raise InputError(f"--time-limit must be positive, got {time_limit_s}")
+        if time_limit_s is not None and not time_limit_s > 0:  # also NaN
+            raise InputError(f"--time-limit must be a positive number of seconds, got {time_limit_s}")
         options = TrajectoryOptions(
             deterministic=deterministic,
             refine=refine,

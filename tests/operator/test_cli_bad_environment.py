@@ -67,3 +67,9 @@ def test_a_binary_file_given_as_scenario_or_plan(command: list[str], tmp_path) -
     blob.write_bytes(b"\xff\xd8\xff\xe0\x00\x10JFIF\x00")
     out = _refused([command[0], str(blob), *command[1:]])
     assert "not UTF-8 text" in out
+
+
+@pytest.mark.parametrize("limit", ["nan", "0", "-2"])
+def test_trajectory_refuses_a_time_limit_that_is_not_positive(limit: str) -> None:
+    out = _refused(["trajectory", "paper-single-uav-5-sites", "--vehicle", "uav1", "--sequence", "1", "--time-limit", limit])
+    assert "--time-limit must be a positive number of seconds" in out
