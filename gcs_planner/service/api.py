@@ -332,9 +332,16 @@ def _plan_summary(row: PlanRow) -> PlanSummary:
 
 @router.post("/plans", status_code=201, tags=["plans"], dependencies=[KeyDep], responses=_ERRORS)
 def import_plan(body: dict[str, Any], db: SessionDep) -> PlanSummary:
-    """Store a plan file made elsewhere (``gcs-plan plan --out``); it carries its scenario."""
+    """Store a plan file made elsewhere (``gcs-plan plan --out``); it carries its scenario.
+
+    Every flyable route must pass the independent constraint check against that scenario, as the
+    planner's own plans do: a file edited by hand must not become a mission.
+    """
     plan = Plan.from_dict(body)
     sc = plan.scenario_model()
+    found = _imported_route_problems(plan)
+    if found:
+        raise InputError("the plan fails the independent check of its routes: " + "; ".join(found[:5]))
     srow = _store_scenario(db, sc)
     row = PlanRow(
         scenario_id=srow.id, status=plan.status.value, makespan_s=plan.makespan_s if plan.ok else None, body=plan.to_dict()
@@ -345,6 +352,29 @@ def import_plan(body: dict[str, Any], db: SessionDep) -> PlanSummary:
     with logs.log_ids(plan_id=row.id):
         logs.info("plan imported", status=row.status)
     return _plan_summary(row)
+
+
+def _imported_route_problems(plan: Plan) -> list[str]:
+    import dataclasses
+
+    import numpy as np
+
+    from gcs_planner.trajectory import check_route
+
+    problem = plan.problem()
+    found: list[str] = []
+    for v in plan.vehicles:
+        if not v.route.ok:
+            continue
+        traj = v.route.trajectory
+        if traj is not None:
+            # the checker's comparisons are all False on NaN, so a null in the file would pass them
+            bad = [f.name for f in dataclasses.fields(traj) if not np.all(np.isfinite(getattr(traj, f.name)))]
+            if bad:
+                found.append(f"{v.vehicle_id}: trajectory {', '.join(bad)} holds null or non-finite values")
+                continue
+        found.extend(f"{v.vehicle_id}: {p}" for p in check_route(problem, v.vehicle_id, v.route))
+    return found
 
 
 @router.get("/plans", tags=["plans"])

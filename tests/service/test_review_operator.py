@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+
+import httpx
 import pytest
 
 from gcs_planner.service import Settings
@@ -24,3 +27,32 @@ def test_key_accepted_compares_any_text() -> None:
     assert s.key_accepted("clé-ascii-free")
     assert not s.key_accepted("cle-ascii-free")
     assert not s.key_accepted("é")
+
+
+def _tampered(plan: dict, how: str) -> dict:
+    p = copy.deepcopy(plan)
+    v = p["vehicles"][0]
+    if how == "null-in-trajectory":
+        v["trajectory"]["x_m"][5] = None
+    elif how == "truncated-trajectory":
+        v["trajectory"] = {k: xs[:3] for k, xs in v["trajectory"].items()}
+    elif how == "moved-site":
+        p["scenario"]["sites"][0]["x_m"] += 5000.0
+    return p
+
+
+def test_an_untouched_plan_imports_and_gives_missions(client: httpx.Client, two_uav_plan: dict) -> None:
+    r = client.post("/api/plans", json=two_uav_plan)
+    assert r.status_code == 201, r.text
+    assert client.get(f"/api/plans/{r.json()['id']}/missions/uav1?format=wpl").status_code == 200
+
+
+@pytest.mark.parametrize("how", ["null-in-trajectory", "truncated-trajectory", "moved-site"])
+def test_a_plan_file_edited_by_hand_is_refused_at_import(client: httpx.Client, two_uav_plan: dict, how: str) -> None:
+    before = len(client.get("/api/plans").json())
+    r = client.post("/api/plans", json=_tampered(two_uav_plan, how))
+    assert r.status_code == 422, r.text
+    body = r.json()
+    assert body["error"] == "invalid_input" and body["path"] == "/api/plans"
+    assert "uav1" in body["detail"] and "independent check" in body["detail"]
+    assert len(client.get("/api/plans").json()) == before  # nothing stored
