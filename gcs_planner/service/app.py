@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 from gcs_planner.scenario import Scenario
 from gcs_planner.service import logs
 from gcs_planner.service.db import init_db, make_engine, new_id
-from gcs_planner.service.errors import install_error_handlers
+from gcs_planner.service.errors import error_response, install_error_handlers
 from gcs_planner.service.jobs import JobManager
 from gcs_planner.service.settings import Settings, get_settings
 
@@ -65,7 +65,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         rid = new_id()[:8]
         with logs.log_ids(request_id=rid):
             t0 = time.perf_counter()
-            response = await call_next(request)
+            try:
+                response = await call_next(request)
+            except Exception as exc:
+                # answered here, inside the ids context, so the 500 and its log line carry the request id
+                response = error_response(exc, request.url.path)
             response.headers["X-Request-Id"] = rid
             if not request.url.path.startswith("/static"):
                 logs.info(

@@ -56,3 +56,39 @@ def test_a_plan_file_edited_by_hand_is_refused_at_import(client: httpx.Client, t
     assert body["error"] == "invalid_input" and body["path"] == "/api/plans"
     assert "uav1" in body["detail"] and "independent check" in body["detail"]
     assert len(client.get("/api/plans").json()) == before  # nothing stored
+
+
+def test_an_unexpected_error_is_a_json_500_naming_its_request_id(tmp_path) -> None:
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+
+    from gcs_planner.service import create_app
+
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'gcs.db'}", api_keys=(API_KEY,), executor="inline"))
+
+    def broken() -> None:
+        raise ZeroDivisionError("a bug, not an input")
+
+    app.add_api_route("/api/broken", broken)
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(app, log_level="critical"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    try:
+        while not server.started:
+            assert thread.is_alive(), "the service did not start"
+            time.sleep(0.02)
+        r = httpx.get(f"http://127.0.0.1:{sock.getsockname()[1]}/api/broken", timeout=30)
+    finally:
+        server.should_exit = True
+        thread.join(timeout=30)
+    assert r.status_code == 500
+    body = r.json()
+    assert body["error"] == "internal" and body["path"] == "/api/broken"
+    rid = r.headers["X-Request-Id"]
+    assert f"request {rid}" in body["detail"]
+    assert "ZeroDivisionError" not in r.text
