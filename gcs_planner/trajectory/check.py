@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from gcs_planner.model import Problem
-from gcs_planner.trajectory.result import RouteResult
+from gcs_planner.trajectory.result import TRAJECTORY_FIELDS, RouteResult
 
 
 def _bound_findings(
@@ -62,7 +62,16 @@ def check_route(
     if traj is None or steps is None:
         return [*findings, "no trajectory or step grid to check"]
 
-    t = np.asarray(traj.t_s, dtype=float)
+    # NaN compares False with every bound, so a non-finite sample would pass every check below
+    arrays = {name: np.asarray(getattr(traj, name), dtype=float) for name in TRAJECTORY_FIELDS}
+    lengths = {a.size for a in arrays.values()}
+    if len(lengths) != 1:
+        return [*findings, f"trajectory arrays differ in length: {sorted(lengths)}"]
+    bad = [name for name, a in arrays.items() if not np.all(np.isfinite(a))]
+    bad += ["steps.node_t_s"] if not np.all(np.isfinite(np.asarray(steps.node_t_s, dtype=float))) else []
+    if bad:
+        return [*findings, f"non-finite values in {', '.join(bad)}"]
+    t = arrays["t_s"]
     h = np.diff(t)
     if t.size < 2 or np.any(h <= 0.0) or abs(t[0]) > 1e-9:
         return [*findings, "sample times must start at 0 and strictly increase"]

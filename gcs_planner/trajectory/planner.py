@@ -25,6 +25,8 @@ from gcs_planner.trajectory.options import TRANSCRIPTIONS, TrajectoryOptions
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
 from gcs_planner.trajectory.sampling import sample_trajectory
 
+MAX_K = 200
+
 _OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 _TIME = {"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"}
 _INFEASIBLE = {"Infeasible_Problem_Detected"}
@@ -427,8 +429,10 @@ class RoutePlanner:
     """
 
     def __init__(self, problem: Problem, options: TrajectoryOptions = TrajectoryOptions()):
-        if options.k < 1:
-            raise InputError(f"K must be a positive number of steps per segment, got {options.K}")
+        if not 1 <= options.k <= MAX_K:
+            # past a few hundred steps per segment the NLP takes minutes to build and solve, and the
+            # K study shows no gain beyond K ≈ 40
+            raise InputError(f"K must be between 1 and {MAX_K} steps per segment, got {options.K}")
         if not 0.0 < options.kappa < 1.0:
             raise InputError(f"the damping κ must lie in (0, 1), got {options.kappa}")
         if not all(0.0 < c < 1.0 for c in options.caps):

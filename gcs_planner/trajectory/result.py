@@ -65,7 +65,7 @@ class Arrival:
         )
 
 
-_TRAJ_FIELDS = (
+TRAJECTORY_FIELDS = (
     "t_s",
     "x_m",
     "y_m",
@@ -95,11 +95,11 @@ class Trajectory:
     turn_rate_rad_s: np.ndarray
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {k: np.asarray(getattr(self, k), dtype=float).tolist() for k in _TRAJ_FIELDS}
+        return {k: np.asarray(getattr(self, k), dtype=float).tolist() for k in TRAJECTORY_FIELDS}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Trajectory:
-        return cls(**{k: np.asarray(d[k], dtype=float) for k in _TRAJ_FIELDS})
+        return cls(**{k: np.asarray(d[k], dtype=float) for k in TRAJECTORY_FIELDS})
 
 
 @dataclass(frozen=True, eq=False)

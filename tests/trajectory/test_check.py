@@ -120,3 +120,17 @@ def test_every_planned_route_passes_the_checker(fx, sites, heading, windy, termi
     legs_m = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
     ground_max = 50.0 + (5.0 if windy else 0.0)
     assert res.total_time_s >= (legs_m - 2 * 100.0 * len(sites)) / ground_max - 1e-6
+
+
+@pytest.mark.parametrize("field", ["turn_rate_rad_s", "x_m", "t_s"])
+def test_a_non_finite_sample_is_found(five_sites, good, field):
+    # NaN compares False with every bound: without an explicit check it would pass them all
+    values = np.array(getattr(good.trajectory, field), dtype=float)
+    values[len(values) // 2] = np.nan
+    found = check_route(five_sites, "uav1", _with_traj(good, **{field: values}))
+    assert found and any(field in f and "non-finite" in f for f in found), found
+
+
+def test_a_truncated_trajectory_is_found(five_sites, good):
+    found = check_route(five_sites, "uav1", _with_traj(good, x_m=good.trajectory.x_m[:-3]))
+    assert any("differ in length" in f for f in found), found

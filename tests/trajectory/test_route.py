@@ -166,7 +166,8 @@ def test_time_limit_is_a_status(five_sites):
 
 
 @pytest.mark.parametrize(
-    "options", [TrajectoryOptions(K=0), TrajectoryOptions(kappa=1.5), TrajectoryOptions(caps=(0.9, 1.2))]
+    "options",
+    [TrajectoryOptions(K=0), TrajectoryOptions(K=100_000), TrajectoryOptions(kappa=1.5), TrajectoryOptions(caps=(0.9, 1.2))],
 )
 def test_bad_options_are_bad_input(five_sites, options):
     with pytest.raises(InputError):
