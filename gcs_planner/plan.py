@@ -13,10 +13,12 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from gcs_planner.errors import InputError
+import numpy as np
+
+from gcs_planner.errors import InputError, ScenarioError
 from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.scenario import Scenario, parse_scenario
-from gcs_planner.trajectory.result import RouteResult
+from gcs_planner.trajectory.result import TRAJECTORY_FIELDS, RouteResult
 
 PLAN_FORMAT = "gcs-planner/plan"
 PLAN_VERSION = 1
@@ -105,7 +107,7 @@ class Plan:
             raise InputError(f"plan version {d.get('version')!r} is not supported (this is version {PLAN_VERSION})")
         try:
             makespan = d.get("makespan_s")
-            return cls(
+            plan = cls(
                 status=PlanStatus(d["status"]),
                 reason=str(d.get("reason", "")),
                 makespan_s=math.inf if makespan is None else float(makespan),
@@ -118,6 +120,44 @@ class Plan:
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"malformed plan file: {exc!r}") from exc
+        problems = plan.consistency_problems()
+        if problems:
+            raise InputError("inconsistent plan file: " + "; ".join(problems))
+        return plan
+
+    def consistency_problems(self) -> list[str]:
+        """What makes this plan disagree with its own scenario (a hand-edited file, say); [] if none.
+
+        Structure only: ids, sequences and finite, equally long trajectory samples. Whether the routes
+        keep the UAVs' limits is :func:`gcs_planner.trajectory.check_route`'s question.
+        """
+        try:
+            problem = self.problem()
+        except ScenarioError as exc:
+            return [str(exc)]
+        out: list[str] = []
+        fleet = {v.id for v in problem.vehicles}
+        sites = {s.id for s in problem.sites}
+        seen: dict[str, str] = {}
+        for v in self.vehicles:
+            if v.vehicle_id not in fleet:
+                out.append(f"UAV {v.vehicle_id!r} is not in the plan's scenario")
+                continue
+            for sid in v.sequence:
+                if sid not in sites:
+                    out.append(f"UAV {v.vehicle_id!r} serves unknown site {sid!r}")
+                elif sid in seen:
+                    out.append(f"site {sid!r} is served by both {seen[sid]!r} and {v.vehicle_id!r}")
+                else:
+                    seen[sid] = v.vehicle_id
+            tr = v.route.trajectory
+            if tr is not None:
+                arrays = [np.asarray(getattr(tr, f), dtype=float) for f in TRAJECTORY_FIELDS]
+                if len({a.size for a in arrays}) != 1:
+                    out.append(f"UAV {v.vehicle_id!r}: trajectory arrays differ in length")
+                elif not all(np.all(np.isfinite(a)) for a in arrays):
+                    out.append(f"UAV {v.vehicle_id!r}: trajectory holds non-finite values")
+        return out
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), allow_nan=False) + "\n", encoding="utf-8")

@@ -47,14 +47,24 @@ def test_an_untouched_plan_imports_and_gives_missions(client: httpx.Client, two_
     assert client.get(f"/api/plans/{r.json()['id']}/missions/uav1?format=wpl").status_code == 200
 
 
-@pytest.mark.parametrize("how", ["null-in-trajectory", "truncated-trajectory", "moved-site"])
-def test_a_plan_file_edited_by_hand_is_refused_at_import(client: httpx.Client, two_uav_plan: dict, how: str) -> None:
+@pytest.mark.parametrize(
+    ("how", "says"),
+    [
+        # a value that is no number is refused when the file is read, before any route check
+        ("null-in-trajectory", "non-finite"),
+        ("truncated-trajectory", "independent check"),
+        ("moved-site", "independent check"),
+    ],
+)
+def test_a_plan_file_edited_by_hand_is_refused_at_import(
+    client: httpx.Client, two_uav_plan: dict, how: str, says: str
+) -> None:
     before = len(client.get("/api/plans").json())
     r = client.post("/api/plans", json=_tampered(two_uav_plan, how))
     assert r.status_code == 422, r.text
     body = r.json()
     assert body["error"] == "invalid_input" and body["path"] == "/api/plans"
-    assert "uav1" in body["detail"] and "independent check" in body["detail"]
+    assert "uav1" in body["detail"] and says in body["detail"]
     assert len(client.get("/api/plans").json()) == before  # nothing stored
 
 
