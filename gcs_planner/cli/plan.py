@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -55,6 +56,9 @@ def plan(
     with cli_errors():
         if method not in METHODS:
             raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+        if out is not None and not Path(out).resolve().parent.is_dir():
+            # refuse before the search, not after it: the plan would be lost
+            raise InputError(f"cannot write the plan to {out!r}: its folder does not exist")
         sc = load_scenario(scenario, disturbance=disturbance)
         problem = problem_from_scenario(sc)
         options = PlannerOptions(

@@ -45,3 +45,9 @@ def test_infeasible_exits_1_with_the_reason():
     )
     assert res.exit_code == 1
     assert "858.00, below V_min = 862.74" in res.output
+
+
+def test_out_into_a_missing_folder_is_refused_before_the_search(tmp_path):
+    res = runner.invoke(app, ["plan", str(_file(tmp_path)), "--out", str(tmp_path / "nowhere" / "p.json")])
+    assert res.exit_code == 2 and "folder does not exist" in res.output
+    assert "planning" not in res.output  # no search was run
