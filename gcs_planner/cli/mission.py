@@ -12,7 +12,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json
-from gcs_planner.errors import InputError
+from gcs_planner.errors import InputError, LinkError
 from gcs_planner.link import BACKENDS, parse_connection, read_signing_key, upload_mission
 from gcs_planner.link import download_mission as _download
 from gcs_planner.link._connection import Connection
@@ -164,11 +164,20 @@ def upload(
                 def progress(phase: str, done: int, total: int, _task=task, _vid=vid, _conn=conn, _bar=bar) -> None:
                     _bar.update(_task, description=f"{_vid} → {_conn} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
 
-                with _quiet_stdout():
-                    result = upload_mission(
-                        conn, mission, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
-                        heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress,
+                try:
+                    with _quiet_stdout():
+                        result = upload_mission(
+                            conn, mission, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
+                            heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress,
+                        )
+                except LinkError as exc:
+                    # one unreachable vehicle must not keep the others from getting their missions
+                    results.append(
+                        {"vehicle_id": vid, "connection": str(conn), "status": "LINK_ERROR", "verified": False, "reason": str(exc)}
                     )
+                    if not as_json:
+                        console.print(f"[bold red]LINK_ERROR[/] {vid} at {conn}: {exc}", highlight=False)
+                    continue
             results.append({"vehicle_id": vid, **result.to_dict()})
             if not as_json:
                 colour = "green" if result.verified else "red"

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -89,6 +91,30 @@ def test_upload_all_on_consecutive_ports(emulator_factory, tmp_path):
     assert res.exit_code == 0, res.output
     for vid in sequences:
         assert held(emu, vid) == as_tuples(build_mission(plan, vid))
+
+
+def test_upload_all_goes_on_past_an_unreachable_vehicle(emulator_factory, tmp_path):
+    sequences = {"uav1": ("1", "2", "3", "4", "5"), "uav2": ("8", "9", "10")}
+    plan = make_plan("paper-two-uav-12-sites", sequences=sequences)
+    path = tmp_path / "plan2.json"
+    plan.save(path)
+    pb = plan.problem()
+    emu = emulator_factory([vehicle_config(system_id=pb.vehicle("uav2").system_id, vid="uav2")], speedup=50.0)
+    host, port = emu.endpoints["uav2"]
+    # uav1's address answers nobody: its upload fails, uav2 still gets its mission
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        silent = s.getsockname()[1]
+        res = runner.invoke(
+            app,
+            ["upload", str(path), "--to", f"uav1=udpout:127.0.0.1:{silent}", "--to", f"uav2=udpout:{host}:{port}",
+             "--all", "--timeout", "2", "--json"],
+        )
+    assert res.exit_code == 1, res.output
+    out = json.loads(res.stdout)
+    by_id = {u["vehicle_id"]: u for u in out["uploads"]}
+    assert not out["verified"] and by_id["uav1"]["status"] == "LINK_ERROR" and "heartbeat" in by_id["uav1"]["reason"]
+    assert by_id["uav2"]["verified"] and held(emu, "uav2") == as_tuples(build_mission(plan, "uav2"))
 
 
 @pytest.mark.parametrize("autopilot", ["generic", "px4", "ardupilot"])
