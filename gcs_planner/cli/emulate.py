@@ -9,6 +9,7 @@ import typer
 
 from gcs_planner.cli._app import app, cli_errors, console
 from gcs_planner.errors import InputError
+from gcs_planner.link import read_signing_key
 from gcs_planner.scenario import load_scenario
 
 
@@ -22,7 +23,12 @@ def emulate(
     navigation: Annotated[str, typer.Option(help="gnss or dead-reckoning")] = "gnss",
     gnss_noise_m: Annotated[float, typer.Option(help="GNSS position noise, 1 sigma per axis (m)")] = 0.0,
     faults: Annotated[str | None, typer.Option(help="e.g. 'up:drop=0.05;down:drop=0.05,types=MISSION_ACK;nack=0.1'")] = None,
-    signing_key: Annotated[str | None, typer.Option(help="MAVLink 2 signing key, 64 hex digits")] = None,
+    signing_key: Annotated[
+        str | None, typer.Option(help="MAVLink 2 signing key, 64 hex digits (visible in the process list: prefer --signing-key-file)")
+    ] = None,
+    signing_key_file: Annotated[
+        Path | None, typer.Option(help="file holding the MAVLink 2 signing key (32 raw bytes or 64 hex digits)")
+    ] = None,
     disturbance: Annotated[str | None, typer.Option(help="replace the wind with a preset, e.g. paper-table7/8")] = None,
     log_dir: Annotated[Path | None, typer.Option(help="write each vehicle's flight log here as <id>.json on exit")] = None,
     duration: Annotated[float | None, typer.Option(help="stop after this many wall-clock seconds")] = None,
@@ -35,6 +41,10 @@ def emulate(
 
     with cli_errors():
         sc = load_scenario(scenario, disturbance=disturbance)
+        if signing_key is not None and signing_key_file is not None:
+            raise InputError("give --signing-key or --signing-key-file, not both")
+        if signing_key_file is not None:
+            signing_key = read_signing_key(signing_key_file).hex()
         if navigation not in NAVIGATIONS:
             raise InputError(f"--navigation must be one of {', '.join(NAVIGATIONS)}, got {navigation!r}")
         try:

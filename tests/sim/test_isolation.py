@@ -40,3 +40,39 @@ def test_bad_fault_spec_is_named():
     assert f.to_vehicle[0].message_types == {"MISSION_ITEM_INT", "MISSION_COUNT"}
     assert f.from_vehicle[0].duplicate_probability == 0.2
     assert (f.nack_probability, f.reboot_after_items, f.reboot_keeps_mission) == (0.3, 2, False)
+
+
+def test_gcs_plan_emulate_signs_with_a_key_file(tmp_path):
+    import json
+    import re
+
+    from typer.testing import CliRunner
+
+    from gcs_planner.cli import app
+
+    key = tmp_path / "key.hex"
+    key.write_text("ab" * 32)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from gcs_planner.cli import main; main()", "emulate", "paper-single-uav-5-sites",
+         "--listen", "udp:127.0.0.1:0", "--duration", "20", "--signing-key-file", str(key)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        conn = re.search(r"connect with (udpout:\S+)\)", line)
+        assert conn, line
+        plan = tmp_path / "p.json"
+        runner = CliRunner()
+        made = runner.invoke(app, ["plan", "paper-single-uav-5-sites", "--sequence", "uav1=1,2,3,4,5", "--executor", "inline",
+                                   "--deterministic", "--out", str(plan)])
+        assert made.exit_code == 0, made.output
+        unsigned = runner.invoke(app, ["upload", str(plan), "--to", conn.group(1), "--all", "--timeout", "2", "--json"])
+        assert unsigned.exit_code == 1  # the vehicle ignores an unsigned ground station
+        signed = runner.invoke(app, ["upload", str(plan), "--to", conn.group(1), "--all", "--timeout", "10",
+                                     "--signing-key-file", str(key), "--json"])
+        assert signed.exit_code == 0, signed.output
+        assert json.loads(signed.stdout)["verified"]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
