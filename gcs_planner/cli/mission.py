@@ -175,8 +175,7 @@ def upload(
                     results.append(
                         {"vehicle_id": vid, "connection": str(conn), "status": "LINK_ERROR", "verified": False, "reason": str(exc)}
                     )
-                    if not as_json:
-                        console.print(f"[bold red]LINK_ERROR[/] {vid} at {conn}: {exc}", highlight=False)
+                    err_console.print(f"[bold red]link error:[/] {vid}: {exc}", highlight=False, soft_wrap=True)
                     continue
             results.append({"vehicle_id": vid, **result.to_dict()})
             if not as_json:
