@@ -10,6 +10,7 @@ from typing import Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError, ScenarioError
 
@@ -27,19 +28,29 @@ EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
+def say(message: str, *, err: bool = False) -> None:
+    """Print one message (rich markup allowed; escape what it quotes with ``escape``).
+
+    Messages are never hard-wrapped: rich would break them at the terminal width, or at 80 columns
+    when the stream is a pipe, splitting a path across lines in a log or for grep. A terminal still
+    folds a long line on screen by itself. Tables keep fitting the width; only messages come here.
+    """
+    (err_console if err else console).print(message, highlight=False, soft_wrap=True)
+
+
 @contextmanager
 def cli_errors() -> Iterator[None]:
     """Map the project's error tree to messages and exit codes (2 bad input, 1 failure)."""
     try:
         yield
     except (ScenarioError, InputError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+        say(f"[bold red]error:[/] {escape(str(exc))}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT) from None
     except LinkError as exc:
-        err_console.print(f"[bold red]link error:[/] {exc}", markup=True, highlight=False)
+        say(f"[bold red]link error:[/] {escape(str(exc))}", err=True)
         raise typer.Exit(EXIT_FAILED) from None
     except GcsPlannerError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+        say(f"[bold red]error:[/] {escape(str(exc))}", err=True)
         raise typer.Exit(EXIT_FAILED) from None
 
 

@@ -6,9 +6,10 @@ import time
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
-from gcs_planner.cli._app import app, cli_errors, console, print_json
+from gcs_planner.cli._app import app, cli_errors, console, print_json, say
 
 
 @app.command()
@@ -30,7 +31,7 @@ def demo(
     """The whole chain on embedded defaults: plan, upload over MAVLink, fly in wind, report deliveries."""
     from gcs_planner.demo import DemoOptions, DemoService, run_demo
 
-    say = (lambda _msg: None) if as_json else (lambda msg: console.print(msg, highlight=False))
+    announce = (lambda _msg: None) if as_json else (lambda msg: say(escape(msg)))
     service = None
     with cli_errors():
         options = DemoOptions(
@@ -40,9 +41,9 @@ def demo(
         )
         if serve:
             service = DemoService(port=port)
-            say(f"service and page: {service.page_url()}")
+            announce(f"service and page: {service.page_url()}")
         try:
-            report = run_demo(options, say=say, service=service)
+            report = run_demo(options, say=announce, service=service)
         except BaseException:
             if service is not None:
                 service.stop()
@@ -52,7 +53,7 @@ def demo(
     else:
         _print_report(report)
     if service is not None:
-        console.print(f"the page stays up at {service.page_url()} — Ctrl-C to stop")
+        say(escape(f"the page stays up at {service.page_url()} — Ctrl-C to stop"))
         try:
             while True:
                 time.sleep(1.0)

@@ -6,8 +6,9 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
-from gcs_planner.cli._app import app, cli_errors, console
+from gcs_planner.cli._app import app, cli_errors, say
 from gcs_planner.errors import InputError
 from gcs_planner.link import read_signing_key
 from gcs_planner.scenario import load_scenario
@@ -67,7 +68,7 @@ def emulate(
     with cli_errors():
         try:
             run_until_stopped(
-                emu, duration_s=duration, announce=lambda s: console.print(s, highlight=False, markup=False, soft_wrap=True)
+                emu, duration_s=duration, announce=lambda s: say(escape(s))
             )
         except EmulatorError as exc:
             # a vehicle could not bind its --listen port (taken, or not an address of this machine)

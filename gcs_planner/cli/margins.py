@@ -6,6 +6,7 @@ from typing import Annotated
 
 import numpy as np
 import typer
+from rich.markup import escape
 from rich.progress import Progress
 from rich.table import Table
 
@@ -17,6 +18,7 @@ from gcs_planner.cli._app import (
     parse_float_list,
     parse_key_values,
     print_json,
+    say,
 )
 from gcs_planner.errors import InputError
 from gcs_planner.margins import MarginTable, method_info
@@ -72,7 +74,7 @@ def margins(
         print_json(table.rows())
         return
     wind = "calm (all margins 0)" if problem.disturbance.is_calm else f"Σc = {problem.disturbance.covariance_m2_s}"
-    console.print(f"[bold]{sc.name}[/]: margins γ in metres, method {method}; {wind}")
+    say(f"[bold]{escape(sc.name)}[/]: " + escape(f"margins γ in metres, method {method}; {wind}"))
     out = Table("T s", *(f"δ = {d:g}" for d in deltas))
     for j, t in enumerate(table.times_s):
         out.add_row(f"{t:g}", *(f"{table.margins_m[i, j]:.3f}" for i in range(len(deltas))))

@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json
+from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, err_console, print_json, say
 from gcs_planner.errors import InputError, LinkError
 from gcs_planner.link import BACKENDS, parse_connection, read_signing_key, upload_mission
 from gcs_planner.link import download_mission as _download
@@ -80,9 +81,9 @@ def export(
         mission = build_mission(Plan.load(plan), vehicle, _options(spacing, release, end, vehicle_kind))
         _emit(_render(mission, fmt), out)
     for w in mission.warnings:
-        err_console.print(f"[yellow]warning:[/] {w}", highlight=False)
+        say(f"[yellow]warning:[/] {escape(str(w))}", err=True)
     if out is not None:
-        err_console.print(f"{len(mission.items)} items for {vehicle} written to {out}", highlight=False)
+        say(escape(f"{len(mission.items)} items for {vehicle} written to {out}"), err=True)
 
 
 def _targets(plan: Plan, to: list[str], vehicle: str | None, all_: bool) -> list[tuple[str, Connection]]:
@@ -154,7 +155,7 @@ def upload(
         missions = [(vid, conn, build_mission(p, vid, options)) for vid, conn in targets]
         for vid, conn, mission in missions:
             for w in mission.warnings:
-                err_console.print(f"[yellow]warning:[/] {w}", highlight=False)
+                say(f"[yellow]warning:[/] {escape(str(w))}", err=True)
             with Progress(
                 TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                 console=err_console, transient=as_json,
@@ -175,15 +176,17 @@ def upload(
                     results.append(
                         {"vehicle_id": vid, "connection": str(conn), "status": "LINK_ERROR", "verified": False, "reason": str(exc)}
                     )
-                    err_console.print(f"[bold red]link error:[/] {vid}: {exc}", highlight=False, soft_wrap=True)
+                    say(f"[bold red]link error:[/] {escape(f'{vid}: {exc}')}", err=True)
                     continue
             results.append({"vehicle_id": vid, **result.to_dict()})
             if not as_json:
                 colour = "green" if result.verified else "red"
-                console.print(
-                    f"[bold {colour}]{result.status.value}[/] {vid} (system {result.system_id}) at {conn}: "
-                    f"{result.items} items, {result.retries} retries, {result.elapsed_s:.2f} s — {result.reason}",
-                    highlight=False,
+                say(
+                    f"[bold {colour}]{result.status.value}[/] "
+                    + escape(
+                        f"{vid} (system {result.system_id}) at {conn}: "
+                        f"{result.items} items, {result.retries} retries, {result.elapsed_s:.2f} s — {result.reason}"
+                    )
                 )
     if as_json:
         print_json({"verified": all(r["verified"] for r in results), "uploads": results})
@@ -216,7 +219,7 @@ def download(
                 heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout),
             )
         if not items:
-            err_console.print(f"system {system_id} holds no mission", highlight=False)
+            say(f"system {system_id} holds no mission", err=True)
         # seq 0 in absolute altitude is ArduPilot's home; nothing else in the list says the flavour
         ardupilot = bool(items) and items[0].frame == FRAME_GLOBAL and items[0].command == CMD_NAV_WAYPOINT
         home = (items[0].lat_deg, items[0].lon_deg, items[0].z) if ardupilot else (0.0, 0.0, 0.0)

@@ -7,11 +7,12 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from gcs_planner.assignment import METHODS, PlannerOptions, ProgressEvent, plan_problem
-from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json
+from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json, say
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
@@ -98,7 +99,7 @@ def plan(
         print_json(result.to_dict())
     else:
         colour = "green" if result.ok else "red"
-        console.print(f"[bold {colour}]{result.status.value}[/] {sc.name}: {result.reason}")
+        say(f"[bold {colour}]{result.status.value}[/] {escape(f'{sc.name}: {result.reason}')}")
         table = Table("UAV", "sequence", "time s", "status")
         for v in result.vehicles:
             t = v.route.total_time_s
@@ -106,12 +107,12 @@ def plan(
         console.print(table)
         s = result.search
         mk = f"{result.makespan_s:.2f} s" if math.isfinite(result.makespan_s) else "—"
-        console.print(
+        say(
             f"makespan {mk}; demand {result.demand_fulfilled:.2f} ≥ {result.demand_required:.2f} required; "
             f"{s.get('exact_solves', 0)} exact solves, {s.get('coarse_solves', 0)} coarse, "
             f"stop: {s.get('stop_reason')}, {s.get('wall_time_s', 0.0):.1f} s"
         )
         if out is not None:
-            console.print(f"plan written to {out}")
+            say(escape(f"plan written to {out}"))
     if not result.ok:
         raise typer.Exit(EXIT_FAILED)

@@ -6,9 +6,10 @@ import json
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
-from gcs_planner.cli._app import app, cli_errors, console, print_json
+from gcs_planner.cli._app import app, cli_errors, console, print_json, say
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import Scenario, load_scenario
 
@@ -39,7 +40,7 @@ def check(scenario: ScenarioArg, disturbance: DisturbanceOpt = None, as_json: An
     if as_json:
         print_json({"valid": True, **summary})
         return
-    console.print(f"[bold green]valid[/] scenario [bold]{sc.name}[/]: {len(sc.sites)} sites, {len(sc.fleet)} UAVs")
+    say(f"[bold green]valid[/] scenario [bold]{escape(sc.name)}[/]: {len(sc.sites)} sites, {len(sc.fleet)} UAVs")
     table = Table("UAV", "sysid", "airspeed m/s", "accel m/s²", "turn rad/s", "capacity", "ε m")
     for v, vv in zip(sc.fleet, pb.vehicles, strict=True):
         table.add_row(
@@ -52,7 +53,7 @@ def check(scenario: ScenarioArg, disturbance: DisturbanceOpt = None, as_json: An
             f"{vv.delivery_radius_m:g}",
         )
     console.print(table)
-    console.print(
+    say(
         f"δ = {sc.violation_probability:g}; demand required {summary['demand_required']:.2f} of "
         f"{summary['demand_total']:.2f}; wind: {'calm' if sc.disturbance is None else sc.disturbance.mean_m_s}"
     )

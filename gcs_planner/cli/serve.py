@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 from pydantic import SecretStr, ValidationError
+from rich.markup import escape
 
-from gcs_planner.cli._app import app, cli_errors, console
+from gcs_planner.cli._app import app, cli_errors, say
 from gcs_planner.errors import InputError
 
 if TYPE_CHECKING:
@@ -85,10 +86,10 @@ def serve(
         if not settings.api_keys:
             key = write_key_file(Path(settings.key_file))
             settings = settings.model_copy(update={"api_keys": (*settings.api_keys, SecretStr(key))})
-            console.print(f"no GCS_API_KEYS set: made a key for this run in [bold]{settings.key_file}[/] (mode 600)")
+            say(f"no GCS_API_KEYS set: made a key for this run in [bold]{escape(str(settings.key_file))}[/] (mode 600)")
         sock = listening_socket(settings.host, settings.port)
     port_bound = sock.getsockname()[1]
-    console.print(f"operator page: http://{settings.host}:{port_bound}/   API docs: /docs")
+    say(escape(f"operator page: http://{settings.host}:{port_bound}/   API docs: /docs"))
     server = uvicorn.Server(uvicorn.Config(create_app(settings), log_level="warning"))
     try:
         server.run(sockets=[sock])

@@ -6,9 +6,10 @@ import math
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
-from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json
+from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, print_json, say
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
@@ -96,13 +97,13 @@ def trajectory(
             console.print(table)
         st = result.solver
         total = f"{result.total_time_s:.2f} s" if math.isfinite(result.total_time_s) else "—"
-        console.print(
+        say(
             f"[bold]{result.status.value}[/] total time {total}; stages {', '.join(st.stages) or '—'}; "
             f"IPOPT iterations {list(st.iterations)}; wall {sum(st.wall_time_s):.3f} s; K = {st.segments_k}"
         )
         for v in result.violations:
-            console.print(f"[yellow]between nodes:[/] {v}", highlight=False)
+            say(f"[yellow]between nodes:[/] {escape(str(v))}")
         if not result.ok:
-            err_console.print(f"[bold red]{result.status.value}:[/] {result.reason}", highlight=False)
+            say(f"[bold red]{result.status.value}:[/] {escape(result.reason)}", err=True)
     if not result.ok:
         raise typer.Exit(EXIT_FAILED)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.progress import Progress
 from rich.table import Table
 
@@ -17,6 +18,7 @@ from gcs_planner.cli._app import (
     parse_float_list,
     parse_key_values,
     print_json,
+    say,
 )
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
@@ -87,7 +89,7 @@ def _print_site_table(report: dict[str, Any]) -> None:
         )
     console.print(table)
     mx = report["max_distance"]
-    console.print(
+    say(
         f"all sites: [bold]{100 * report['overall_success_rate']:.3f} %[/] of {report['samples']} {report['noise']} paths; "
         f"max distance per path: mean {mx['mean_m']:.2f} m, std {mx['std_m']:.2f} m, "
         f"p90 {mx['p90_m']:.2f}, p95 {mx['p95_m']:.2f}, p98 {mx['p98_m']:.2f} m; "
@@ -132,7 +134,7 @@ def validate(
         return
     _print_site_table(report)
     if plots is not None:
-        console.print(f"figures written to {plots}")
+        say(escape(f"figures written to {plots}"))
 
 
 def _parse_sequences(items: list[str] | None) -> dict[str, list[str]]:
@@ -237,7 +239,7 @@ def tradeoff(
         )
     console.print(table)
     if plot is not None:
-        console.print(f"figure written to {plot}")
+        say(escape(f"figure written to {plot}"))
 
 
 @app.command()
@@ -259,4 +261,4 @@ def report(
         p = Plan.load(plan)
         mc = MonteCarloOptions(samples=samples, noise=noise, seed=seed) if samples else None
         path = write_report(p, out, monte_carlo=mc)
-    console.print(f"report written to {path}")
+    say(escape(f"report written to {path}"))
