@@ -3,8 +3,8 @@
 from gcs_planner.trajectory.check import check_route
 from gcs_planner.trajectory.flat import limit_excess
 from gcs_planner.trajectory.options import DEFAULT_K, TRANSCRIPTIONS, TrajectoryOptions
-from gcs_planner.trajectory.planner import RoutePlanner, plan_route
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
+from gcs_planner.trajectory.route import RoutePlanner, plan_route
 
 __all__ = [
     "DEFAULT_K",

@@ -1,4 +1,4 @@
-"""The transcription: multiple shooting of the unicycle model with piecewise-constant controls.
+"""The unicycle NLP: multiple shooting of the unicycle model with piecewise-constant controls.
 
 The paper's flat double integrator (eq. 39–41) is the same continuous problem written in (vx, vy, ax,
 ay); with piecewise-constant (ax, ay) and its quadratic limits imposed at the nodes only, the speed can
@@ -16,16 +16,13 @@ bounds, so one ``nlpsol`` serves every route of that shape in a process.
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-_K = TypeVar("_K", bound=Hashable)
-_V = TypeVar("_V")
+from gcs_planner.trajectory._casadi import SolverCache, quiet_options
 
 NX = 4  # x, y, v, θ
 NU = 2  # a, ω
@@ -142,37 +139,8 @@ def _build(st: Structure) -> BuiltNlp:
     # The terminal state's heading is a bound θ0 + 2πn on the last node (n from the initial guess),
     # not cos/sin equalities: those two rows depend on one variable and break IPOPT's LICQ.
     g = ca.vertcat(g_dyn, *g_off, *g_rad)
-    opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
-    opts.update(dict(st.solver_options))
-    solver = ca.nlpsol("route", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, opts)
+    solver = ca.nlpsol("route", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, quiet_options(st.solver_options))
     return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites)
-
-
-class SolverCache(Generic[_K, _V]):
-    """Compiled solvers by structure, built on first use and kept for the process's life.
-
-    Building an IPOPT solver costs far more than a solve, and process-pool workers plan many routes
-    of the same shape; the lock keeps threads of one process from building a shape twice.
-    """
-
-    def __init__(self, build: Callable[[_K], _V]):
-        self._build = build
-        self._built: dict[_K, _V] = {}
-        self._lock = threading.Lock()
-
-    def get(self, key: _K) -> _V:
-        with self._lock:
-            built = self._built.get(key)
-            if built is None:
-                built = self._built[key] = self._build(key)
-            return built
-
-    def clear(self) -> None:
-        with self._lock:
-            self._built.clear()
-
-    def __len__(self) -> int:
-        return len(self._built)
 
 
 SOLVERS: SolverCache[Structure, BuiltNlp] = SolverCache(_build)

@@ -25,32 +25,31 @@ same :func:`~gcs_planner.trajectory.check.check_route`, but for this baseline th
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory import _nlp
-from gcs_planner.trajectory.check import check_route
-from gcs_planner.trajectory.planner import (
-    assemble_result,
-    segment_time_bounds,
+from gcs_planner.trajectory._casadi import (
+    Bounds,
+    Guess,
+    SolveOutcome,
+    SolverArgs,
+    SolverCache,
+    quiet_options,
     solve_from_starts,
     solver_args,
 )
-from gcs_planner.trajectory.result import RouteResult, SolverStats, Trajectory
-
-if TYPE_CHECKING:
-    from gcs_planner.trajectory.planner import RoutePlanner, _Route, _Solve
+from gcs_planner.trajectory.result import RouteResult, Trajectory
+from gcs_planner.trajectory.transcription import RouteSpec, Transcription, uniform_node_times
+from gcs_planner.trajectory.unicycle import UnicycleTranscription
 
 NX = 4  # x, y, vx, vy
 NU = 2  # ax, ay
-TRANSCRIPTION = "paper-flat"
-
-Guess = Callable[[], tuple[np.ndarray, Any, Any]]
 
 
 @dataclass(frozen=True)
@@ -123,9 +122,8 @@ def _build(st: FlatStructure) -> BuiltFlatNlp:
         g_acc = ca.vertcat((dot - a_max * speed).T, (dot - a_min * speed).T)
     g_turn = ca.vertcat((cross - w_max * s2).T, (cross - w_min * s2).T)
     g = ca.vertcat(g_dyn, *g_off, *g_rad, g_speed, g_acc, g_turn)
-    opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
-    opts.update(dict(st.solver_options))
-    solver = ca.nlpsol("route_flat", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, opts)
+    nlp = {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}
+    solver = ca.nlpsol("route_flat", "ipopt", nlp, quiet_options(st.solver_options))
     return BuiltFlatNlp(
         st,
         solver,
@@ -138,11 +136,11 @@ def _build(st: FlatStructure) -> BuiltFlatNlp:
     )
 
 
-SOLVERS: _nlp.SolverCache[FlatStructure, BuiltFlatNlp] = _nlp.SolverCache(_build)
+SOLVERS: SolverCache[FlatStructure, BuiltFlatNlp] = SolverCache(_build)
 
 
 def get_nlp(st: FlatStructure) -> BuiltFlatNlp:
-    """The compiled solver for this structure (see :class:`_nlp.SolverCache`)."""
+    """The compiled solver for this structure (see :class:`~._casadi.SolverCache`)."""
     return SOLVERS.get(st)
 
 
@@ -155,45 +153,38 @@ def _symmetric(veh: Vehicle) -> bool:
     return abs(lo + hi) <= 1e-12 * max(abs(lo), abs(hi), 1.0)
 
 
-class FlatRoute:
-    """One (problem, vehicle, sequence) in the flat transcription; guesses come from the unicycle route."""
+class PaperFlatTranscription(Transcription):
+    """The paper's flat double integrator with node-only limits; guesses come from the unicycle's."""
 
-    def __init__(self, uni: _Route, k: int | None = None):
-        self.uni = uni
-        self.problem = uni.problem
-        self.vehicle = uni.vehicle
-        self.sequence = uni.sequence
-        self.sites_xy_m = uni.sites_xy_m
-        self.options = uni.options if k is None else replace(uni.options, K=k)
-        s = uni.structure
+    name = "paper-flat"
+    keeps_violations = True  # measuring what the node-only limits let through is the point
+
+    def __init__(self, route: RouteSpec):
+        super().__init__(route)
+        self.guide = UnicycleTranscription(route)
+        s = self.guide.structure
         self.structure = FlatStructure(
             segments=s.segments,
-            k=self.options.k,
+            k=s.k,
             terminal=s.terminal,
-            symmetric_accel=_symmetric(uni.vehicle),
+            symmetric_accel=_symmetric(route.vehicle),
             solver_options=s.solver_options,
         )
 
-    @property
-    def eps_m(self) -> float:
-        return self.vehicle.delivery_radius_m
-
-    @property
-    def mu(self) -> np.ndarray:
-        return self.problem.disturbance.mu
-
     def params(self) -> np.ndarray:
-        veh = self.vehicle
+        """The NLP's parameters: site positions, μ, then the accel and turn-rate bounds."""
+        veh = self.route.vehicle
         return np.concatenate(
             [
-                self.sites_xy_m.T.ravel(),
-                self.mu,
+                self.route.sites_xy_m.T.ravel(),
+                self.route.mu,
                 np.array([*veh.accel_bounds_m_s2, *veh.turn_rate_bounds_rad_s], dtype=float),
             ]
         )
 
-    def bounds(self, radii_m: np.ndarray) -> tuple[np.ndarray, ...]:
-        st, veh = self.structure, self.vehicle
+    def bounds(self, radii_m: np.ndarray) -> Bounds:
+        """Variable and constraint bounds for waypoint radii ``radii_m``."""
+        st, veh = self.structure, self.route.vehicle
         lay = st.layout
         nb = get_nlp(st)
         inf = np.inf
@@ -201,7 +192,7 @@ class FlatRoute:
         vmin, vmax = veh.speed_bounds_m_s
         amin, amax = veh.accel_bounds_m_s2
         wmin, wmax = veh.turn_rate_bounds_rad_s
-        t_lo, t_hi = segment_time_bounds(st.segments, st.k, self.options)
+        t_lo, t_hi = self.segment_time_bounds()
         # |vx|, |vy| ≤ vmax and the |a| box below are implied by the node constraints (for vmin > 0);
         # they only keep IPOPT's iterates in a sane region
         x_lo = np.tile([[-inf], [-inf], [-vmax], [-vmax]], (1, n_nodes))
@@ -243,101 +234,84 @@ class FlatRoute:
         )
         return lbx, ubx, lbg, ubg
 
+    def solve(self, radii_m: np.ndarray, guesses: Sequence[Guess]) -> SolveOutcome:
+        nb = get_nlp(self.structure)
+        p = self.params()
+        bounds = self.bounds(radii_m)
 
-def _from_unicycle(route: FlatRoute, w_uni: np.ndarray, k_uni: int) -> np.ndarray:
-    """A unicycle-coordinates guess (on K = ``k_uni``) as a flat one on the route's K."""
-    src = _nlp.Layout(_nlp.Structure(route.structure.segments, k_uni, route.structure.terminal, 1, ()))
-    t, xs, _, d = src.split(w_uni)
-    return _resample(
-        route, t, np.vstack([xs[0], xs[1], xs[2] * np.cos(xs[3]), xs[2] * np.sin(xs[3])]), d, k_uni
-    )
+        def start_from(make: Guess) -> SolverArgs:
+            return lambda: solver_args(make(), p, bounds)
 
+        return solve_from_starts(nb.solver, [start_from(g) for g in guesses])
 
-def _resample(route: FlatRoute, t: np.ndarray, xs: np.ndarray, d: np.ndarray, k_from: int) -> np.ndarray:
-    """Flat node states on K = ``k_from`` onto the route's K; controls from the velocity differences."""
-    st = route.structure
-    k = st.k
-    s_from = np.linspace(0.0, 1.0, k_from + 1)
-    s_to = np.linspace(0.0, 1.0, k + 1)
-    out = np.empty((NX, st.intervals + 1))
-    for j in range(st.segments):
-        seg = xs[:, j * k_from : (j + 1) * k_from + 1]
-        for r in range(NX):
-            out[r, j * k : (j + 1) * k + 1] = np.interp(s_to, s_from, seg[r])
-    dts = np.repeat(np.asarray(t, dtype=float) / k, k)
-    u = np.diff(out[2:4], axis=1) / dts
-    return st.layout.join(t, out, u, d)
+    def segment_times(self, w: np.ndarray) -> np.ndarray:
+        return self.structure.layout.split(w)[0]
 
+    def sample(self, w: np.ndarray) -> tuple[np.ndarray, Trajectory, np.ndarray]:
+        seg_t, xs, us, _ = self.structure.layout.split(w)
+        node_t = uniform_node_times(seg_t, self.k)
+        traj, node_idx = sample_flat(node_t, xs, us, self.route.mu, self.route.options.sample_dt_s)
+        return node_t, traj, node_idx
 
-def cold_starts(route: FlatRoute) -> list[Guess]:
-    """The unicycle route's cold starts (polygon, pursuit flights) in flat coordinates, then a coarse-K solve."""
-    uni = route.uni
-    vmin, vmax = route.vehicle.speed_bounds_m_s
-    k_uni = uni.structure.k
+    def cold_starts(self) -> list[Guess]:
+        """The unicycle's cold starts (polygon, pursuit flights) in flat coordinates, then a coarse-K solve."""
+        vmin, vmax = self.route.vehicle.speed_bounds_m_s
+        k = self.k
 
-    def polygon(speed_m_s: float) -> Guess:
-        return lambda: (_from_unicycle(route, uni.polygon_guess(speed_m_s, k_uni), k_uni), None, None)
+        def pursuit(speed_m_s: float) -> Guess:
+            def make() -> np.ndarray:
+                w = self.guide.pursuit_guess(speed_m_s)
+                if w is None:
+                    w = self.guide.polygon_guess(speed_m_s, k)
+                return self._from_unicycle(w, k)
 
-    def pursuit(speed_m_s: float) -> Guess:
-        def make() -> tuple[np.ndarray, Any, Any]:
-            w = uni.pursuit_guess(speed_m_s)
-            if w is None:
-                w = uni.polygon_guess(speed_m_s, k_uni)
-            return _from_unicycle(route, w, k_uni), None, None
+            return make
 
-        return make
+        starts: list[Guess] = [
+            self._polygon(0.5 * (vmin + vmax)),
+            pursuit(vmin + 0.25 * (vmax - vmin)),
+            pursuit(vmin),
+        ]
+        if k > 6:
+            starts.append(self._coarse_guess)
+        return starts
 
-    starts: list[Guess] = [
-        polygon(0.5 * (vmin + vmax)),
-        pursuit(vmin + 0.25 * (vmax - vmin)),
-        pursuit(vmin),
-    ]
-    k = route.structure.k
-    if k > 6:
+    def _polygon(self, speed_m_s: float) -> Guess:
+        return lambda: self._from_unicycle(self.guide.polygon_guess(speed_m_s, self.k), self.k)
 
-        def coarse() -> tuple[np.ndarray, Any, Any]:
-            k_c = max(4, k // 3)
-            sub = FlatRoute(uni, k_c)
-            res = solve(
-                sub,
-                np.full(len(route.sequence), route.eps_m),
-                [polygon_of(sub, 0.5 * (vmin + vmax)), polygon_of(sub, vmin)],
-            )
-            if res.w is None:
-                return _from_unicycle(route, uni.polygon_guess(vmax, k_uni), k_uni), None, None
-            t, xs, _, d = sub.structure.layout.split(res.w)
-            return _resample(route, t, xs, d, k_c), None, None
+    def _coarse_guess(self) -> np.ndarray:
+        """A flat solve on K/3 steps from polygon guesses, resampled onto this K."""
+        vmin, vmax = self.route.vehicle.speed_bounds_m_s
+        k_c = max(4, self.k // 3)
+        sub = PaperFlatTranscription(self.route.with_k(k_c))
+        radii = np.full(len(self.route.sequence), self.route.eps_m)
+        res = sub.solve(radii, [sub._polygon(0.5 * (vmin + vmax)), sub._polygon(vmin)])
+        if res.w is None:
+            return self._from_unicycle(self.guide.polygon_guess(vmax, self.k), self.k)
+        t, xs, _, d = sub.structure.layout.split(res.w)
+        return self._resample(t, xs, d, k_c)
 
-        starts.append(coarse)
-    return starts
+    def _from_unicycle(self, w_uni: np.ndarray, k_uni: int) -> np.ndarray:
+        """A unicycle-coordinates guess (on K = ``k_uni``) as a flat one on this K."""
+        st = self.structure
+        src = _nlp.Layout(_nlp.Structure(st.segments, k_uni, st.terminal, 1, ()))
+        t, xs, _, d = src.split(w_uni)
+        return self._resample(t, np.vstack([xs[0], xs[1], xs[2] * np.cos(xs[3]), xs[2] * np.sin(xs[3])]), d, k_uni)
 
-
-def polygon_of(route: FlatRoute, speed_m_s: float) -> Guess:
-    k = route.structure.k
-    return lambda: (_from_unicycle(route, route.uni.polygon_guess(speed_m_s, k), k), None, None)
-
-
-def solve(route: FlatRoute, radii_m: np.ndarray, guesses: Sequence[Guess]) -> _Solve:
-    """IPOPT from each guess in turn until one converges; the outcome as the planner's ``_Solve``."""
-    nb = get_nlp(route.structure)
-    p = route.params()
-    lbx, ubx, lbg, ubg = route.bounds(radii_m)
-    bounds = (lbx, ubx, lbg, ubg)
-
-    def start_from(make: Guess) -> Callable[[], dict[str, Any]]:
-        def args() -> dict[str, Any]:
-            w0, lam_x, lam_g = make()
-            return solver_args(w0, p, bounds, lam_x, lam_g)
-
-        return args
-
-    return solve_from_starts(nb.solver, [start_from(g) for g in guesses])
-
-
-def arrival_times(route: FlatRoute, w: np.ndarray) -> np.ndarray:
-    t, *_ = route.structure.layout.split(w)
-    return np.cumsum(t)[: len(route.sequence)]
-
+    def _resample(self, t: np.ndarray, xs: np.ndarray, d: np.ndarray, k_from: int) -> np.ndarray:
+        """Flat node states on K = ``k_from`` onto this K; controls from the velocity differences."""
+        st = self.structure
+        k = st.k
+        s_from = np.linspace(0.0, 1.0, k_from + 1)
+        s_to = np.linspace(0.0, 1.0, k + 1)
+        out = np.empty((NX, st.intervals + 1))
+        for j in range(st.segments):
+            seg = xs[:, j * k_from : (j + 1) * k_from + 1]
+            for r in range(NX):
+                out[r, j * k : (j + 1) * k + 1] = np.interp(s_to, s_from, seg[r])
+        dts = np.repeat(np.asarray(t, dtype=float) / k, k)
+        u = np.diff(out[2:4], axis=1) / dts
+        return st.layout.join(t, out, u, d)
 
 def sample_flat(
     node_t_s: np.ndarray, states: np.ndarray, accel_m_s2: np.ndarray, mu_m_s: np.ndarray, sample_dt_s: float
@@ -400,32 +374,6 @@ def sample_flat(
         turn_rate_rad_s=(vx * a_all[1] - vy * a_all[0]) / s**2,
     )
     return traj, node_idx
-
-
-def result(
-    planner: RoutePlanner,
-    route: FlatRoute,
-    w: np.ndarray,
-    gammas: np.ndarray,
-    fallback: np.ndarray,
-    notes: list[str],
-    base: dict[str, Any],
-    stats: SolverStats,
-) -> RouteResult:
-    """The solved flat transcription as a RouteResult, with the independent check's findings kept."""
-    st = route.structure
-    seg_t, xs, us, _ = st.layout.split(w)
-    node_t = np.concatenate([[0.0], np.cumsum(np.repeat(seg_t / st.k, st.k))])
-    traj, node_idx = sample_flat(node_t, xs, us, route.mu, planner.options.sample_dt_s)
-    out = assemble_result(route, node_t, traj, node_idx, gammas, fallback, notes, base, stats)
-    findings = check_route(planner.problem, route.vehicle.id, out, rel_tol=planner.options.check_rel_tol)
-    if findings:
-        out = replace(
-            out,
-            reason=f"{out.reason}; the flown path breaks {len(findings)} limit(s) between nodes (see violations)",
-            violations=tuple(findings),
-        )
-    return out
 
 
 def limit_excess(problem: Problem, vehicle_id: str, route: RouteResult) -> dict[str, float]:
