@@ -79,11 +79,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 )
             return response
 
-    from gcs_planner.service.api import router as api_router
-    from gcs_planner.service.fleet_api import router as fleet_router
+    from gcs_planner.service.routes import api_router
 
     app.include_router(api_router)
-    app.include_router(fleet_router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 
     @app.get("/", include_in_schema=False)

@@ -2,19 +2,22 @@
 
 Matplotlib on the Agg backend (no display needed); every figure is written as PNG and SVG, and every
 axis carries its unit. Functions build a :class:`matplotlib.figure.Figure`; :func:`save_figure` writes it.
+Figures are made with ``Figure(...)``, not pyplot: pyplot keeps a global list of open figures, so two
+threads drawing at once (two requests to the service) would need a lock; a bare ``Figure`` needs none.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
+import io  # noqa: E402
+
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
@@ -24,8 +27,11 @@ from gcs_planner.model import Disturbance, Problem  # noqa: E402
 from gcs_planner.trajectory.result import RouteResult  # noqa: E402
 from gcs_planner.validation.montecarlo import MonteCarloResult  # noqa: E402
 
+if TYPE_CHECKING:
+    from gcs_planner.plan import Plan
+
 FORMATS: tuple[str, ...] = ("png", "svg")
-_COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+_COLOURS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def save_figure(fig: Figure, out_dir: str | Path, name: str, formats: Iterable[str] = FORMATS) -> list[Path]:
@@ -40,15 +46,26 @@ def save_figure(fig: Figure, out_dir: str | Path, name: str, formats: Iterable[s
         path = out / f"{name}.{fmt}"
         fig.savefig(path, format=fmt, dpi=150, bbox_inches="tight")
         paths.append(path)
-    plt.close(fig)
     return paths
+
+
+def figure_png(fig: Figure, *, dpi: int = 110) -> bytes:
+    """``fig`` as PNG bytes (thread-safe: the figure is not one of pyplot's)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def _subplots(*grid: int, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **kw)
 
 
 def trajectories_figure(
     routes: Sequence[RouteResult], problem: Problem, *, title: str | None = None
 ) -> Figure:
     """Nominal paths per UAV with the sites, delivery circles (ε) and margin circles (ε − γ) (Figs 1, 4–6)."""
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    fig, ax = _subplots(figsize=(7.5, 6.5))
     served = set()
     for k, route in enumerate(routes):
         colour = _COLOURS[k % len(_COLOURS)]
@@ -90,7 +107,7 @@ def distance_boxplots_figure(result: MonteCarloResult, *, title: str | None = No
     routes = [r for r in result.routes if r.sites]
     if not routes:
         raise InputError("the Monte Carlo result has no arrivals to plot")
-    fig, axes = plt.subplots(
+    fig, axes = _subplots(
         1, len(routes), figsize=(max(5.0, 1.1 * sum(len(r.sites) for r in routes) + 2), 4.5), squeeze=False
     )
     for ax, r in zip(axes[0], routes, strict=True):
@@ -116,7 +133,7 @@ def kinematics_figure(routes: Sequence[RouteResult], problem: Problem) -> Figure
     flown = [r for r in routes if r.ok and r.trajectory is not None]
     if not flown:
         raise InputError("no flyable route with a sampled trajectory to plot")
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = _subplots(3, 1, figsize=(8, 8), sharex=True)
     rows: list[tuple[str, str, str]] = [
         ("speed_m_s", "speed_bounds_m_s", "airspeed [m/s]"),
         ("tangential_accel_m_s2", "accel_bounds_m_s2", "tangential accel. [m/s²]"),
@@ -146,7 +163,7 @@ def margins_figure(
     curves: Mapping[str, tuple[np.ndarray, np.ndarray]], *, delta: float, title: str | None = None
 ) -> Figure:
     """Margin γ against accumulated time, one curve per model (Table 11 as a plot)."""
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = _subplots(figsize=(7, 4.5))
     for name, (times_s, gammas_m) in curves.items():
         ax.plot(times_s, gammas_m, marker="o", ms=3, lw=1.3, label=name)
     ax.set_xlabel("accumulated time T [s]")
@@ -182,7 +199,7 @@ def tradeoff_figure(rows: Sequence[Mapping[str, Any]], *, title: str | None = No
         raise InputError("no feasible robust plan in the trade-off to plot")
     det = [r for r in rows if r.get("delta") is None and r.get("makespan_s") is not None]
     deltas = np.array([r["delta"] for r in ok])
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = _subplots(figsize=(7, 4.5))
     ax.plot(deltas, [r["makespan_s"] for r in ok], marker="o", color="tab:blue", label="makespan")
     ax.set_xscale("log")
     ax.set_xlabel("violation probability δ")
@@ -204,3 +221,31 @@ def tradeoff_figure(rows: Sequence[Mapping[str, Any]], *, title: str | None = No
     ax.legend(lines, [str(line.get_label()) for line in lines], loc="center right", fontsize=8)
     ax.set_title(title or "Risk–time trade-off")
     return fig
+
+
+PLAN_FIGURES: tuple[str, ...] = ("trajectories", "kinematics", "distances")
+
+
+def plan_figure(plan: Plan, name: str, *, samples: int = 5_000, seed: int = 0) -> Figure:
+    """One of :data:`PLAN_FIGURES` for a :class:`gcs_planner.plan.Plan`.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan; its scenario gives the limits and the wind.
+    name : str
+        ``trajectories`` (paths, sites, radii), ``kinematics`` (states against bounds) or
+        ``distances`` (Monte Carlo arrival distances of ``samples`` paths from ``seed``).
+    """
+    from gcs_planner.validation.montecarlo import MonteCarloOptions, run_plan
+
+    if name not in PLAN_FIGURES:
+        raise InputError(f"no figure {name!r}; figures: {', '.join(PLAN_FIGURES)}")
+    routes = [v.route for v in plan.vehicles]
+    problem = plan.problem()
+    if name == "trajectories":
+        return trajectories_figure(routes, problem, title=f"{problem.name}: {plan.status.value}")
+    if name == "kinematics":
+        return kinematics_figure([r for r in routes if r.ok], problem)
+    result = run_plan(plan, MonteCarloOptions(samples=samples, seed=seed))
+    return distance_boxplots_figure(result, title=f"{problem.name}: miss distances, {samples} samples")

@@ -30,7 +30,6 @@ th { background: #f2f2f2; } td:first-child, th:first-child { text-align: left; }
 def _svg(fig: Any) -> str:
     buf = io.StringIO()
     fig.savefig(buf, format="svg", bbox_inches="tight")
-    figures.plt.close(fig)
     text = buf.getvalue()
     start = text.find("<svg")
     return text[start:] if start >= 0 else text

@@ -1,0 +1,29 @@
+"""The REST API's routers, one module per resource; :data:`api_router` gathers them under ``/api``.
+
+A new resource is a new module here with its own ``router``, included below with one line.
+"""
+
+from fastapi import APIRouter
+
+from gcs_planner.service.routes import (
+    health,
+    missions,
+    plan_jobs,
+    plans,
+    scenarios,
+    templates,
+    uploads,
+    vehicles,
+)
+
+api_router = APIRouter(prefix="/api")
+api_router.include_router(health.router)
+api_router.include_router(templates.router)
+api_router.include_router(scenarios.router)
+api_router.include_router(plan_jobs.router)
+api_router.include_router(plans.router)
+api_router.include_router(missions.router)
+api_router.include_router(vehicles.router)
+api_router.include_router(uploads.router)
+
+__all__ = ["api_router"]
