@@ -14,6 +14,7 @@ from __future__ import annotations
 import atexit
 import multiprocessing
 import os
+import tempfile
 import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
@@ -59,13 +60,30 @@ def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
     with _POOLS_LOCK:
         pool = _POOLS.get(n)
         if pool is None:
-            # forkserver: forking a parent that already runs threads (a web server, a Dask client)
-            # can deadlock a child; the server process preloads the lower level once for all workers.
-            ctx = multiprocessing.get_context("forkserver")
-            ctx.set_forkserver_preload(["gcs_planner.trajectory"])
+            ctx = _worker_context()
             pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_worker)
             _POOLS[n] = pool
         return pool
+
+
+# Linux's sun_path holds 108 bytes; the forkserver listens at <tempdir>/pymp-XXXXXXXX/listener-XXXXXXXX.
+_UNIX_SOCKET_PATH_MAX = 107
+
+
+def _worker_context() -> multiprocessing.context.BaseContext:
+    """forkserver where its socket fits, else spawn.
+
+    Forking a parent that already runs threads (a web server, a Dask client) can deadlock a child, so
+    never plain fork. The forkserver preloads the lower level once for all workers, but it listens on a
+    Unix socket under the temp folder, and a long TMPDIR makes that path too long to bind ("AF_UNIX path
+    too long" at the first solve); spawn needs no socket and only costs each worker its own imports.
+    """
+    socket_path = os.path.join(tempfile.gettempdir(), "pymp-xxxxxxxx", "listener-xxxxxxxx")
+    if len(socket_path.encode()) > _UNIX_SOCKET_PATH_MAX:
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["gcs_planner.trajectory"])
+    return ctx
 
 
 @atexit.register
