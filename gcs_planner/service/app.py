@@ -19,6 +19,7 @@ from gcs_planner.service import logs
 from gcs_planner.service.db import init_db, make_engine, new_id
 from gcs_planner.service.errors import error_response, install_error_handlers
 from gcs_planner.service.jobs import JobManager
+from gcs_planner.service.security import Guard
 from gcs_planner.service.settings import Settings, get_settings
 
 STATIC_DIR = Path(__file__).with_name("static")
@@ -59,6 +60,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.engine = engine
     install_error_handlers(app)
+    # added before the request-id layer, so inside it: a 401 or 413 still names its request id
+    app.add_middleware(Guard, settings=settings)
 
     @app.middleware("http")
     async def request_ids(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:

@@ -12,11 +12,12 @@ from gcs_planner.service.db import Session
 from gcs_planner.service.errors import Unauthorized
 from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.jobs import JobManager
+from gcs_planner.service.security import API_KEY_HEADER, access_denial
 from gcs_planner.service.settings import Settings
 
-API_KEY_HEADER = "X-API-Key"
 _api_key = APIKeyHeader(
-    name=API_KEY_HEADER, auto_error=False, description="one of the keys in GCS_API_KEYS; required on every change"
+    name=API_KEY_HEADER, auto_error=False,
+    description="one of GCS_API_KEYS (read and change) or GCS_READ_KEYS (read only); reads need none with GCS_OPEN_READS=true",
 )
 
 
@@ -37,12 +38,19 @@ def _fleet(request: Request) -> Fleet:
     return request.app.state.fleet  # type: ignore[no-any-return]
 
 
+def require_access(request: Request, key: Annotated[str | None, Security(_api_key)] = None) -> None:
+    """The key rule of :func:`access_denial` for this request's method (the ASGI guard applies it
+    first, before the body is read; this declares the key in the OpenAPI document)."""
+    denial = access_denial(request.app.state.settings, request.method, request.url.path, key)
+    if denial is not None:
+        raise Unauthorized(denial)
+
+
 def require_key(request: Request, key: Annotated[str | None, Security(_api_key)] = None) -> None:
-    settings: Settings = request.app.state.settings
-    if not settings.api_keys:
-        raise Unauthorized("this service has no API key configured (set GCS_API_KEYS); changes are refused")
-    if not settings.key_accepted(key):
-        raise Unauthorized(f"missing or unknown {API_KEY_HEADER} header")
+    """A change key, whatever the method."""
+    denial = access_denial(request.app.state.settings, "POST", request.url.path, key)
+    if denial is not None:
+        raise Unauthorized(denial)
 
 
 SessionDep = Annotated[Session, Depends(_db)]
@@ -50,3 +58,4 @@ SettingsDep = Annotated[Settings, Depends(_settings)]
 JobsDep = Annotated[JobManager, Depends(_jobs)]
 FleetDep = Annotated[Fleet, Depends(_fleet)]
 KeyDep = Depends(require_key)
+AccessDep = Depends(require_access)

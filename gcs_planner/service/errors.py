@@ -38,6 +38,10 @@ class Unauthorized(GcsPlannerError):
     """The API-key header is missing or holds no accepted key."""
 
 
+class PayloadTooLarge(InputError):
+    """A request body is larger than the service accepts (``GCS_MAX_BODY_BYTES``)."""
+
+
 def _body(error: str, detail: str, path: str, problems: list[dict[str, str]] | None = None, **more: Any) -> dict[str, Any]:
     out: dict[str, Any] = {"error": error, "detail": detail, "path": path}
     if problems is not None:
@@ -63,6 +67,8 @@ def error_response(exc: BaseException, request_path: str) -> JSONResponse:
         )
     if isinstance(exc, Unauthorized):
         return JSONResponse(_body("unauthorized", str(exc), request_path), status_code=401)
+    if isinstance(exc, PayloadTooLarge):
+        return JSONResponse(_body("too_large", str(exc), request_path), status_code=413)
     for kind, status, name in _KINDS:
         if isinstance(exc, kind):
             extra = getattr(exc, "response_extra", None) or {}

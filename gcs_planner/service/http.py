@@ -25,8 +25,6 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 EVENT_STREAM: dict[int | str, dict[str, Any]] = {**ERRORS, 200: {"content": {"text/event-stream": {}}}}
 
-MAX_BODY_BYTES = 4_000_000
-
 SCENARIO_CONTENT_TYPES = (
     "application/json", "application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml", "text/plain"
 )
@@ -40,8 +38,6 @@ def sse(event: str, data: dict[str, Any]) -> str:
 async def read_scenario(request: Request) -> Scenario:
     """The request's body as a scenario: JSON or YAML by content type, every problem by field path."""
     raw = await request.body()
-    if len(raw) > MAX_BODY_BYTES:
-        raise InputError(f"scenario body is {len(raw)} bytes; at most {MAX_BODY_BYTES} are accepted")
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype and ctype not in SCENARIO_CONTENT_TYPES:
         raise InputError(f"scenario bodies are JSON or YAML; content type {ctype!r} is not")

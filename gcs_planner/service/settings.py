@@ -32,7 +32,18 @@ class Settings(BaseSettings):
         description="SQLAlchemy URL: a SQLite file by default, postgresql+psycopg://… for PostgreSQL",
     )
     api_keys: Annotated[tuple[SecretStr, ...], NoDecode] = Field(
-        default=(), description="comma-separated keys accepted in the API-key header on every mutating request"
+        default=(), description="comma-separated keys accepted in the API-key header: they may read and change"
+    )
+    read_keys: Annotated[tuple[SecretStr, ...], NoDecode] = Field(
+        default=(), description="comma-separated keys that may only read (every GET and the event streams)"
+    )
+    open_reads: bool = Field(
+        default=False,
+        description="open read-only mode: GETs and event streams need no key (changes still do); off by default",
+    )
+    max_body_bytes: int = Field(
+        default=4_000_000, ge=1024, le=1_000_000_000,
+        description="largest request body accepted on any route, refused (413) before it is read or parsed",
     )
     executor: str | None = Field(
         default=None, description="where the planner's lower-level solves run: local, dask://HOST:PORT, or in-thread"
@@ -53,20 +64,24 @@ class Settings(BaseSettings):
         default=".gcs-api-key", description="where `gcs-plan serve` writes the key it makes when GCS_API_KEYS is empty"
     )
 
-    @field_validator("api_keys", mode="before")
+    @field_validator("api_keys", "read_keys", mode="before")
     @classmethod
     def _split_keys(cls, value: object) -> object:
         if isinstance(value, str):
             return tuple(k.strip() for k in value.split(",") if k.strip())
         return value
 
-    def key_accepted(self, candidate: str | None) -> bool:
+    def key_accepted(self, candidate: str | None, *, write: bool = True) -> bool:
+        """Whether ``candidate`` is one of the keys that may change (``write``) or read."""
         if not candidate:
             return False
-        # compare_digest on every key: the time taken does not tell which prefix matched; as bytes,
-        # because on str it raises for non-ASCII text, and a header may carry any Latin-1 character
+        keys = self.api_keys if write else (*self.api_keys, *self.read_keys)
+        # compare_digest on every key, no early exit: the time taken does not tell which key or prefix
+        # matched; as bytes, because on str it raises for non-ASCII text, and a header may carry any
+        # Latin-1 character
         given = candidate.encode("utf-8")
-        return any(secrets.compare_digest(given, k.get_secret_value().encode("utf-8")) for k in self.api_keys)
+        hits = [secrets.compare_digest(given, k.get_secret_value().encode("utf-8")) for k in keys]
+        return any(hits)
 
 
 @lru_cache(maxsize=1)

@@ -21,6 +21,7 @@ from gcs_planner.service.db import make_engine
 # sim.pytest_plugin is enabled suite-wide in tests/conftest.py
 
 API_KEY = "test-key-0123456789abcdef"
+READ_KEY = "read-key-0123456789abcdef"  # may only read (GCS_READ_KEYS)
 
 
 @dataclass
@@ -30,8 +31,9 @@ class LiveService:
     server: uvicorn.Server
     thread: threading.Thread
 
-    def client(self, *, key: bool = True) -> httpx.Client:
-        headers = {"X-API-Key": API_KEY} if key else {}
+    def client(self, *, key: bool | str = True) -> httpx.Client:
+        """A client sending the change key (the default), ``key`` itself if a string, or no key."""
+        headers = {"X-API-Key": key if isinstance(key, str) else API_KEY} if key else {}
         return httpx.Client(base_url=self.base_url, headers=headers, timeout=60.0)
 
     def stop(self) -> None:
@@ -74,7 +76,8 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
 def settings(database_url: str) -> Settings:
     # in-thread lower-level solves: a process pool per test would cost more than it saves on two cores
     return Settings(
-        database_url=database_url, api_keys=(API_KEY,), log_json=True, planner_budget_s=30.0, executor="inline"
+        database_url=database_url, api_keys=(API_KEY,), read_keys=(READ_KEY,), log_json=True, planner_budget_s=30.0,
+        executor="inline",
     )
 
 

@@ -92,7 +92,7 @@ def test_an_unexpected_error_is_a_json_500_naming_its_request_id(tmp_path) -> No
         while not server.started:
             assert thread.is_alive(), "the service did not start"
             time.sleep(0.02)
-        r = httpx.get(f"http://127.0.0.1:{sock.getsockname()[1]}/api/broken", timeout=30)
+        r = httpx.get(f"http://127.0.0.1:{sock.getsockname()[1]}/api/broken", headers={"X-API-Key": API_KEY}, timeout=30)
     finally:
         server.should_exit = True
         thread.join(timeout=30)

@@ -108,7 +108,7 @@ def test_every_change_needs_a_valid_key(service: LiveService, key):
             r = c.request(method, path, headers=headers, **kw)
             assert r.status_code == 401, (path, r.text)
             assert r.json()["error"] == "unauthorized"
-        assert c.get("/api/scenarios").status_code == 200  # reading needs no key
+        assert c.get("/api/scenarios", headers=headers).status_code == 401  # reading needs a key too
 
 
 def test_stored_scenarios_survive_a_restart(settings):

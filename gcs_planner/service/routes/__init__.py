@@ -1,10 +1,13 @@
 """The REST API's routers, one module per resource; :data:`api_router` gathers them under ``/api``.
 
-A new resource is a new module here with its own ``router``, included below with one line.
+A new resource is a new module here with its own ``router``, included below with one line. Every
+route under it needs a key (a read key for GET and streams, a change key otherwise; see
+:mod:`gcs_planner.service.security`) without saying so itself.
 """
 
 from fastapi import APIRouter
 
+from gcs_planner.service.deps import AccessDep
 from gcs_planner.service.routes import (
     health,
     missions,
@@ -16,7 +19,7 @@ from gcs_planner.service.routes import (
     vehicles,
 )
 
-api_router = APIRouter(prefix="/api")
+api_router = APIRouter(prefix="/api", dependencies=[AccessDep])
 api_router.include_router(health.router)
 api_router.include_router(templates.router)
 api_router.include_router(scenarios.router)

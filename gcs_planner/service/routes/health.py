@@ -6,12 +6,13 @@ from fastapi import APIRouter
 from sqlmodel import select
 
 from gcs_planner.service.db import ScenarioRow
-from gcs_planner.service.deps import SessionDep
+from gcs_planner.service.deps import SessionDep, SettingsDep
 
 router = APIRouter(tags=["service"])
 
 
 @router.get("/health")
-def health(db: SessionDep) -> dict[str, str]:
+def health(db: SessionDep, settings: SettingsDep) -> dict[str, str]:
+    """Needs no key; ``reads`` says whether reading does (``key``) or not (``open``), for the page."""
     db.exec(select(ScenarioRow.id).limit(1)).first()
-    return {"status": "ok"}
+    return {"status": "ok", "reads": "open" if settings.open_reads else "key"}

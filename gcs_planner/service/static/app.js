@@ -19,9 +19,21 @@ const state = {
 
 function apiKey() { return $("api-key").value.trim(); }
 
+// Said next to the key field, before the request that would be refused is sent.
+function needKey(what) {
+  if (apiKey()) return false;
+  say("key-status", `enter the API key to ${what}`, true);
+  $("api-key").focus();
+  return true;
+}
+
+function keyHeaders() {
+  const key = apiKey();
+  return key ? { "X-API-Key": key } : {};
+}
+
 async function api(method, path, body, contentType) {
-  const headers = {};
-  if (method !== "GET") headers["X-API-Key"] = apiKey();
+  const headers = keyHeaders();
   let data = body;
   if (body !== undefined && contentType === undefined) {
     headers["content-type"] = "application/json";
@@ -33,12 +45,58 @@ async function api(method, path, body, contentType) {
   const text = await r.text();
   let json = null;
   try { json = text ? JSON.parse(text) : null; } catch (e) { json = { detail: text }; }
+  if (r.status === 401) say("key-status", json && json.detail ? json.detail : "the key was refused", true);
   if (!r.ok) {
     const err = new Error(json && json.detail ? json.detail : `${r.status} ${r.statusText}`);
     err.status = r.status; err.body = json;
     throw err;
   }
   return json;
+}
+
+// Server-sent events over fetch (EventSource cannot send the key header). Reconnects after a
+// dropped connection until close() is called; handlers maps event names to functions of the data.
+function openStream(path, handlers) {
+  const ctl = { closed: false, abort: null, close() { this.closed = true; if (this.abort) this.abort.abort(); } };
+  const run = async () => {
+    while (!ctl.closed) {
+      ctl.abort = new AbortController();
+      try {
+        const r = await fetch(path, { headers: keyHeaders(), signal: ctl.abort.signal });
+        if (!r.ok) {
+          if (handlers.error) handlers.error(r.status);
+          if (r.status === 401 || r.status === 404) return;
+        } else {
+          const reader = r.body.getReader();
+          const dec = new TextDecoder();
+          let buf = "";
+          for (;;) {
+            const { value, done } = await reader.read();
+            if (done) break;
+            buf += dec.decode(value, { stream: true });
+            let cut;
+            while ((cut = buf.indexOf("\n\n")) >= 0) {
+              const chunk = buf.slice(0, cut);
+              buf = buf.slice(cut + 2);
+              let ev = "message", data = "";
+              for (const line of chunk.split("\n")) {
+                if (line.startsWith("event: ")) ev = line.slice(7);
+                else if (line.startsWith("data: ")) data += line.slice(6);
+              }
+              if (handlers[ev] && data) handlers[ev](JSON.parse(data));
+              if (ctl.closed) return;
+            }
+          }
+        }
+      } catch (e) {
+        if (ctl.closed) return;
+        if (handlers.error) handlers.error(0);
+      }
+      await new Promise((res) => setTimeout(res, 2000));
+    }
+  };
+  run();
+  return ctl;
 }
 
 function say(id, msg, isError) {
@@ -88,6 +146,7 @@ async function validateScenario() {
 // ---- planning ---------------------------------------------------------------------------
 
 async function startPlan() {
+  if (needKey("plan")) return;
   say("job-status", "");
   let stored;
   try {
@@ -120,18 +179,18 @@ function followJob(job) {
   $("cancel").disabled = false;
   $("progress").value = 0;
   if (state.events) state.events.close();
-  const es = new EventSource(`/api/plan-jobs/${job.id}/events`);
-  state.events = es;
-  es.addEventListener("progress", (ev) => showJob(JSON.parse(ev.data)));
-  es.addEventListener("done", async (ev) => {
-    es.close();
-    const j = JSON.parse(ev.data);
-    showJob(j);
-    $("plan").disabled = false;
-    $("cancel").disabled = true;
-    if (j.plan_id) await showPlan(j.plan_id);
+  const es = openStream(`/api/plan-jobs/${job.id}/events`, {
+    progress: (j) => showJob(j),
+    done: async (j) => {
+      es.close();
+      showJob(j);
+      $("plan").disabled = false;
+      $("cancel").disabled = true;
+      if (j.plan_id) await showPlan(j.plan_id);
+    },
+    // a dropped stream is reopened; the job keeps running server-side
   });
-  es.onerror = () => { /* the browser reconnects by itself; the job keeps running server-side */ };
+  state.events = es;
 }
 
 function showJob(j) {
@@ -142,7 +201,7 @@ function showJob(j) {
 }
 
 async function cancelJob() {
-  if (!state.job) return;
+  if (!state.job || needKey("cancel the job")) return;
   try { await api("POST", `/api/plan-jobs/${state.job.id}/cancel`); }
   catch (e) { say("job-status", e.message, true); }
 }
@@ -320,26 +379,26 @@ async function refreshVehicles() {
 }
 
 function watchVehicle(id, v) {
-  const es = new EventSource(`/api/vehicles/${id}/telemetry`);
-  v.stream = es;
-  es.addEventListener("state", (ev) => {
-    const s = JSON.parse(ev.data);
-    v.last = s;
-    if (s.uav_id) v.uav = s.uav_id;
-    if (s.x_m != null) {
-      const tail = v.trail[v.trail.length - 1];
-      if (!tail || Math.hypot(tail[0] - s.x_m, tail[1] - s.y_m) > 3) v.trail.push([s.x_m, s.y_m]);
-      if (v.trail.length > 4000) v.trail.shift();
-    }
-    renderVehicles();
-    renderLive();
+  v.stream = openStream(`/api/vehicles/${id}/telemetry`, {
+    state: (s) => onVehicleState(v, s),
+    delivery: (d) => {
+      state.deliveries.set(d.id, d);
+      renderDeliveries();
+      renderLive();
+    },
   });
-  es.addEventListener("delivery", (ev) => {
-    const d = JSON.parse(ev.data);
-    state.deliveries.set(d.id, d);
-    renderDeliveries();
-    renderLive();
-  });
+}
+
+function onVehicleState(v, s) {
+  v.last = s;
+  if (s.uav_id) v.uav = s.uav_id;
+  if (s.x_m != null) {
+    const tail = v.trail[v.trail.length - 1];
+    if (!tail || Math.hypot(tail[0] - s.x_m, tail[1] - s.y_m) > 3) v.trail.push([s.x_m, s.y_m]);
+    if (v.trail.length > 4000) v.trail.shift();
+  }
+  renderVehicles();
+  renderLive();
 }
 
 function renderVehicles() {
@@ -357,6 +416,7 @@ function renderVehicles() {
 }
 
 async function addVehicle() {
+  if (needKey("register a vehicle")) return;
   try {
     await api("POST", "/api/vehicles", {
       name: $("veh-name").value.trim(), connection: $("veh-conn").value.trim(),
@@ -368,7 +428,7 @@ async function addVehicle() {
 }
 
 async function upload() {
-  if (!state.plan) return;
+  if (!state.plan || needKey("upload the plan")) return;
   say("upload-status", "uploading…");
   try {
     const up = await api("POST", "/api/uploads", { plan_id: state.plan.id, start: $("upload-start").checked });
@@ -387,8 +447,21 @@ async function main() {
   const key = hash.get("key") || localStorage.getItem("gcs-api-key") || "";
   $("api-key").value = key;
   if (hash.get("key")) history.replaceState(null, "", location.pathname);  // keep the key out of the address bar
-  $("api-key").addEventListener("change", () => localStorage.setItem("gcs-api-key", apiKey()));
   if (key) localStorage.setItem("gcs-api-key", key);
+  const health = await api("GET", "/api/health");
+  const keyed = new Promise((resolve) => {
+    $("api-key").addEventListener("change", () => {
+      localStorage.setItem("gcs-api-key", apiKey());
+      say("key-status", "");
+      if (apiKey()) resolve();
+    });
+    if (key || health.reads === "open") resolve();
+  });
+  if (!key) {
+    say("key-status", health.reads === "open" ? "reading is open; enter the API key to plan, register or upload"
+      : "enter the API key to see scenarios, plans and vehicles", health.reads !== "open");
+  }
+  await keyed;
   $("load-template").addEventListener("click", () => loadTemplate().catch((e) => say("scenario-status", e.message, true)));
   $("validate").addEventListener("click", () => validateScenario().catch((e) => say("scenario-status", e.message, true)));
   $("plan").addEventListener("click", () => startPlan().catch((e) => say("job-status", e.message, true)));
