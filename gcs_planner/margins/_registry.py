@@ -1,7 +1,8 @@
 """The open registry of margin methods and the one entry point, :func:`margin`, that checks inputs.
 
 A method is a function ``f(time_s, delta, disturbance, *, option=default, ...) -> float`` returning γ in
-metres. Modules of this package register theirs on import; a name that is not registered yet is looked
+metres. A method proved only for grids of short steps also registers its ``step_bound``: the
+longest step (s) its options allow, which the lower level then imposes on every route it plans. Modules of this package register theirs on import; a name that is not registered yet is looked
 up as a module of the same name (``grid-sdp`` → ``grid_sdp.py``) so a new model only has to live in
 this package and call :func:`register_method` — nothing else needs editing.
 """
@@ -14,25 +15,27 @@ import inspect
 import math
 import numbers
 import pkgutil
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 from gcs_planner.errors import ConflictError, InputError, SolverError
 from gcs_planner.model import Disturbance
 
-
-class MarginMethod(Protocol):
-    def __call__(self, time_s: float, delta: float, disturbance: Disturbance, /, **options: Any) -> float: ...
+StepBound = Callable[[Mapping[str, Any]], float | None]
 
 
 @dataclass(frozen=True)
 class MethodInfo:
+    """A registered margin method: its function, the options it takes and its step bound."""
+
     name: str
     function: Callable[..., float]
     options: tuple[str, ...]
     takes_any_option: bool
     summary: str
+    # the longest step (s) the method is valid for, given its options (None: any step)
+    step_bound: StepBound | None = None
 
 
 METHODS: dict[str, MethodInfo] = {}
@@ -41,11 +44,28 @@ _PACKAGE = __name__.rsplit(".", 1)[0]
 _NOT_METHODS = frozenset({"table"})
 
 
-def register_method(name: str, function: Callable[..., float] | None = None, *, summary: str = "") -> Any:
+def register_method(
+    name: str,
+    function: Callable[..., float] | None = None,
+    *,
+    summary: str = "",
+    step_bound: StepBound | None = None,
+) -> Any:
     """Register ``function`` as margin method ``name``; usable as ``@register_method("name")`` too.
 
-    The method's keyword parameters (after the three positional ones) are its options; callers passing
-    anything else get an error naming the options it does take.
+    Parameters
+    ----------
+    name : str
+        The method's name (``--margin-method NAME``, ``margin(..., method=NAME)``).
+    function : callable, optional
+        ``f(time_s, delta, disturbance, *, option=default, ...) -> float``, γ in metres. Its keyword
+        parameters (after the three positional ones) are its options; callers passing anything
+        else get an error naming the options it does take.
+    summary : str
+        One line for listings (default: the first line of the function's docstring).
+    step_bound : callable, optional
+        ``step_bound(options) -> float | None``: the longest grid step (s) the margin holds for
+        under those options, or None for any; the lower level keeps every step within it.
     """
 
     def _register(fn: Callable[..., float]) -> Callable[..., float]:
@@ -69,6 +89,7 @@ def register_method(name: str, function: Callable[..., float] | None = None, *, 
             options=tuple(p.name for p in rest if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)),
             takes_any_option=any(p.kind is p.VAR_KEYWORD for p in rest),
             summary=doc,
+            step_bound=step_bound,
         )
         return fn
 
@@ -99,6 +120,16 @@ def method_info(method: str) -> MethodInfo:
     if info is None:
         raise InputError(f"unknown margin method {method!r}; known methods: {', '.join(method_names())}")
     return info
+
+
+def max_step_s(method: str, options: Mapping[str, Any] | None = None) -> float | None:
+    """The longest grid step (s) margin method ``method`` is valid for under ``options`` (None: any).
+
+    Raises :class:`InputError` for an unknown method. A step option that is not a positive number
+    gives None here: the margin call itself rejects it by name.
+    """
+    info = method_info(method)
+    return None if info.step_bound is None else info.step_bound(dict(options or {}))
 
 
 def check_margin_inputs(time_s: float, delta: float, disturbance: Disturbance) -> None:

@@ -31,6 +31,8 @@ largest step (Monte Carlo reports the plan's ``max_step_s``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
@@ -144,8 +146,17 @@ def independent_margin(
     return best
 
 
+def independent_step_bound(options: Mapping[str, Any]) -> float | None:
+    """Assumption A3: every step of the grid at most ``step_s`` (s); None if ``step_s`` is malformed."""
+    step = options.get("step_s", DEFAULT_STEP_S)
+    if isinstance(step, bool) or not isinstance(step, int | float) or not math.isfinite(step) or step <= 0:
+        return None
+    return float(step)
+
+
 register_method(
     "independent",
     independent_margin,
     summary="independent, bounded per-step wind (Bennett bound over a polygon of directions); needs step_s",
+    step_bound=independent_step_bound,
 )

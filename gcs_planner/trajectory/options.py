@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
+
+from gcs_planner.margins import max_step_s
 
 TRANSCRIPTIONS = ("unicycle", "paper-flat")
 
@@ -51,21 +52,15 @@ class TrajectoryOptions:
 
     @property
     def max_step_s(self) -> float | None:
-        """The longest control interval the margin model is valid for (None: any length).
+        """The longest control interval (s) the margin method is valid for (None: any length).
 
-        The ``independent`` margin is proved only for steps of at most its ``step_s`` (assumption A3
-        of :mod:`gcs_planner.margins.independent`), so a robust route planned with it must keep
-        every step that short; a ``step_s`` that is not a positive number is left for the margin
-        call to reject by name.
+        The method's registry entry says (:func:`gcs_planner.margins.max_step_s`); e.g. the
+        ``independent`` margin is proved only for steps of at most its ``step_s``, so a robust route
+        planned with it keeps every step that short. A deterministic route has no margin to protect.
         """
-        if self.deterministic or self.margin_method != "independent":
+        if self.deterministic:
             return None
-        from gcs_planner.margins.independent import DEFAULT_STEP_S
-
-        step = dict(self.margin_options).get("step_s", DEFAULT_STEP_S)
-        if isinstance(step, bool) or not isinstance(step, int | float) or not math.isfinite(step) or step <= 0:
-            return None
-        return float(step)
+        return max_step_s(self.margin_method, dict(self.margin_options))
 
     def to_dict(self) -> dict[str, Any]:
         return {
