@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gcs_planner.errors import InputError
+
 if TYPE_CHECKING:
     from gcs_planner.scenario.schema import Scenario
 
@@ -117,16 +119,12 @@ class Problem:
         try:
             return self._site_index[str(site_id)]
         except KeyError:
-            from gcs_planner.errors import InputError
-
             raise InputError(f"unknown site {site_id!r}; sites: {', '.join(s.id for s in self.sites)}") from None
 
     def vehicle(self, vehicle_id: str) -> Vehicle:
         for v in self.vehicles:
             if v.id == str(vehicle_id):
                 return v
-        from gcs_planner.errors import InputError
-
         raise InputError(f"unknown UAV {vehicle_id!r}; fleet: {', '.join(v.id for v in self.vehicles)}")
 
     def deterministic(self) -> Problem:

@@ -10,6 +10,7 @@ from rich.markup import escape
 from rich.progress import Progress
 from rich.table import Table
 
+from gcs_planner.assignment import PlannerOptions
 from gcs_planner.cli._app import (
     app,
     cli_errors,
@@ -24,7 +25,9 @@ from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario, parse_scenario
+from gcs_planner.trajectory import TrajectoryOptions
 from gcs_planner.validation.montecarlo import NOISES, MonteCarloOptions, run_plan
+from gcs_planner.validation.tradeoff import risk_time_tradeoff
 
 NoiseOpt = Annotated[str, typer.Option("--noise", help=f"wind family: {' | '.join(NOISES)}")]
 SeedOpt = Annotated[
@@ -117,7 +120,7 @@ def validate(
         result = run_plan(p, opts)
         report = result.report()
         if plots is not None:
-            from gcs_planner.validation import figures
+            from gcs_planner.validation import figures  # matplotlib loads only when a plot is asked for
 
             problem = p.problem()
             routes = [v.route for v in p.vehicles]
@@ -152,8 +155,6 @@ def _planner_options(budget: float | None) -> Any:
         return None
     if not budget > 0:
         raise InputError(f"--budget must be a positive number of seconds, got {budget:g}")
-    from gcs_planner.assignment import PlannerOptions
-
     return PlannerOptions(budget_s=budget)
 
 
@@ -197,9 +198,6 @@ def tradeoff(
     as_json: Annotated[bool, typer.Option("--json", help="print the rows as JSON")] = False,
 ) -> None:
     """Makespan and Monte Carlo success rate for each δ: the risk–time choice, as a table and a plot."""
-    from gcs_planner.trajectory import TrajectoryOptions
-    from gcs_planner.validation.tradeoff import risk_time_tradeoff
-
     with cli_errors():
         sc = load_scenario(scenario, disturbance=disturbance)
         ds = parse_float_list(deltas, "--deltas") or []
@@ -218,7 +216,7 @@ def tradeoff(
                 progress=lambda f, msg: bar.update(task, completed=f, description=msg),
             )
         if plot is not None:
-            from gcs_planner.validation import figures
+            from gcs_planner.validation import figures  # matplotlib loads only when a plot is asked for
 
             fig = figures.tradeoff_figure(
                 out["rows"], title=f"{sc.name}: risk–time trade-off ({margin_model})"
@@ -253,7 +251,7 @@ def report(
     seed: SeedOpt = 0,
 ) -> None:
     """Write one self-contained HTML page: plan summary, arrivals, Monte Carlo tables and figures."""
-    from gcs_planner.validation.report import write_report
+    from gcs_planner.validation.report import write_report  # matplotlib: not at CLI start-up
 
     with cli_errors():
         if samples < 0:

@@ -17,6 +17,7 @@ import numbers
 import pkgutil
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from gcs_planner.errors import ConflictError, InputError, SolverError
@@ -102,9 +103,7 @@ def _identity(fn: Callable[..., Any]) -> str:
 
 def method_names() -> list[str]:
     """Every method this package provides, importing the modules that define them."""
-    import gcs_planner.margins as pkg
-
-    for mod in pkgutil.iter_modules(pkg.__path__):
+    for mod in pkgutil.iter_modules([str(Path(__file__).parent)]):
         if not mod.name.startswith("_") and mod.name not in _NOT_METHODS:
             importlib.import_module(f"{_PACKAGE}.{mod.name}")
     return sorted(METHODS)

@@ -8,8 +8,8 @@ from gcs_planner.scenario.loader import (
     template_names,
     templates_dir,
 )
-from gcs_planner.scenario.presets import disturbance_preset, preset_names
-from gcs_planner.scenario.schema import DisturbanceSpec, Scenario, SiteSpec, VehicleSpec
+from gcs_planner.scenario.presets import preset_names
+from gcs_planner.scenario.schema import DisturbanceSpec, Scenario, SiteSpec, VehicleSpec, disturbance_preset
 
 __all__ = [
     "DisturbanceSpec",

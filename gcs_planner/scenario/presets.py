@@ -7,8 +7,10 @@ south-east).
 
 from __future__ import annotations
 
+import copy
+from typing import Any
+
 from gcs_planner.errors import ScenarioError
-from gcs_planner.scenario.schema import DisturbanceSpec
 
 _RHO48 = ((0.6, 0.48), (0.48, 0.6))
 _RHO24 = ((0.6, 0.24), (0.24, 0.6))
@@ -40,12 +42,17 @@ _PRESETS: dict[str, dict] = {
 
 
 def preset_names() -> list[str]:
+    """Every disturbance preset's name (``paper-table4/1`` … ``paper-table7/12``)."""
     return list(_PRESETS)
 
 
-def disturbance_preset(name: str) -> DisturbanceSpec:
+def preset_data(name: str) -> dict[str, Any]:
+    """The preset's fields as a scenario file would write them; :class:`ScenarioError` for an unknown name.
+
+    Plain data, so the schema can expand a named disturbance without this module importing it.
+    """
     try:
-        return DisturbanceSpec.model_validate(_PRESETS[name])
+        return copy.deepcopy(_PRESETS[name])
     except KeyError:
         raise ScenarioError(
             f"unknown disturbance preset {name!r}; known: {', '.join(_PRESETS)}", source="disturbance"

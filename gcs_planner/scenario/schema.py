@@ -15,6 +15,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from gcs_planner.scenario.presets import preset_data
+from gcs_planner.scenario.rules import cross_field_problems
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Identifier = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
@@ -118,6 +121,11 @@ class DisturbanceSpec(StrictModel):
         return self
 
 
+def disturbance_preset(name: str) -> DisturbanceSpec:
+    """The paper's disturbance set ``name`` (see :func:`~gcs_planner.scenario.presets.preset_names`)."""
+    return DisturbanceSpec.model_validate(preset_data(name))
+
+
 class StartState(StrictModel):
     x_m: Finite = 0.0
     y_m: Finite = 0.0
@@ -215,15 +223,11 @@ class Scenario(StrictModel):
     def _presets(cls, data: object) -> object:
         # A disturbance may be named (``paper-table7/8``) instead of written out.
         if isinstance(data, dict) and isinstance(data.get("disturbance"), str):
-            from gcs_planner.scenario.presets import disturbance_preset
-
             data = {**data, "disturbance": disturbance_preset(data["disturbance"]).model_dump()}
         return data
 
     @model_validator(mode="after")
     def _cross_field(self) -> Scenario:
-        from gcs_planner.scenario.rules import cross_field_problems
-
         problems = cross_field_problems(self)
         if problems:
             # One validator cannot raise several located errors, so the problems travel in ctx and the

@@ -23,6 +23,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from gcs_planner.errors import InputError  # noqa: E402
+from gcs_planner.margins import margin  # noqa: E402
 from gcs_planner.model import Disturbance, Problem  # noqa: E402
 from gcs_planner.trajectory.result import RouteResult  # noqa: E402
 from gcs_planner.validation.montecarlo import MonteCarloResult  # noqa: E402
@@ -178,8 +179,6 @@ def margin_curves(
     disturbance: Disturbance, delta: float, times_s: Sequence[float], methods: Mapping[str, dict[str, Any]]
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """γ(T) for each ``{label: {"method": name, **options}}`` over ``times_s``."""
-    from gcs_planner.margins import margin
-
     t = np.asarray(times_s, dtype=float)
     out = {}
     for label, spec in methods.items():

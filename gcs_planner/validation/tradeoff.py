@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
+from gcs_planner.assignment import PlannerOptions, plan_problem
 from gcs_planner.errors import InputError
 from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.scenario import Scenario
@@ -66,13 +67,6 @@ def _plan_routes(
         status = "FEASIBLE" if not bad else "INFEASIBLE"
         reason = "; ".join(f"{r.vehicle_id}: {r.status.value} ({r.reason})" for r in bad)
         return routes, status, reason
-    try:
-        from gcs_planner.assignment import PlannerOptions, plan_problem
-    except ImportError as exc:
-        raise InputError(
-            "a multi-UAV trade-off without fixed sequences needs the assignment stage; "
-            "give every UAV a sequence instead"
-        ) from exc
     opts = (
         PlannerOptions(trajectory=trajectory)
         if planner_options is None
