@@ -88,12 +88,13 @@ def fly(
     ``via(emulator)``, when given, uploads and starts the missions instead (the demo's service does it
     over its REST API, so that its page follows the flight).
     """
-    from gcs_planner.link import VehicleMonitor, upload_mission
+    from gcs_planner.link import UploadTarget, VehicleMonitor, upload_plan
     from gcs_planner.mission import build_mission
     from sim import Emulator, setup_from_scenario
 
     seed = options.seed + 1000 * flight
     setup = setup_from_scenario(plan.scenario)
+    # what the vehicles will fly, for counting deliveries; the uploads build each for its own autopilot
     missions = {v.vehicle_id: build_mission(plan, v.vehicle_id) for v in plan.vehicles if v.route.ok}
     rec = FlightRecord(flight, seed)
     emu = Emulator(
@@ -105,12 +106,18 @@ def fly(
         try:
             if via is not None:
                 via(emu)
-            for uav, mission in ({} if via is not None else missions).items():
-                host, port = emu.endpoints[uav]
-                res = upload_mission(f"udpout:{host}:{port}", mission, backend=options.backend, timeout_s=30.0)
-                if not res.verified:
-                    raise UploadError(f"{uav}: upload {res.status.value}: {res.reason}")
-                say(f"  {uav}: {res.items} items uploaded over {options.backend} and verified in {res.elapsed_s:.2f} s")
+            if via is None:
+                targets = [UploadTarget(uav, "udpout:{}:{}".format(*emu.endpoints[uav]), backend=options.backend) for uav in missions]  # type: ignore[arg-type]
+                results = upload_plan(plan, targets, timeout_s=30.0)
+                for res in results:
+                    if res.verified:
+                        say(f"  {res.uav_id}: {res.items} items uploaded over {options.backend} ({res.profile}) and verified in {res.elapsed_s:.2f} s")
+                    else:
+                        say(f"  {res.uav_id}: upload {res.status.value}: {res.reason}")
+                failed = [r for r in results if not r.verified]
+                if failed:
+                    # every vehicle was tried; the demo cannot fly a fleet with a missing mission
+                    raise UploadError("; ".join(f"{r.uav_id}: upload {r.status.value}: {r.reason}" for r in failed))
             for uav, mission in ({} if via is not None else missions).items():
                 host, port = emu.endpoints[uav]
                 mon = VehicleMonitor(f"udpout:{host}:{port}", mission.system_id).start()

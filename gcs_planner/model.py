@@ -13,13 +13,14 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from gcs_planner.autopilots import AutopilotFamily
 from gcs_planner.errors import InputError
 
 if TYPE_CHECKING:
     from gcs_planner.scenario.schema import Scenario
 
 Terminal = Literal["position", "state"]
-Autopilot = Literal["generic", "px4", "ardupilot"]
+Autopilot = AutopilotFamily  # the scenario's autopilot per UAV; what it means: gcs_planner.autopilots
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import numpy as np
 
 from sim._mavlink import Codec
 from sim._mavlink import dialect as d
+from sim.autopilot import AUTOPILOT_IDS, decode_custom_mode, decode_set_mode, heartbeat_mode
 from sim.config import FaultConfig, LinkFaults, NavigationConfig, Origin, Rates, VehicleConfig, WindConfig
 from sim.errors import EmulatorStateError
 from sim.flight import Delivery, Flight, FlightEvent, PositionSample
@@ -33,57 +34,6 @@ PEER_TIMEOUT_S = 10.0
 MAX_STEPS_PER_WAKE = 4000
 WAKE_S = 0.02
 FORCE_DISARM_MAGIC = 21196
-
-_ARDUPLANE_MODES = {"MANUAL": 0, "CIRCLE": 1, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
-_ARDUPLANE_BY_NUMBER = {v: k for k, v in _ARDUPLANE_MODES.items()}
-# PX4 packs main mode in bits 16-23 and the AUTO sub-mode in bits 24-31
-_PX4_MAIN_MANUAL, _PX4_MAIN_AUTO = 1, 4
-_PX4_SUB = {"LOITER": 3, "AUTO": 4, "RTL": 5}
-_PX4_SUB_BY_NUMBER = {v: k for k, v in _PX4_SUB.items()}
-_AUTOPILOT_IDS = {
-    "generic": d.MAV_AUTOPILOT_GENERIC,
-    "px4": d.MAV_AUTOPILOT_PX4,
-    "ardupilot": d.MAV_AUTOPILOT_ARDUPILOTMEGA,
-}
-
-
-def _px4_custom_mode(mode: str) -> int:
-    if mode in _PX4_SUB:
-        return (_PX4_MAIN_AUTO << 16) | (_PX4_SUB[mode] << 24)
-    return _PX4_MAIN_MANUAL << 16
-
-
-def decode_set_mode(autopilot: str, param2: float, param3: float) -> str | None:
-    """The mode a MAV_CMD_DO_SET_MODE asks for, read the way the emulated autopilot reads it.
-
-    Real PX4 takes the main mode in param2 and the sub mode in param3; ArduPilot takes its mode number
-    in param2; a generic autopilot accepts either. The packed heartbeat-style number is also accepted,
-    as some ground stations send it.
-    """
-    custom, sub = int(param2), int(param3)
-    if custom >= (1 << 16):
-        return decode_custom_mode(custom)
-    if autopilot == "ardupilot":
-        return _ARDUPLANE_BY_NUMBER.get(custom)
-    if custom == _PX4_MAIN_AUTO:
-        px4: str | None = _PX4_SUB_BY_NUMBER.get(sub)
-    else:
-        px4 = "MANUAL" if custom == _PX4_MAIN_MANUAL else None
-    if autopilot == "px4":
-        return px4
-    return _ARDUPLANE_BY_NUMBER.get(custom) or px4
-
-
-def decode_custom_mode(custom_mode: int) -> str | None:
-    """A mode name from either ArduPlane's numbers or PX4's packed main/sub mode."""
-    if custom_mode >= (1 << 16):
-        main = (custom_mode >> 16) & 0xFF
-        sub = (custom_mode >> 24) & 0xFF
-        if main == _PX4_MAIN_AUTO:
-            return _PX4_SUB_BY_NUMBER.get(sub)
-        return "MANUAL" if main in (1, 2, 3, 7) else None
-    return _ARDUPLANE_BY_NUMBER.get(custom_mode)
-
 
 class EmulatedVehicle:
     """A MAVLink vehicle on a UDP port. Construct, :meth:`start`, then talk to :attr:`endpoint`."""
@@ -484,16 +434,11 @@ class EmulatedVehicle:
 
     def _send_heartbeat(self) -> None:
         f = self.flight
-        base = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if f.armed:
-            base |= d.MAV_MODE_FLAG_SAFETY_ARMED
-        if f.mode in ("AUTO", "RTL", "LOITER"):
-            base |= d.MAV_MODE_FLAG_AUTO_ENABLED | d.MAV_MODE_FLAG_GUIDED_ENABLED | d.MAV_MODE_FLAG_STABILIZE_ENABLED
-        custom = _ARDUPLANE_MODES.get(f.mode, 0) if self.config.autopilot == "ardupilot" else _px4_custom_mode(f.mode)
+        base, custom = heartbeat_mode(self.config.autopilot, f.mode, f.armed)
         self._send(
             "heartbeat",
             type=d.MAV_TYPE_FIXED_WING,
-            autopilot=_AUTOPILOT_IDS[self.config.autopilot],
+            autopilot=AUTOPILOT_IDS[self.config.autopilot],
             base_mode=base,
             custom_mode=custom,
             system_status=d.MAV_STATE_ACTIVE if f.armed else d.MAV_STATE_STANDBY,
@@ -612,7 +557,7 @@ class EmulatedVehicle:
         )
 
     def _requested_mode(self, p: list[float]) -> str | None:
-        return decode_set_mode(self.config.autopilot, p[1], p[2])
+        return decode_set_mode(self.config.autopilot, p[0], p[1], p[2])
 
     def _mission_total(self) -> int:
         return len(self.missions.items(d.MAV_MISSION_TYPE_MISSION))
@@ -727,7 +672,7 @@ class EmulatedVehicle:
         elif kind == "COMMAND_INT":
             self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z])
         elif kind == "SET_MODE":
-            mode = decode_custom_mode(int(msg.custom_mode))
+            mode = decode_custom_mode(self.config.autopilot, int(msg.custom_mode), int(msg.base_mode))
             if mode is not None:
                 self.flight.set_mode(mode)
                 self._send_heartbeat()
@@ -770,9 +715,9 @@ class EmulatedVehicle:
                 self._ack(msg, cmd, ok)
             self._send_heartbeat()
         elif cmd == d.MAV_CMD_DO_SET_MODE:
-            mode = self._requested_mode(p) if int(p[0]) & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+            mode = self._requested_mode(p)
             if mode is None:
-                self._ack(msg, cmd, denied, f"Unknown mode {int(p[1])}")
+                self._ack(msg, cmd, denied, f"Unknown mode {int(p[0])}/{int(p[1])}/{int(p[2])}")
             elif mode == "AUTO" and not self._mission_total():
                 self._ack(msg, cmd, denied, "AUTO refused: no mission")
             else:

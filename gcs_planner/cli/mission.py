@@ -12,13 +12,20 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from gcs_planner.autopilots import FAMILIES
 from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, err_console, print_json, say
-from gcs_planner.errors import InputError, LinkError
-from gcs_planner.link import BACKENDS, parse_connection, read_signing_key, upload_mission
-from gcs_planner.link import download_mission as _download
+from gcs_planner.errors import InputError
+from gcs_planner.link import (
+    BACKENDS,
+    UploadStatus,
+    UploadTarget,
+    parse_connection,
+    read_mission,
+    read_signing_key,
+    upload_plan,
+)
 from gcs_planner.link._connection import Connection
 from gcs_planner.mission import Mission, MissionOptions, build_mission, to_qgc_plan, to_wpl
-from gcs_planner.mission._items import CMD_NAV_WAYPOINT, FRAME_GLOBAL
 from gcs_planner.plan import Plan
 
 FORMATS = ("qgc", "wpl", "json")
@@ -31,10 +38,14 @@ SpacingOpt = Annotated[float, typer.Option("--spacing", help="metres of path bet
 ReleaseOpt = Annotated[str, typer.Option("--release", help="payload release: gripper or servo")]
 EndOpt = Annotated[str, typer.Option("--end", help="after the return: loiter or rtl")]
 KindOpt = Annotated[str, typer.Option("--vehicle-kind", help="plane or copter (decides how param2 is honoured)")]
+AutopilotOpt = Annotated[
+    str | None,
+    typer.Option("--autopilot", help=f"build for this autopilot ({', '.join(FAMILIES)}); default: the scenario's for the UAV"),
+]
 
 
-def _options(spacing: float, release: str, end: str, kind: str) -> MissionOptions:
-    return MissionOptions(waypoint_spacing_m=spacing, release=release, end=end, vehicle_kind=kind)  # type: ignore[arg-type]
+def _options(spacing: float, release: str, end: str, kind: str, autopilot: str | None = None) -> MissionOptions:
+    return MissionOptions(waypoint_spacing_m=spacing, release=release, end=end, vehicle_kind=kind, autopilot=autopilot)  # type: ignore[arg-type]
 
 
 def _render(mission: Mission, fmt: str) -> str:
@@ -73,12 +84,15 @@ def export(
     release: ReleaseOpt = "gripper",
     end: EndOpt = "loiter",
     vehicle_kind: KindOpt = "plane",
+    autopilot: AutopilotOpt = None,
 ) -> None:
-    """Write one UAV's mission as a file a ground station opens."""
+    """Write one UAV's mission as a file a ground station opens, built for one autopilot."""
     with cli_errors():
         if fmt not in FORMATS:
             raise InputError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-        mission = build_mission(Plan.load(plan), vehicle, _options(spacing, release, end, vehicle_kind))
+        if autopilot is not None and autopilot not in FAMILIES:
+            raise InputError(f"--autopilot must be one of {', '.join(FAMILIES)}, got {autopilot!r}")
+        mission = build_mission(Plan.load(plan), vehicle, _options(spacing, release, end, vehicle_kind, autopilot))
         _emit(_render(mission, fmt), out)
     for w in mission.warnings:
         say(f"[yellow]warning:[/] {escape(str(w))}", err=True)
@@ -139,8 +153,11 @@ def upload(
     end: EndOpt = "loiter",
     vehicle_kind: KindOpt = "plane",
 ) -> None:
-    """Upload each UAV's mission, read it back and compare (exit 0 verified, 1 not verified, 2 bad input)."""
-    results = []
+    """Upload each UAV's mission, built for the autopilot its heartbeat reports, read it back and compare.
+
+    Exit 0 all verified, 1 any not verified (LINK_ERROR for a vehicle that could not be reached), 2 bad input.
+    --vehicle-kind is only a default: the vehicle's heartbeat decides.
+    """
     with cli_errors():
         if backend not in BACKENDS:
             raise InputError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -151,46 +168,37 @@ def upload(
             raise InputError("MAVSDK cannot sign MAVLink 2 messages; use --backend pymavlink with --signing-key-file")
         p = Plan.load(plan)
         options = _options(spacing, release, end, vehicle_kind)
-        targets = _targets(p, to, vehicle, all_)
-        missions = [(vid, conn, build_mission(p, vid, options)) for vid, conn in targets]
-        for vid, conn, mission in missions:
-            for w in mission.warnings:
-                say(f"[yellow]warning:[/] {escape(str(w))}", err=True)
-            with Progress(
-                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                console=err_console, transient=as_json,
-            ) as bar:
-                task = bar.add_task(f"{vid} → {conn} upload", total=len(mission.items))
+        targets = [UploadTarget(vid, conn, backend=backend, signing_key=key) for vid, conn in _targets(p, to, vehicle, all_)]  # type: ignore[arg-type]
+        with Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+            console=err_console, transient=as_json,
+        ) as bar:
+            tasks = {t.uav_id: bar.add_task(f"{t.uav_id} → {t.connection} connect", total=None) for t in targets}
 
-                def progress(phase: str, done: int, total: int, _task=task, _vid=vid, _conn=conn, _bar=bar) -> None:
-                    _bar.update(_task, description=f"{_vid} → {_conn} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
+            def progress(uav: str, phase: str, done: int, total: int) -> None:
+                bar.update(tasks[uav], description=f"{uav} {phase}", completed=done + (1 if phase == "upload" else 0), total=total)
 
-                try:
-                    with _quiet_stdout():
-                        result = upload_mission(
-                            conn, mission, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
-                            heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress,
-                        )
-                except LinkError as exc:
-                    # one unreachable vehicle must not keep the others from getting their missions
-                    results.append(
-                        {"vehicle_id": vid, "connection": str(conn), "status": "LINK_ERROR", "verified": False, "reason": str(exc)}
-                    )
-                    say(f"[bold red]link error:[/] {escape(f'{vid}: {exc}')}", err=True)
-                    continue
-            results.append({"vehicle_id": vid, **result.to_dict()})
-            if not as_json:
-                colour = "green" if result.verified else "red"
-                say(
-                    f"[bold {colour}]{result.status.value}[/] "
-                    + escape(
-                        f"{vid} (system {result.system_id}) at {conn}: "
-                        f"{result.items} items, {result.retries} retries, {result.elapsed_s:.2f} s — {result.reason}"
-                    )
+            with _quiet_stdout():
+                results = upload_plan(p, targets, options=options, timeout_s=timeout,
+                                      heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress)
+    for r in results:
+        for w in r.warnings:
+            say(f"[yellow]warning:[/] {escape(str(w))}", err=True)
+        if r.status == UploadStatus.LINK_ERROR:
+            # one unreachable vehicle does not keep the others from getting their missions
+            say(f"[bold red]link error:[/] {escape(f'{r.uav_id}: {r.reason}')}", err=True)
+        elif not as_json:
+            colour = "green" if r.verified else "red"
+            say(
+                f"[bold {colour}]{r.status.value}[/] "
+                + escape(
+                    f"{r.uav_id} (system {r.system_id}, {r.profile}) at {r.connection}: "
+                    f"{r.items} items, {r.retries} retries, {r.elapsed_s:.2f} s — {r.reason}"
                 )
+            )
     if as_json:
-        print_json({"verified": all(r["verified"] for r in results), "uploads": results})
-    if not all(r["verified"] for r in results):
+        print_json({"verified": all(r.verified for r in results), "uploads": [{"vehicle_id": r.uav_id, **r.to_dict()} for r in results]})
+    if not all(r.verified for r in results):
         raise typer.Exit(EXIT_FAILED)
 
 
@@ -214,14 +222,11 @@ def download(
             raise InputError(f"--timeout must be positive, got {timeout}")
         key = read_signing_key(signing_key_file) if signing_key_file is not None else None
         with _quiet_stdout():
-            items = _download(
+            # the vehicle's heartbeat says its autopilot, so the file is written for it (home line, seq 0)
+            mission = read_mission(
                 from_, system_id, backend=backend, signing_key=key, timeout_s=timeout,  # type: ignore[arg-type]
                 heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout),
             )
-        if not items:
+        if not mission.items:
             say(f"system {system_id} holds no mission", err=True)
-        # seq 0 in absolute altitude is ArduPilot's home; nothing else in the list says the flavour
-        ardupilot = bool(items) and items[0].frame == FRAME_GLOBAL and items[0].command == CMD_NAV_WAYPOINT
-        home = (items[0].lat_deg, items[0].lon_deg, items[0].z) if ardupilot else (0.0, 0.0, 0.0)
-        mission = Mission("", system_id, "ardupilot" if ardupilot else "generic", "plane", tuple(items), home)
         _emit(_render(mission, fmt), out)

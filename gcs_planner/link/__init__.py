@@ -8,9 +8,13 @@ from gcs_planner.link._api import (
     BACKENDS,
     UploadResult,
     UploadStatus,
+    UploadTarget,
     download_mission,
+    read_mission,
     upload_mission,
+    upload_plan,
     vehicle_autopilot,
+    vehicle_profile,
 )
 from gcs_planner.link._connection import Connection, parse_connection, read_signing_key
 from gcs_planner.link._monitor import CommandResult, VehicleEvent, VehicleMonitor, VehicleState
@@ -26,7 +30,11 @@ __all__ = [
     "Timeouts",
     "UploadResult",
     "UploadStatus",
+    "UploadTarget",
     "download_mission",
+    "read_mission",
+    "upload_plan",
+    "vehicle_profile",
     "parse_connection",
     "read_signing_key",
     "upload_mission",

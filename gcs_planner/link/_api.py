@@ -1,18 +1,30 @@
-"""Upload, download and verify a mission over one of two back ends (pymavlink or MAVSDK)."""
+"""Upload, download and verify a mission over one of two back ends (pymavlink or MAVSDK).
+
+:func:`upload_plan` is the one call that puts a plan on a fleet: per UAV it waits for the vehicle's
+HEARTBEAT, builds the mission for the autopilot profile that HEARTBEAT reports, uploads and verifies
+it, and returns an :class:`UploadResult` whatever happened (an unreachable vehicle is a LINK_ERROR
+result, not an exception), so the demo, the CLI and the service report the same statuses.
+"""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
 from enum import StrEnum
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from gcs_planner.errors import InputError, UploadError
+from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
+from gcs_planner.errors import InputError, LinkError, UploadError
 from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._protocol import Timeouts
 from gcs_planner.mission import Mission, MissionItem, first_mismatch
-from gcs_planner.mission._items import AUTOPILOT_CODES, MAV_AUTOPILOT_ARDUPILOTMEGA
+from gcs_planner.mission._files import mission_from_items
+
+if TYPE_CHECKING:
+    from gcs_planner.mission import MissionOptions
+    from gcs_planner.plan import Plan
 
 Backend = Literal["pymavlink", "mavsdk"]
 BACKENDS: tuple[str, ...] = ("pymavlink", "mavsdk")
@@ -25,10 +37,17 @@ class UploadStatus(StrEnum):
     REJECTED = "REJECTED"  # the vehicle refused the mission (error ACK)
     TIMEOUT = "TIMEOUT"  # the vehicle stopped answering within the protocol's retries
     FAILED = "FAILED"  # the back end reported some other failure
+    LINK_ERROR = "LINK_ERROR"  # no heartbeat, a wrong system id or a link that would not open: nothing sent
 
 
 @dataclass(frozen=True)
 class UploadResult:
+    """What one upload did. Only VERIFIED is success; ``reason`` says why in words.
+
+    ``mission`` is the mission that was (or would have been) sent, built for ``profile``; it is not
+    part of :meth:`to_dict`.
+    """
+
     status: UploadStatus
     reason: str
     mismatch: str | None
@@ -42,13 +61,29 @@ class UploadResult:
     elapsed_s: float
     upload_s: float
     verify_s: float
+    uav_id: str = ""
+    profile: str = ""  # the autopilot profile the mission was built for
+    warnings: tuple[str, ...] = ()
+    mission: Mission | None = field(default=None, compare=False, repr=False)
 
     @property
     def verified(self) -> bool:
         return self.status == UploadStatus.VERIFIED
 
     def to_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "status": self.status.value, "verified": self.verified}
+        d = {k: v for k, v in asdict(self).items() if k != "mission"}
+        return {**d, "status": self.status.value, "verified": self.verified, "warnings": list(self.warnings)}
+
+    @classmethod
+    def not_sent(
+        cls, status: UploadStatus, reason: str, *, backend: str, connection: str, system_id: int, uav_id: str = "",
+        elapsed_s: float = 0.0,
+    ) -> UploadResult:
+        """A result for an upload that never started (no link, no heartbeat)."""
+        return cls(
+            status=status, reason=reason, mismatch=None, backend=backend, connection=connection, system_id=system_id,
+            items=0, items_sent=0, retries=0, nacks=0, elapsed_s=elapsed_s, upload_s=0.0, verify_s=0.0, uav_id=uav_id,
+        )
 
     def raise_for_status(self) -> UploadResult:
         if not self.verified:
@@ -56,24 +91,39 @@ class UploadResult:
         return self
 
 
-def expected_autopilot_matches(mission: Mission, heartbeat_autopilot: int) -> str | None:
-    """None when the vehicle's autopilot fits the mission's flavour, else why not."""
-    vehicle_is_ardupilot = heartbeat_autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
-    if mission.has_home_item and not vehicle_is_ardupilot:
+def expected_autopilot_matches(mission: Mission, vehicle: AutopilotProfile) -> str | None:
+    """None when a mission's item layout fits the vehicle's autopilot, else why not.
+
+    Only the seq-0 convention makes a mission unusable on another autopilot (ArduPilot would take the
+    first item as home, the others would fly ArduPilot's home as a waypoint); other differences are
+    warnings (:func:`profile_warnings`).
+    """
+    if mission.profile.home_at_seq0 == vehicle.home_at_seq0:
+        return None
+    if mission.profile.home_at_seq0:
         return (
-            f"the mission is built for ArduPilot (seq 0 = home) but system {mission.system_id} reports "
-            f"autopilot {heartbeat_autopilot}; rebuild it with autopilot='{_flavour(heartbeat_autopilot)}'"
+            f"the mission is built for {mission.profile.title} (seq 0 = home) but system {mission.system_id} is a "
+            f"{vehicle.title}; rebuild it for that autopilot (upload_plan does so from the vehicle's heartbeat)"
         )
-    if not mission.has_home_item and vehicle_is_ardupilot:
-        return (
-            f"system {mission.system_id} is an ArduPilot vehicle, which treats seq 0 as home, but the mission "
-            f"is built for '{mission.autopilot}'; rebuild it with autopilot='ardupilot'"
-        )
-    return None
+    return (
+        f"system {mission.system_id} is a {vehicle.title} vehicle, which treats seq 0 as home, but the mission is built "
+        f"for {mission.profile.title}; rebuild it for that autopilot (upload_plan does so from the vehicle's heartbeat)"
+    )
 
 
-def _flavour(code: int) -> str:
-    return next((k for k, v in AUTOPILOT_CODES.items() if v == code), "generic")
+def profile_warnings(mission: Mission, vehicle: AutopilotProfile) -> list[str]:
+    """Warnings for a mission built for another profile than the vehicle's (param2, speed semantics)."""
+    if mission.profile == vehicle:
+        return []
+    out = [f"{mission.vehicle_id or 'system ' + str(mission.system_id)}: the mission is built for "
+           f"{mission.profile.title} but the vehicle reports {vehicle.title}"]
+    warning = vehicle.param2_warning(mission.vehicle_id or f"system {mission.system_id}")
+    if warning:
+        out.append(warning)
+    if vehicle.speed_type != mission.profile.speed_type:
+        out.append(f"{vehicle.title} flies DO_CHANGE_SPEED as {'ground' if vehicle.speed_type else 'air'} speed; "
+                   "the mission's speeds are meant otherwise")
+    return out
 
 
 def _check_backend(backend: str, signing_key: bytes | None) -> None:
@@ -81,6 +131,55 @@ def _check_backend(backend: str, signing_key: bytes | None) -> None:
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if backend == "mavsdk" and signing_key is not None:
         raise InputError("MAVSDK cannot sign MAVLink 2 messages; use backend 'pymavlink' with a signing key")
+
+
+def _ops(backend: str) -> Any:
+    if backend == "pymavlink":
+        from gcs_planner.link import _pymavlink_ops as ops
+    else:
+        from gcs_planner.link import _mavsdk as ops  # type: ignore[no-redef]
+    return ops
+
+
+def _vehicle_profile(vehicle: Any) -> AutopilotProfile:
+    return profile_from_heartbeat(vehicle.autopilot, vehicle.vehicle_type)
+
+
+def _send_and_verify(
+    vehicle: Any, mission: Mission, t: Timeouts, progress: UploadProgress | None
+) -> tuple[UploadStatus, str, str | None, Any, float]:
+    """Upload on an open vehicle, read back, compare: (status, reason, mismatch, upload outcome, upload end)."""
+    sent = list(mission.items)
+    up = vehicle.upload(sent, timeouts=t, progress=(lambda d, n: progress("upload", d, n)) if progress else None)
+    t1 = time.monotonic()
+    mismatch: str | None = None
+    if up.status == "DONE" or up.ack_lost:
+        # Verify even when the final ACK was lost: the vehicle may hold the mission all the same.
+        down = vehicle.download(timeouts=t, progress=(lambda d, n: progress("verify", d, n)) if progress else None)
+        if down.status != "DONE" or down.items is None:
+            status = UploadStatus.TIMEOUT if down.status == "TIMEOUT" else UploadStatus.FAILED
+            return status, f"read-back failed: {down.reason}", None, up, t1
+        mismatch = first_mismatch(sent, down.items, home_at_seq0=mission.has_home_item)
+        if mismatch is None:
+            return UploadStatus.VERIFIED, "read back and equal item by item" + (
+                " (the vehicle's final ACK was lost)" if up.ack_lost else ""), None, up, t1
+        return UploadStatus.MISMATCH, f"read-back differs: {mismatch}", mismatch, up, t1
+    status = {"REJECTED": UploadStatus.REJECTED, "TIMEOUT": UploadStatus.TIMEOUT}.get(up.status, UploadStatus.FAILED)
+    return status, up.reason, None, up, t1
+
+
+def _upload_on(
+    vehicle: Any, mission: Mission, *, backend: str, conn: Connection, t: Timeouts, t0: float,
+    progress: UploadProgress | None, uav_id: str = "", warnings: Sequence[str] = (),
+) -> UploadResult:
+    status, reason, mismatch, up, t1 = _send_and_verify(vehicle, mission, t, progress)
+    t2 = time.monotonic()
+    return UploadResult(
+        status=status, reason=reason, mismatch=mismatch, backend=backend, connection=str(conn),
+        system_id=mission.system_id, items=len(mission.items), items_sent=up.items_sent, retries=up.retries,
+        nacks=up.nacks, elapsed_s=t2 - t0, upload_s=t1 - t0, verify_s=t2 - t1, uav_id=uav_id or mission.vehicle_id,
+        profile=mission.profile.name, warnings=tuple(warnings), mission=mission,
+    )
 
 
 def upload_mission(
@@ -94,51 +193,116 @@ def upload_mission(
     timeouts: Timeouts | None = None,
     progress: UploadProgress | None = None,
 ) -> UploadResult:
-    """Upload ``mission`` to the vehicle with its system id, read it back, and compare.
+    """Upload a built ``mission`` to the vehicle with its system id, read it back, and compare.
 
-    Returns a result with a status (VERIFIED only when the read-back equals what was sent). Raises
-    InputError for bad arguments, LinkTimeout when no heartbeat comes, LinkError on a system id
-    mismatch, UploadError when the vehicle's autopilot does not fit the mission's flavour.
+    Returns a result with a status (VERIFIED only when the read-back equals what was sent) and, when
+    the vehicle's autopilot differs from the mission's profile, warnings. Raises InputError for bad
+    arguments, LinkTimeout when no heartbeat comes, LinkError on a system id mismatch, UploadError when
+    the mission's seq-0 convention does not fit the vehicle's autopilot. :func:`upload_plan` builds the
+    mission for the vehicle instead.
     """
     conn = connection if isinstance(connection, Connection) else parse_connection(connection)
     _check_backend(backend, signing_key)
     if not mission.items:
         raise InputError("the mission has no items")
     t = timeouts or Timeouts(overall_s=timeout_s)
-    if backend == "pymavlink":
-        from gcs_planner.link import _pymavlink_ops as ops
-    else:
-        from gcs_planner.link import _mavsdk as ops  # type: ignore[no-redef]
     t0 = time.monotonic()
-    with ops.open_vehicle(conn, mission.system_id, signing_key=signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
-        problem = expected_autopilot_matches(mission, vehicle.autopilot)
+    with _ops(backend).open_vehicle(conn, mission.system_id, signing_key=signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
+        profile = _vehicle_profile(vehicle)
+        problem = expected_autopilot_matches(mission, profile)
         if problem:
             raise UploadError(problem)
-        sent = list(mission.items)
-        up = vehicle.upload(sent, timeouts=t, progress=(lambda d, n: progress("upload", d, n)) if progress else None)
-        t1 = time.monotonic()
-        mismatch: str | None = None
-        if up.status == "DONE" or up.ack_lost:
-            # Verify even when the final ACK was lost: the vehicle may hold the mission all the same.
-            down = vehicle.download(timeouts=t, progress=(lambda d, n: progress("verify", d, n)) if progress else None)
-            if down.status != "DONE" or down.items is None:
-                status, reason = UploadStatus.TIMEOUT if down.status == "TIMEOUT" else UploadStatus.FAILED, f"read-back failed: {down.reason}"
-            else:
-                mismatch = first_mismatch(sent, down.items, ardupilot_home=mission.has_home_item)
-                if mismatch is None:
-                    status = UploadStatus.VERIFIED
-                    reason = "read back and equal item by item" + (" (the vehicle's final ACK was lost)" if up.ack_lost else "")
-                else:
-                    status, reason = UploadStatus.MISMATCH, f"read-back differs: {mismatch}"
-        else:
-            status = {"REJECTED": UploadStatus.REJECTED, "TIMEOUT": UploadStatus.TIMEOUT}.get(up.status, UploadStatus.FAILED)
-            reason = up.reason
-        t2 = time.monotonic()
-    return UploadResult(
-        status=status, reason=reason, mismatch=mismatch, backend=backend, connection=str(conn),
-        system_id=mission.system_id, items=len(sent), items_sent=up.items_sent, retries=up.retries,
-        nacks=up.nacks, elapsed_s=t2 - t0, upload_s=t1 - t0, verify_s=t2 - t1,
-    )
+        return _upload_on(vehicle, mission, backend=backend, conn=conn, t=t, t0=t0, progress=progress,
+                          warnings=profile_warnings(mission, profile))
+
+
+@dataclass(frozen=True)
+class UploadTarget:
+    """Where one UAV of a plan is, and how to talk to it."""
+
+    uav_id: str
+    connection: str | Connection
+    backend: Backend = "pymavlink"
+    signing_key: bytes | None = field(default=None, repr=False)
+
+
+FleetProgress = Callable[[str, str, int, int], None]  # (uav id, phase "upload" | "verify", done, total)
+
+
+def upload_plan(
+    plan: Plan,
+    targets: Sequence[UploadTarget],
+    *,
+    options: MissionOptions | None = None,
+    timeout_s: float = 60.0,
+    heartbeat_timeout_s: float = 10.0,
+    timeouts: Timeouts | None = None,
+    progress: FleetProgress | None = None,
+    parallel: bool = True,
+) -> list[UploadResult]:
+    """Upload a plan to a fleet: one result per target, in the targets' order.
+
+    Per UAV: wait for the vehicle's HEARTBEAT, build the mission for the autopilot profile it reports
+    (the plan stays flavour-free; ``options.autopilot`` and ``options.vehicle_kind`` are overridden by
+    the vehicle), upload, read back and compare. A vehicle that cannot be reached is a LINK_ERROR
+    result; the others go on. Raises InputError for bad arguments (an unknown UAV, a UAV without a
+    route, a bad back end) before anything is sent.
+    """
+    from gcs_planner.mission import build_mission
+
+    for tg in targets:
+        _check_backend(tg.backend, tg.signing_key)
+        vp = plan.vehicle(tg.uav_id)
+        if not vp.route.ok:
+            raise InputError(f"UAV {tg.uav_id}'s route is {vp.route.status.value}: nothing to upload")
+    system_ids = {tg.uav_id: plan.problem().vehicle(tg.uav_id).system_id for tg in targets}
+
+    def one(tg: UploadTarget) -> UploadResult:
+        conn = tg.connection if isinstance(tg.connection, Connection) else parse_connection(tg.connection)
+        t = timeouts or Timeouts(overall_s=timeout_s)
+        t0 = time.monotonic()
+        sid = system_ids[tg.uav_id]
+        report = (lambda ph, d, n: progress(tg.uav_id, ph, d, n)) if progress else None
+        try:
+            with _ops(tg.backend).open_vehicle(conn, sid, signing_key=tg.signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
+                profile = _vehicle_profile(vehicle)
+                mission = build_mission(plan, tg.uav_id, options, profile=profile)
+                return _upload_on(vehicle, mission, backend=tg.backend, conn=conn, t=t, t0=t0, progress=report,
+                                  uav_id=tg.uav_id, warnings=mission.warnings)
+        except LinkError as exc:  # LinkTimeout included: no heartbeat
+            return UploadResult.not_sent(UploadStatus.LINK_ERROR, str(exc), backend=tg.backend, connection=str(conn),
+                                         system_id=sid, uav_id=tg.uav_id, elapsed_s=time.monotonic() - t0)
+
+    if not parallel or len(targets) <= 1:
+        return [one(tg) for tg in targets]
+    with ThreadPoolExecutor(max_workers=len(targets)) as pool:
+        return list(pool.map(one, targets))
+
+
+def read_mission(
+    connection: str | Connection,
+    system_id: int,
+    *,
+    backend: Backend = "pymavlink",
+    signing_key: bytes | None = None,
+    timeout_s: float = 60.0,
+    heartbeat_timeout_s: float = 10.0,
+    timeouts: Timeouts | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Mission:
+    """The mission a vehicle holds, for the autopilot profile its heartbeat reports (home at seq 0 kept).
+
+    Raises UploadError when the transfer fails (the error tree has no separate download error).
+    """
+    conn = connection if isinstance(connection, Connection) else parse_connection(connection)
+    _check_backend(backend, signing_key)
+    t = timeouts or Timeouts(overall_s=timeout_s)
+    with _ops(backend).open_vehicle(conn, system_id, signing_key=signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
+        profile = _vehicle_profile(vehicle)
+        down = vehicle.download(timeouts=t, progress=progress)
+    if down.status != "DONE" or down.items is None:
+        raise UploadError(f"download from system {system_id} at {conn} failed: {down.reason}")
+    return mission_from_items(list(down.items), profile, system_id=system_id)
 
 
 def download_mission(
@@ -152,28 +316,22 @@ def download_mission(
     timeouts: Timeouts | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[MissionItem]:
-    """The mission a vehicle holds, as wire items (ArduPilot's home included as seq 0).
+    """The mission a vehicle holds, as wire items (ArduPilot's home included as seq 0)."""
+    return list(
+        read_mission(
+            connection, system_id, backend=backend, signing_key=signing_key, timeout_s=timeout_s,
+            heartbeat_timeout_s=heartbeat_timeout_s, timeouts=timeouts, progress=progress,
+        ).items
+    )
 
-    Raises UploadError when the transfer fails (the error tree has no separate download error).
-    """
+
+def vehicle_profile(connection: str | Connection, system_id: int, *, heartbeat_timeout_s: float = 10.0) -> AutopilotProfile:
+    """The autopilot profile a vehicle's heartbeat reports."""
     conn = connection if isinstance(connection, Connection) else parse_connection(connection)
-    _check_backend(backend, signing_key)
-    t = timeouts or Timeouts(overall_s=timeout_s)
-    if backend == "pymavlink":
-        from gcs_planner.link import _pymavlink_ops as ops
-    else:
-        from gcs_planner.link import _mavsdk as ops  # type: ignore[no-redef]
-    with ops.open_vehicle(conn, system_id, signing_key=signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
-        down = vehicle.download(timeouts=t, progress=progress)
-    if down.status != "DONE" or down.items is None:
-        raise UploadError(f"download from system {system_id} at {conn} failed: {down.reason}")
-    return down.items
+    with _ops("pymavlink").open_vehicle(conn, system_id, signing_key=None, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
+        return _vehicle_profile(vehicle)
 
 
 def vehicle_autopilot(connection: str | Connection, system_id: int, *, heartbeat_timeout_s: float = 10.0) -> str:
-    """The autopilot flavour a vehicle reports in its heartbeat (generic, px4 or ardupilot)."""
-    conn = connection if isinstance(connection, Connection) else parse_connection(connection)
-    from gcs_planner.link import _pymavlink_ops as ops
-
-    with ops.open_vehicle(conn, system_id, signing_key=None, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
-        return _flavour(vehicle.autopilot)
+    """The autopilot family a vehicle reports in its heartbeat (generic, px4 or ardupilot)."""
+    return vehicle_profile(connection, system_id, heartbeat_timeout_s=heartbeat_timeout_s).family

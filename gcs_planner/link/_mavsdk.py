@@ -17,12 +17,19 @@ from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk
 from mavsdk.logging import LogLevel, log_subscribe
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
 from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError, MissionRawResult
+from mavsdk.vehicle import Vehicle
 
+from gcs_planner.autopilots import (
+    MAV_AUTOPILOT_ARDUPILOTMEGA,
+    MAV_AUTOPILOT_GENERIC,
+    MAV_AUTOPILOT_PX4,
+    MAV_TYPE_FIXED_WING,
+    MAV_TYPE_QUADROTOR,
+)
 from gcs_planner.errors import LinkError, LinkTimeout
 from gcs_planner.link._connection import Connection
 from gcs_planner.link._protocol import Timeouts, TransferOutcome, TransferStatus
 from gcs_planner.mission import MissionItem
-from gcs_planner.mission._items import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_GENERIC, MAV_AUTOPILOT_PX4
 
 _log = logging.getLogger("gcs_planner.link.mavsdk")
 _LOG_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO, LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
@@ -80,6 +87,7 @@ class MavsdkVehicle:
     mission_raw: Any
     system_id: int
     autopilot: int
+    vehicle_type: int  # MAV_TYPE as far as MAVSDK tells it (fixed wing or a multicopter)
 
     def upload(
         self, items: list[MissionItem], *, timeouts: Timeouts, progress: Callable[[int, int], None] | None = None
@@ -153,7 +161,8 @@ def open_vehicle(
             time.sleep(0.05)
             kind = system.autopilot_type()
         code = _AUTOPILOT_CODE.get(kind, MAV_AUTOPILOT_GENERIC)
-        yield MavsdkVehicle(MissionRaw(system), system_id, code)
+        mav_type = MAV_TYPE_QUADROTOR if system.vehicle_type() == Vehicle.MULTICOPTER else MAV_TYPE_FIXED_WING
+        yield MavsdkVehicle(MissionRaw(system), system_id, code, mav_type)
     finally:
         sdk.destroy()
         cfg.destroy()

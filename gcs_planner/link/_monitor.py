@@ -12,20 +12,17 @@ import threading
 import time
 from dataclasses import dataclass, replace
 
+from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
 from gcs_planner.errors import LinkError, LinkTimeout
 from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._pymavlink import Heartbeat, MavLink, Message
-from gcs_planner.mission._items import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
 
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
-ARDUPLANE_AUTO = 10
-PX4_MAIN_AUTO, PX4_SUB_MISSION = 4, 4
 
 _TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "COMMAND_ACK"}
 
@@ -34,6 +31,7 @@ _TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSI
 class VehicleState:
     system_id: int
     autopilot: int
+    vehicle_type: int = 0  # MAV_TYPE from the heartbeat
     connected: bool = False
     armed: bool = False
     base_mode: int = 0
@@ -128,6 +126,16 @@ class VehicleMonitor:
     def autopilot(self) -> int:
         return self._state.autopilot
 
+    @property
+    def profile(self) -> AutopilotProfile:
+        """The autopilot profile the vehicle's heartbeat reports."""
+        return profile_from_heartbeat(self._state.autopilot, self._state.vehicle_type)
+
+    def mode_name(self) -> str:
+        """The mode in the last heartbeat, by the vehicle's own profile's names."""
+        s = self._state
+        return self.profile.modes.name(s.base_mode, s.custom_mode)
+
     def state(self) -> VehicleState:
         with self._lock:
             age = time.monotonic() - self._last_hb if self._last_hb else math.inf
@@ -140,6 +148,7 @@ class VehicleMonitor:
             self._state = replace(
                 self._state,
                 autopilot=hb.autopilot,
+                vehicle_type=hb.vehicle_type,
                 base_mode=hb.base_mode,
                 custom_mode=hb.custom_mode,
                 armed=bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
@@ -246,14 +255,13 @@ class VehicleMonitor:
     def disarm(self) -> CommandResult:
         return self._require(self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 0.0), "to disarm")
 
+    def set_mode(self, name: str) -> CommandResult:
+        """Switch to mode ``name`` (``AUTO``, ``RTL``, …) the way the vehicle's profile spells it."""
+        return self._require(self.command_long(MAV_CMD_DO_SET_MODE, *self.profile.modes.set_mode_params(name)), f"mode {name}")
+
     def set_mode_auto(self) -> CommandResult:
-        if self.autopilot == MAV_AUTOPILOT_PX4:
-            # PX4 takes main and sub mode in param2/param3
-            params: tuple[float, ...] = (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_AUTO, PX4_SUB_MISSION)
-        else:
-            params = (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_AUTO)
-        return self._require(self.command_long(MAV_CMD_DO_SET_MODE, *params), "mode AUTO")
+        return self.set_mode("AUTO")
 
     def start_mission(self, first_seq: int | None = None) -> CommandResult:
-        first = (1 if self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA else 0) if first_seq is None else first_seq
+        first = self.profile.first_mission_seq if first_seq is None else first_seq
         return self._require(self.command_long(MAV_CMD_MISSION_START, float(first), 0.0), "MISSION_START")

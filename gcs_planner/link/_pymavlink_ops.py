@@ -18,6 +18,7 @@ class PymavlinkVehicle:
     system_id: int
     component_id: int
     autopilot: int
+    vehicle_type: int  # MAV_TYPE from the heartbeat
 
     def upload(
         self, items: list[MissionItem], *, timeouts: Timeouts, progress: Callable[[int, int], None] | None = None
@@ -38,6 +39,6 @@ def open_vehicle(
     link = MavLink(conn, signing_key=signing_key)
     try:
         hb = link.wait_heartbeat(system_id=system_id, timeout_s=heartbeat_timeout_s)
-        yield PymavlinkVehicle(link, hb.system_id, hb.component_id, hb.autopilot)
+        yield PymavlinkVehicle(link, hb.system_id, hb.component_id, hb.autopilot, hb.vehicle_type)
     finally:
         link.close()

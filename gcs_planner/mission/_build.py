@@ -14,6 +14,14 @@ from typing import Any, Literal
 import numpy as np
 import pymap3d
 
+from gcs_planner.autopilots import (
+    FAMILIES,
+    SPEED_TYPE_GROUNDSPEED,
+    AutopilotProfile,
+    Param2Rule,
+    VehicleKind,
+    profile_for,
+)
 from gcs_planner.errors import InputError
 from gcs_planner.mission._items import (
     CMD_DO_CHANGE_SPEED,
@@ -32,12 +40,8 @@ from gcs_planner.model import Autopilot, Problem, Vehicle
 from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import Arrival, RouteResult
 
-VehicleKind = Literal["plane", "copter"]
 Release = Literal["gripper", "servo"]
 MissionEnd = Literal["loiter", "rtl"]
-
-ARDUPLANE_MAX_RADIUS_M = 255  # ArduPlane packs p2/p3 of NAV_WAYPOINT into one byte each
-
 
 @dataclass(frozen=True)
 class MissionOptions:
@@ -66,7 +70,9 @@ class MissionOptions:
     servo_number: int = 9
     servo_release_pwm: int = 1900
     end: MissionEnd = "loiter"
-    loiter_radius_m: float = 80.0  # positive: clockwise, as MAVLink's NAV_LOITER_UNLIM param3
+    # None: the UAV's own turn radius v/ω_max at the final airspeed (rounded up to whole metres), the
+    # tightest circle it can hold; a smaller value is raised to it. Positive: clockwise (NAV_LOITER_UNLIM p3).
+    loiter_radius_m: float | None = None
     vehicle_kind: VehicleKind = "plane"
     autopilot: Autopilot | None = None  # None: the scenario's autopilot for this UAV
     min_delivery_radius_m: float = 1.0  # p2 = 0 can make a waypoint unreachable on some autopilots
@@ -76,6 +82,8 @@ class MissionOptions:
         problems = []
         for name in ("waypoint_spacing_m", "chord_tolerance_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m"):
             value = getattr(self, name)
+            if value is None and name == "loiter_radius_m":
+                continue
             if not (math.isfinite(value) and value > 0):
                 problems.append(f"{name} must be a positive number, got {value!r}")
         if not (0 < self.heading_change_deg <= 180):
@@ -90,8 +98,8 @@ class MissionOptions:
             problems.append(f"end must be 'loiter' or 'rtl', got {self.end!r}")
         if self.vehicle_kind not in ("plane", "copter"):
             problems.append(f"vehicle_kind must be 'plane' or 'copter', got {self.vehicle_kind!r}")
-        if self.autopilot not in (None, "generic", "px4", "ardupilot"):
-            problems.append(f"autopilot must be generic, px4 or ardupilot, got {self.autopilot!r}")
+        if self.autopilot is not None and self.autopilot not in FAMILIES:
+            problems.append(f"autopilot must be one of {', '.join(FAMILIES)}, got {self.autopilot!r}")
         if not 800 <= self.servo_release_pwm <= 2200:
             problems.append(f"servo_release_pwm must be 800..2200 µs, got {self.servo_release_pwm!r}")
         if self.servo_number < 1 or self.gripper_instance < 1:
@@ -143,9 +151,14 @@ class Mission:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def profile(self) -> AutopilotProfile:
+        """The autopilot flavour the items are built for."""
+        return profile_for(self.autopilot, self.vehicle_kind)
+
+    @property
     def has_home_item(self) -> bool:
-        """ArduPilot keeps home in seq 0; its own items start at 1."""
-        return self.autopilot == "ardupilot"
+        """Seq 0 is home (ArduPilot); the mission's own items then start at 1."""
+        return self.profile.home_at_seq0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -167,6 +180,7 @@ class Mission:
     def from_dict(cls, d: dict[str, Any]) -> Mission:
         if not isinstance(d, dict) or d.get("format") != "gcs-planner/mission":
             raise InputError('not a gcs-planner mission (expected "format": "gcs-planner/mission")')
+        profile_for(d.get("autopilot", ""), d.get("vehicle_kind", "plane"))  # names a bad flavour
         try:
             return cls(
                 vehicle_id=str(d["vehicle_id"]),
@@ -214,9 +228,7 @@ def _geodetic(problem: Problem, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.atleast_1d(lat), np.atleast_1d(lon)
 
 
-def _radius_for_autopilot(
-    planned_m: float, vehicle: Vehicle, autopilot: Autopilot, options: MissionOptions
-) -> tuple[float, str]:
+def _radius_for_autopilot(planned_m: float, profile: AutopilotProfile, options: MissionOptions) -> tuple[float, str]:
     """param2 for a delivery waypoint and a note on what changed it."""
     notes = []
     radius = planned_m
@@ -228,37 +240,17 @@ def _radius_for_autopilot(
         radius = options.min_delivery_radius_m
     # Down to whole centimetres so that float32's rounding cannot push it above ε − γ_i.
     radius = math.floor(radius * 100.0) / 100.0
-    if autopilot == "ardupilot" and options.vehicle_kind == "plane":
-        if radius > ARDUPLANE_MAX_RADIUS_M:
-            notes.append(f"ArduPlane stores at most {ARDUPLANE_MAX_RADIUS_M} m; {radius:.2f} m clipped")
-            radius = float(ARDUPLANE_MAX_RADIUS_M)
-        whole = float(max(1, math.floor(radius)))
+    if radius > profile.param2_max_m:
+        notes.append(f"{profile.title} stores at most {profile.param2_max_m:g} m; {radius:.2f} m clipped")
+        radius = profile.param2_max_m
+    if profile.param2 == Param2Rule.WHOLE_METRES:
+        step = profile.param2_step_m
+        whole = max(step, math.floor(radius / step) * step)
         if whole != radius:
             # Down, not to nearest: the radius must never exceed ε − γ_i.
-            notes.append(f"ArduPlane stores whole metres; {radius:.2f} m rounded down to {whole:g} m")
+            notes.append(f"{profile.title} stores whole metres; {radius:.2f} m rounded down to {whole:g} m")
             radius = whole
     return radius, "; ".join(notes)
-
-
-def _autopilot_warnings(vehicle_id: str, autopilot: Autopilot, kind: VehicleKind) -> list[str]:
-    if autopilot == "px4" and kind == "plane":
-        return [
-            f"{vehicle_id}: PX4 fixed-wing treats a waypoint's acceptance radius as a lower bound (it "
-            "raises it to its own turn distance / NAV_ACC_RAD), so the delivery radius ε − γ_i is not "
-            "guaranteed to be honoured"
-        ]
-    if autopilot == "ardupilot" and kind == "copter":
-        return [
-            f"{vehicle_id}: ArduCopter ignores a waypoint's acceptance radius (it uses WPNAV_RADIUS), so "
-            "the delivery radius ε − γ_i will not be honoured; set WPNAV_RADIUS at or below the smallest "
-            "delivery radius"
-        ]
-    if autopilot == "ardupilot" and kind == "plane":
-        return [
-            f"{vehicle_id}: ArduPlane also completes a waypoint when it crosses the waypoint's finish line, "
-            "which can release a payload outside the acceptance radius if the vehicle is blown off track"
-        ]
-    return []
 
 
 def _course_deg(traj_x: np.ndarray, traj_y: np.ndarray, i: int) -> float:
@@ -332,34 +324,48 @@ def _approach_point(
     return sx + f * (ax - sx), sy + f * (ay - sy)
 
 
-def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = None) -> Mission:
-    """The mission for one UAV of a plan.
+@dataclass(frozen=True)
+class _Track:
+    """The nominal ground track on the plan's time grid: positions, times, the speed to command."""
 
-    Raises InputError when the plan has no usable route for that UAV (nothing safe to fly).
-    """
-    options = options or MissionOptions()
-    problem = plan.problem()
-    vehicle = problem.vehicle(vehicle_id)
-    vplan = plan.vehicle(vehicle_id)
-    route: RouteResult = vplan.route
-    if not route.ok:
-        raise InputError(f"UAV {vehicle_id}'s route is {route.status.value}: {route.reason or 'no reason given'}; no mission to build")
-    if len(route.arrivals) != len(route.sequence):
-        raise InputError(
-            f"UAV {vehicle_id}'s route has {len(route.arrivals)} arrivals for {len(route.sequence)} sites"
+    x_m: np.ndarray
+    y_m: np.ndarray
+    t_s: np.ndarray
+    speed_m_s: np.ndarray  # airspeed, or ground speed for a profile that flies DO_CHANGE_SPEED as such
+    airspeed_m_s: np.ndarray
+
+
+@dataclass
+class _Build:
+    """Everything the path, delivery and end builders share for one UAV's mission."""
+
+    problem: Problem
+    vehicle: Vehicle
+    route: RouteResult
+    profile: AutopilotProfile
+    options: MissionOptions
+    track: _Track
+    out: _Items
+    warnings: list[str]
+    deliveries: list[DeliveryNote] = field(default_factory=list)
+    commanded_speed_m_s: float | None = None
+
+    def nav(self, xy: tuple[float, float], radius_m: float, yaw_deg: float = math.nan) -> int:
+        lat, lon = _geodetic(self.problem, np.array([xy], float))
+        return self.out.add(
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, param1=0.0, param2=radius_m, param3=0.0,
+            param4=yaw_deg, x=deg_to_e7(float(lat[0])), y=deg_to_e7(float(lon[0])), z=self.vehicle.cruise_alt_m,
         )
-    autopilot: Autopilot = options.autopilot or vehicle.autopilot
-    kind = options.vehicle_kind
-    alt_rel_m = vehicle.cruise_alt_m
-    warnings = _autopilot_warnings(vehicle_id, autopilot, kind)
 
+
+def _track(problem: Problem, vehicle: Vehicle, route: RouteResult, profile: AutopilotProfile, warnings: list[str]) -> _Track:
     traj = route.trajectory
     if traj is not None and len(traj.t_s) >= 2:
         tx, ty = np.asarray(traj.x_m, float), np.asarray(traj.y_m, float)
         tt, tv = np.asarray(traj.t_s, float), np.asarray(traj.speed_m_s, float)
     else:
         warnings.append(
-            f"{vehicle_id}: the plan carries no trajectory, so the mission flies straight legs between the "
+            f"{vehicle.id}: the plan carries no trajectory, so the mission flies straight legs between the "
             "sites at the start airspeed; the planned path and speeds are not reproduced"
         )
         pts = [vehicle.start_xy_m, *(problem.site(s).xy_m for s in route.sequence), vehicle.start_xy_m]
@@ -367,139 +373,189 @@ def build_mission(plan: Plan, vehicle_id: str, options: MissionOptions | None = 
         ty = np.array([p[1] for p in pts], float)
         tt = np.concatenate([[0.0], [a.time_s for a in route.arrivals], [route.total_time_s]])
         tv = np.full(len(pts), vehicle.start_speed_m_s)
+    speed = tv
+    if profile.speed_type == SPEED_TYPE_GROUNDSPEED and len(tt) >= 2 and np.all(np.diff(tt) > 0):
+        # A copter flies DO_CHANGE_SPEED as ground speed (WPNAV speed, MPC_XY_CRUISE): command the
+        # planned speed over ground, which the wind's mean makes differ from the airspeed.
+        # Backward differences: the speed flown *into* each sample, as the stretch-end rule wants.
+        step = np.hypot(np.diff(tx), np.diff(ty)) / np.diff(tt)
+        speed = np.concatenate([[step[0]], step])
+    return _Track(tx, ty, tt, speed, tv)
 
-    # Segment ends: index of each arrival on the trajectory's time grid, then the final sample.
-    arrival_idx = [int(np.argmin(np.abs(tt - a.time_s))) for a in route.arrivals]
-    ends = [*arrival_idx, len(tt) - 1]
 
-    start_xy = np.array([vehicle.start_xy_m], float)
-    home_lat, home_lon = _geodetic(problem, start_xy)
-    home = (float(home_lat[0]), float(home_lon[0]), float(problem.origin[2]))
+def _speed_for(b: _Build, i0: int, i1: int) -> None:
+    """DO_CHANGE_SPEED for the stretch of trajectory between samples i0 and i1, if it changed."""
+    # The speed planned at the stretch's end, not its mean: the autopilot moves its speed to the
+    # command at its acceleration limit, as the minimum-time plan does, so the vehicle keeps the
+    # plan's schedule; a mean lags every acceleration by half a stretch.
+    speed = round(float(b.track.speed_m_s[max(i1, i0)]), 1)
+    if b.commanded_speed_m_s is not None and abs(speed - b.commanded_speed_m_s) <= b.options.speed_change_m_s:
+        return
+    b.commanded_speed_m_s = speed
+    b.out.add(frame=FRAME_MISSION, command=CMD_DO_CHANGE_SPEED, param1=float(b.profile.speed_type), param2=speed, param3=-1.0, param4=0.0)
 
-    out = _Items(first_seq=0)
-    if autopilot == "ardupilot":
-        # ArduPilot overwrites seq 0 with its own home; we send the planned start so files agree.
-        out.add(frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
 
-    def nav(xy: tuple[float, float], radius_m: float, yaw_deg: float = math.nan) -> int:
-        lat, lon = _geodetic(problem, np.array([xy], float))
-        return out.add(
-            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
-            command=CMD_NAV_WAYPOINT,
-            param1=0.0,
-            param2=radius_m,
-            param3=0.0,
-            param4=yaw_deg,
-            x=deg_to_e7(float(lat[0])),
-            y=deg_to_e7(float(lon[0])),
-            z=alt_rel_m,
+def _home_items(b: _Build, home: tuple[float, float, float]) -> None:
+    """Seq 0 for a profile that keeps home there (ArduPilot overwrites it with its own)."""
+    if b.profile.home_at_seq0:
+        # We send the planned start so that files and read-backs agree with the plan.
+        b.out.add(frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
+
+
+def _release(b: _Build) -> int:
+    o = b.options
+    if o.release not in b.profile.release_commands:
+        raise InputError(f"{b.profile.title} runs no '{o.release}' release in a mission; use one of {', '.join(b.profile.release_commands)}")
+    if o.release == "gripper":
+        return b.out.add(frame=FRAME_MISSION, command=CMD_DO_GRIPPER, param1=o.gripper_instance, param2=0.0)
+    return b.out.add(frame=FRAME_MISSION, command=CMD_DO_SET_SERVO, param1=o.servo_number, param2=o.servo_release_pwm)
+
+
+def _delivery(b: _Build, arrival: Arrival, hi: int) -> None:
+    """The delivery waypoint at the site (param2 = ε − γ_i for this autopilot), its release, and the
+    approach point marked before and after it."""
+    site = b.problem.site(arrival.site)
+    radius, note = _radius_for_autopilot(arrival.radius_m, b.profile, b.options)
+    course = _course_deg(b.track.x_m, b.track.y_m, hi)
+    yaw = course if b.options.yaw_at_deliveries else math.nan
+    arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, b.options.arrival_inset_m)
+    mark = b.options.mark_arrivals and math.dist(arrive_xy, site.xy_m) >= 1.0
+    if mark:
+        b.nav(arrive_xy, b.options.pass_radius_m)
+    seq = b.nav(site.xy_m, radius, yaw)
+    item = b.out.items[-1]
+    rseq = _release(b)
+    if mark:
+        b.nav(arrive_xy, b.options.pass_radius_m)
+    b.deliveries.append(
+        DeliveryNote(
+            site=site.id, seq=seq, release_seq=rseq, lat_deg=item.lat_deg, lon_deg=item.lon_deg, radius_m=item.param2,
+            planned_radius_m=arrival.radius_m, margin_m=arrival.margin_m, arrival_time_s=arrival.time_s,
+            nominal_distance_m=arrival.distance_m, course_from_north_deg=course, fallback=arrival.fallback,
+            fallback_reason=arrival.fallback_reason, note=note,
+        )
+    )
+    if arrival.fallback:
+        b.warnings.append(
+            f"{b.vehicle.id}: site {site.id}: the margin fell back ({arrival.fallback_reason or 'no reason given'}); "
+            f"delivery radius {item.param2:g} m"
         )
 
-    commanded_speed: list[float] = []
 
-    def speed_for(i0: int, i1: int) -> None:
-        """DO_CHANGE_SPEED for the stretch of trajectory between samples i0 and i1, if it changed."""
-        # The speed planned at the stretch's end, not its mean: the autopilot moves its airspeed to the
-        # command at its acceleration limit, as the minimum-time plan does, so the vehicle keeps the
-        # plan's schedule; a mean lags every acceleration by half a stretch.
-        speed = round(float(tv[max(i1, i0)]), 1)
-        if commanded_speed and abs(speed - commanded_speed[-1]) <= options.speed_change_m_s:
-            return
-        commanded_speed.append(speed)
-        out.add(frame=FRAME_MISSION, command=CMD_DO_CHANGE_SPEED, param1=0.0, param2=speed, param3=-1.0, param4=0.0)
-
-    deliveries: list[DeliveryNote] = []
+def _path(b: _Build) -> None:
+    """Pass-through waypoints and speed changes along the nominal track, a delivery at each arrival,
+    and the waypoint back at the start."""
+    t = b.track
+    # Segment ends: index of each arrival on the trajectory's time grid, then the final sample.
+    arrival_idx = [int(np.argmin(np.abs(t.t_s - a.time_s))) for a in b.route.arrivals]
+    ends = [*arrival_idx, len(t.t_s) - 1]
     lo = 0
     for k, hi in enumerate(ends):
-        for idx in [*_sample_indices(tx, ty, lo, hi, options), hi]:
-            speed_for(lo, idx)
-            if k < len(route.arrivals) and idx == hi:
-                arrival: Arrival = route.arrivals[k]
-                site = problem.site(arrival.site)
-                radius, note = _radius_for_autopilot(arrival.radius_m, vehicle, autopilot, options)
-                course = _course_deg(tx, ty, hi)
-                yaw = course if options.yaw_at_deliveries else math.nan
-                arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, options.arrival_inset_m)
-                mark = options.mark_arrivals and math.dist(arrive_xy, site.xy_m) >= 1.0
-                if mark:
-                    nav(arrive_xy, options.pass_radius_m)
-                seq = nav(site.xy_m, radius, yaw)
-                if options.release == "gripper":
-                    rseq = out.add(frame=FRAME_MISSION, command=CMD_DO_GRIPPER, param1=options.gripper_instance, param2=0.0)
-                else:
-                    rseq = out.add(
-                        frame=FRAME_MISSION, command=CMD_DO_SET_SERVO, param1=options.servo_number, param2=options.servo_release_pwm
-                    )
-                item = out.items[-2]
-                if mark:
-                    nav(arrive_xy, options.pass_radius_m)
-                deliveries.append(
-                    DeliveryNote(
-                        site=site.id,
-                        seq=seq,
-                        release_seq=rseq,
-                        lat_deg=item.lat_deg,
-                        lon_deg=item.lon_deg,
-                        radius_m=item.param2,
-                        planned_radius_m=arrival.radius_m,
-                        margin_m=arrival.margin_m,
-                        arrival_time_s=arrival.time_s,
-                        nominal_distance_m=arrival.distance_m,
-                        course_from_north_deg=course,
-                        fallback=arrival.fallback,
-                        fallback_reason=arrival.fallback_reason,
-                        note=note,
-                    )
-                )
-                if arrival.fallback:
-                    warnings.append(
-                        f"{vehicle_id}: site {site.id}: the margin fell back ({arrival.fallback_reason or 'no reason given'}); "
-                        f"delivery radius {item.param2:g} m"
-                    )
-            elif idx == hi:
-                nav(vehicle.start_xy_m, options.pass_radius_m)  # back at the start
+        for idx in [*_sample_indices(t.x_m, t.y_m, lo, hi, b.options), hi]:
+            _speed_for(b, lo, idx)
+            if idx != hi:
+                b.nav((float(t.x_m[idx]), float(t.y_m[idx])), b.options.pass_radius_m)
+            elif k < len(b.route.arrivals):
+                _delivery(b, b.route.arrivals[k], hi)
             else:
-                nav((float(tx[idx]), float(ty[idx])), options.pass_radius_m)
+                b.nav(b.vehicle.start_xy_m, b.options.pass_radius_m)  # back at the start
             lo = idx
 
-    lat, lon = _geodetic(problem, start_xy)
-    if options.end == "loiter":
-        out.add(
-            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
-            command=CMD_NAV_LOITER_UNLIM,
-            param3=options.loiter_radius_m,
-            param4=math.nan,
-            x=deg_to_e7(float(lat[0])),
-            y=deg_to_e7(float(lon[0])),
-            z=alt_rel_m,
-        )
-    else:
-        out.add(frame=FRAME_MISSION, command=CMD_NAV_RETURN_TO_LAUNCH)
 
-    if out.items and out.items[0].current == 0:
+def loiter_radius_for(vehicle: Vehicle, speed_m_s: float, requested_m: float | None) -> tuple[float, str]:
+    """The loiter radius a UAV can hold at ``speed_m_s``: at least its turn radius v/ω_max.
+
+    Returns the radius (whole metres, rounded up) and a note when the requested one was raised.
+    """
+    omega = max(abs(vehicle.turn_rate_bounds_rad_s[0]), abs(vehicle.turn_rate_bounds_rad_s[1]))
+    turn_m = math.ceil(speed_m_s / omega) if omega > 0 and math.isfinite(speed_m_s) else 0.0
+    if requested_m is None:
+        return float(max(turn_m, 1.0)), ""
+    if requested_m < turn_m:
+        return float(turn_m), (
+            f"{vehicle.id}: loiter radius {requested_m:g} m is tighter than the UAV's turn radius at "
+            f"{speed_m_s:.1f} m/s ({speed_m_s:.1f} / {omega:g} rad/s); sent {turn_m:g} m"
+        )
+    return float(requested_m), ""
+
+
+def _end(b: _Build) -> None:
+    """After the return: an unlimited loiter at the start (radius the UAV can hold) or RTL."""
+    if b.options.end == "rtl":
+        b.out.add(frame=FRAME_MISSION, command=CMD_NAV_RETURN_TO_LAUNCH)
+        return
+    speed = float(b.track.airspeed_m_s[-1])
+    radius, note = loiter_radius_for(b.vehicle, speed, b.options.loiter_radius_m)
+    if note:
+        b.warnings.append(note)
+    lat, lon = _geodetic(b.problem, np.array([b.vehicle.start_xy_m], float))
+    b.out.add(
+        frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_LOITER_UNLIM, param3=radius, param4=math.nan,
+        x=deg_to_e7(float(lat[0])), y=deg_to_e7(float(lon[0])), z=b.vehicle.cruise_alt_m,
+    )
+
+
+def _usable_route(plan: Plan, vehicle_id: str) -> RouteResult:
+    route: RouteResult = plan.vehicle(vehicle_id).route
+    if not route.ok:
+        raise InputError(f"UAV {vehicle_id}'s route is {route.status.value}: {route.reason or 'no reason given'}; no mission to build")
+    if len(route.arrivals) != len(route.sequence):
+        raise InputError(f"UAV {vehicle_id}'s route has {len(route.arrivals)} arrivals for {len(route.sequence)} sites")
+    return route
+
+
+def build_mission(
+    plan: Plan, vehicle_id: str, options: MissionOptions | None = None, *, profile: AutopilotProfile | None = None
+) -> Mission:
+    """The mission for one UAV of a plan, built for one autopilot.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan; it says nothing about autopilots beyond the scenario's default per UAV.
+    vehicle_id : str
+        The UAV.
+    options : MissionOptions, optional
+        How the route becomes items.
+    profile : AutopilotProfile, optional
+        The autopilot to build for (e.g. the one the vehicle's HEARTBEAT reports). None: the
+        profile of ``options.autopilot`` (or the scenario's autopilot for the UAV) and ``options.vehicle_kind``.
+
+    Raises
+    ------
+    InputError
+        When the plan has no usable route for that UAV (nothing safe to fly), or the profile cannot
+        run the requested release.
+    """
+    options = options or MissionOptions()
+    problem = plan.problem()
+    vehicle = problem.vehicle(vehicle_id)
+    route = _usable_route(plan, vehicle_id)
+    profile = profile or profile_for(options.autopilot or vehicle.autopilot, options.vehicle_kind)
+    warning = profile.param2_warning(vehicle_id)
+    warnings = [warning] if warning else []
+    track = _track(problem, vehicle, route, profile, warnings)
+    home_lat, home_lon = _geodetic(problem, np.array([vehicle.start_xy_m], float))
+    home = (float(home_lat[0]), float(home_lon[0]), float(problem.origin[2]))
+
+    b = _Build(problem, vehicle, route, profile, options, track, _Items(first_seq=0), warnings)
+    _home_items(b, home)
+    _path(b)
+    _end(b)
+    items = b.out.items
+    if items and items[0].current == 0:
         # MAVSDK (and QGC) expect exactly one item marked current; ArduPilot's home already is
-        out.items[0] = replace(out.items[0], current=1)
-    if autopilot == "ardupilot" and kind == "plane" and options.pass_radius_m > ARDUPLANE_MAX_RADIUS_M:
-        warnings.append(f"{vehicle_id}: pass radius {options.pass_radius_m:g} m exceeds ArduPlane's 255 m")
+        items[0] = replace(items[0], current=1)
+    if options.pass_radius_m > profile.param2_max_m:
+        warnings.append(f"{vehicle_id}: pass radius {options.pass_radius_m:g} m exceeds {profile.title}'s {profile.param2_max_m:g} m")
     return Mission(
-        vehicle_id=vehicle.id,
-        system_id=vehicle.system_id,
-        autopilot=autopilot,
-        vehicle_kind=kind,
-        items=tuple(out.items),
-        home=home,
-        deliveries=tuple(deliveries),
-        warnings=tuple(warnings),
-        cruise_speed_m_s=float(np.median(tv)),
+        vehicle_id=vehicle.id, system_id=vehicle.system_id, autopilot=profile.family, vehicle_kind=profile.kind,
+        items=tuple(items), home=home, deliveries=tuple(b.deliveries), warnings=tuple(warnings),
+        cruise_speed_m_s=float(np.median(track.airspeed_m_s)),
         metadata={
-            "plan_status": plan.status.value,
-            "route_status": route.status.value,
-            "sequence": list(route.sequence),
-            "total_time_s": route.total_time_s,
-            "robust": route.robust,
-            "delta": route.delta,
-            "cruise_alt_m": alt_rel_m,
-            "options": asdict(options),
+            "plan_status": plan.status.value, "route_status": route.status.value, "sequence": list(route.sequence),
+            "total_time_s": route.total_time_s, "robust": route.robust, "delta": route.delta,
+            "cruise_alt_m": vehicle.cruise_alt_m, "profile": profile.name, "options": asdict(options),
         },
     )
 

@@ -2,7 +2,9 @@
 
 Both carry the wire items exactly (x/y as degrees, params as float32 values), so export → import gives
 the same items back. The QGC file keeps ArduPilot's home out of its item list (QGC puts it in
-``plannedHomePosition`` and inserts seq 0 itself); the WPL file, like Mission Planner's, lists it first.
+``plannedHomePosition`` and inserts seq 0 itself). Every WPL file starts with a home line, because
+QGroundControl takes line 0 as home whatever the firmware: for ArduPilot it is the mission's own seq 0,
+for the other profiles a line added before the items (and dropped again on reading).
 """
 
 from __future__ import annotations
@@ -12,22 +14,26 @@ import math
 from dataclasses import replace
 from typing import Any
 
+from gcs_planner.autopilots import (
+    MAV_TYPE_FIXED_WING,
+    AutopilotProfile,
+    family_of,
+    kind_of,
+    mav_type_of,
+    profile_for,
+)
 from gcs_planner.errors import InputError
 from gcs_planner.mission._build import DeliveryNote, Mission
 from gcs_planner.mission._items import (
-    AUTOPILOT_CODES,
     CMD_NAV_WAYPOINT,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
     FRAME_GLOBAL_RELATIVE_ALT_INT,
-    MAV_TYPE_FIXED_WING,
-    MAV_TYPE_QUADROTOR,
     MissionItem,
     deg_to_e7,
 )
 
 WPL_HEADER = "QGC WPL 110"
-_AUTOPILOT_BY_CODE = {v: k for k, v in AUTOPILOT_CODES.items()}
 _RELATIVE_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 
@@ -62,8 +68,8 @@ def to_qgc_plan(mission: Mission) -> dict[str, Any]:
         "groundStation": "gcs-planner",
         "mission": {
             "version": 2,
-            "firmwareType": AUTOPILOT_CODES[mission.autopilot],
-            "vehicleType": MAV_TYPE_FIXED_WING if mission.vehicle_kind == "plane" else MAV_TYPE_QUADROTOR,
+            "firmwareType": mission.profile.mav_autopilot,
+            "vehicleType": mav_type_of(mission.vehicle_kind),
             "cruiseSpeed": mission.cruise_speed_m_s,
             "hoverSpeed": 5,
             "plannedHomePosition": list(mission.home),
@@ -97,12 +103,12 @@ def from_qgc_plan(doc: dict[str, Any] | str) -> Mission:
         m = doc["mission"]
         if m.get("version") != 2:
             raise InputError(f"QGC mission version {m.get('version')!r} is not supported (expected 2)")
-        autopilot = _AUTOPILOT_BY_CODE.get(int(m.get("firmwareType", 0)), "generic")
+        profile = profile_for(family_of(int(m.get("firmwareType", 0))), kind_of(int(m.get("vehicleType", MAV_TYPE_FIXED_WING))))
         home = tuple(float(v) for v in m["plannedHomePosition"])
         if len(home) != 3:
             raise InputError("plannedHomePosition must be [lat, lon, alt]")
         items: list[MissionItem] = []
-        if autopilot == "ardupilot":
+        if profile.home_at_seq0:
             items.append(
                 MissionItem(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
             )
@@ -134,8 +140,8 @@ def from_qgc_plan(doc: dict[str, Any] | str) -> Mission:
         return Mission(
             vehicle_id=str(extra.get("vehicle_id", "")),
             system_id=int(extra.get("system_id", 1)),
-            autopilot=autopilot,  # type: ignore[arg-type]
-            vehicle_kind="copter" if int(m.get("vehicleType", MAV_TYPE_FIXED_WING)) == MAV_TYPE_QUADROTOR else "plane",
+            autopilot=profile.family,
+            vehicle_kind=profile.kind,
             items=tuple(items),
             home=(home[0], home[1], home[2]),
             deliveries=tuple(DeliveryNote.from_dict(d) for d in extra.get("deliveries", ())),
@@ -154,10 +160,26 @@ def _fmt(value: float) -> str:
     return "nan" if math.isnan(value) else repr(value)
 
 
+def _home_item(home: tuple[float, float, float]) -> MissionItem:
+    return MissionItem(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=deg_to_e7(home[0]), y=deg_to_e7(home[1]), z=home[2], current=1)
+
+
+def _is_home_line(item: MissionItem) -> bool:
+    return item.seq == 0 and item.frame == FRAME_GLOBAL and item.command == CMD_NAV_WAYPOINT
+
+
 def to_wpl(mission: Mission) -> str:
-    """The mission as ``QGC WPL 110`` text, one tab-separated line per wire item."""
+    """The mission as ``QGC WPL 110`` text: a home line, then one tab-separated line per wire item.
+
+    For a profile that keeps home at seq 0 (ArduPilot) the first item is that home; for the others a
+    home line (the planned start, absolute altitude) is written before the items, which follow from
+    seq 1 — QGroundControl reads line 0 as home and would otherwise drop the first item.
+    """
+    items = list(mission.items)
+    if mission.profile.wpl_home_line == "added":
+        items = [_home_item(mission.home), *(replace(it, seq=it.seq + 1, current=0) for it in items)]
     lines = [WPL_HEADER]
-    for it in mission.items:
+    for it in items:
         fields = [
             str(it.seq),
             str(it.current),
@@ -173,15 +195,7 @@ def to_wpl(mission: Mission) -> str:
     return "\n".join(lines) + "\n"
 
 
-def from_wpl(
-    text: str,
-    *,
-    vehicle_id: str = "",
-    system_id: int = 1,
-    autopilot: str | None = None,
-    vehicle_kind: str = "plane",
-) -> Mission:
-    """Read ``QGC WPL 110`` text. ``autopilot`` None: ArduPilot when line 0 is an absolute-altitude home."""
+def _parse_wpl_items(text: str) -> list[MissionItem]:
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if not lines or lines[0].strip() != WPL_HEADER:
         raise InputError(f"not a waypoint file: the first line must be {WPL_HEADER!r}")
@@ -207,21 +221,44 @@ def from_wpl(
         )
     if not items:
         raise InputError("waypoint file holds no items")
-    first = items[0]
-    if autopilot is None:
-        autopilot = "ardupilot" if first.frame == FRAME_GLOBAL and first.command == CMD_NAV_WAYPOINT else "generic"
-    if autopilot not in AUTOPILOT_CODES:
-        raise InputError(f"autopilot must be generic, px4 or ardupilot, got {autopilot!r}")
-    if autopilot == "ardupilot":
-        home = (first.lat_deg, first.lon_deg, first.z)
+    return items
+
+
+def mission_from_items(
+    items: list[MissionItem], profile: AutopilotProfile, *, vehicle_id: str = "", system_id: int = 1
+) -> Mission:
+    """A mission from wire items as the vehicle of ``profile`` holds them (its seq-0 home included)."""
+    if profile.home_at_seq0 and items and _is_home_line(items[0]):
+        home = (items[0].lat_deg, items[0].lon_deg, items[0].z)
     else:
-        pos = next((it for it in items if it.has_position), first)
-        home = (pos.lat_deg, pos.lon_deg, 0.0)
-    return Mission(
-        vehicle_id=vehicle_id,
-        system_id=system_id,
-        autopilot=autopilot,  # type: ignore[arg-type]
-        vehicle_kind=vehicle_kind,  # type: ignore[arg-type]
-        items=tuple(items),
-        home=home,
-    )
+        pos = next((it for it in items if it.has_position), None)
+        home = (pos.lat_deg, pos.lon_deg, 0.0) if pos is not None else (0.0, 0.0, 0.0)
+    return Mission(vehicle_id=vehicle_id, system_id=system_id, autopilot=profile.family, vehicle_kind=profile.kind, items=tuple(items), home=home)
+
+
+def from_wpl(
+    text: str,
+    *,
+    vehicle_id: str = "",
+    system_id: int = 1,
+    autopilot: str | None = None,
+    vehicle_kind: str = "plane",
+) -> Mission:
+    """Read ``QGC WPL 110`` text written for ``autopilot`` (None: generic).
+
+    Line 0 is home when it is one (absolute altitude NAV_WAYPOINT at seq 0). For a profile that keeps
+    home at seq 0 it stays the mission's seq 0; for the others it is taken as home and the items that
+    follow are renumbered from 0. A file without a home line (written before every file had one) is
+    read as it stands.
+    """
+    profile = profile_for(autopilot or "generic", vehicle_kind)
+    items = _parse_wpl_items(text)
+    if profile.home_at_seq0 or not _is_home_line(items[0]):
+        return mission_from_items(items, profile, vehicle_id=vehicle_id, system_id=system_id)
+    home_line, rest = items[0], items[1:]
+    if not rest:
+        raise InputError("waypoint file holds a home line and no items")
+    rest = [replace(it, seq=it.seq - 1, current=0) for it in rest]
+    rest[0] = replace(rest[0], current=1)
+    mission = mission_from_items(rest, profile, vehicle_id=vehicle_id, system_id=system_id)
+    return replace(mission, home=(home_line.lat_deg, home_line.lon_deg, home_line.z))

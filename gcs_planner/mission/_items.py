@@ -36,20 +36,6 @@ COMMAND_NAMES: dict[int, str] = {
     CMD_DO_GRIPPER: "DO_GRIPPER",
 }
 
-# MAV_AUTOPILOT, as heartbeats report it
-MAV_AUTOPILOT_GENERIC = 0
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_PX4 = 12
-AUTOPILOT_CODES: dict[str, int] = {
-    "generic": MAV_AUTOPILOT_GENERIC,
-    "ardupilot": MAV_AUTOPILOT_ARDUPILOTMEGA,
-    "px4": MAV_AUTOPILOT_PX4,
-}
-
-# MAV_TYPE, for ground-station files
-MAV_TYPE_FIXED_WING = 1
-MAV_TYPE_QUADROTOR = 2
-
 _POSITIONLESS_FRAMES = frozenset({FRAME_MISSION})
 
 
@@ -175,14 +161,14 @@ def first_mismatch(
     sent: list[MissionItem] | tuple[MissionItem, ...],
     received: list[MissionItem] | tuple[MissionItem, ...],
     *,
-    ardupilot_home: bool = False,
+    home_at_seq0: bool = False,
 ) -> str | None:
     """Compare a mission with its read-back item by item; None when they agree, else the first difference.
 
     Tolerances are the wire's: 1 unit of 1e-7° in x/y, float32 in params and z. ``current`` is not
     compared (the vehicle owns it); x, y, z are compared for every item (param5..7 of a DO command).
-    With ``ardupilot_home`` the position of seq 0 is not compared:
-    ArduPilot replaces it with the vehicle's own home.
+    With ``home_at_seq0`` (the profile's) the position of seq 0 is not compared: ArduPilot replaces it
+    with the vehicle's own home.
     """
     if len(sent) != len(received):
         return f"item count: sent {len(sent)}, vehicle holds {len(received)}"
@@ -193,7 +179,7 @@ def first_mismatch(
         for name in ("frame", "command", "autocontinue", "mission_type"):
             if getattr(a, name) != getattr(b, name):
                 return f"{where}: {name} sent {getattr(a, name)}, read back {getattr(b, name)}"
-        if ardupilot_home and a.seq == 0:
+        if home_at_seq0 and a.seq == 0:
             continue
         for i, (pa, pb) in enumerate(zip(a.params, b.params, strict=True), start=1):
             if not _param_equal(pa, pb):

@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from gcs_planner.autopilots import AutopilotFamily
 from gcs_planner.scenario.presets import preset_data
 from gcs_planner.scenario.rules import cross_field_problems
 
@@ -152,7 +153,7 @@ class VehicleSpec(StrictModel):
     success_rate_default: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 1.0
     cruise_alt_m: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 100.0
     delivery_radius_m: Positive | None = Field(None, description="overrides the scenario's ε for this UAV")
-    autopilot: Literal["generic", "px4", "ardupilot"] = "generic"
+    autopilot: AutopilotFamily = "generic"
 
     _id = field_validator("id", mode="before")(_coerce_id)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,16 +24,6 @@ from gcs_planner.service import logs
 from gcs_planner.service.db import DeliveryRow, PlanRow, Session, UploadRow, VehicleRow
 from gcs_planner.service.deliveries import DeliveryTracker, targets_for
 from gcs_planner.service.settings import Settings
-
-_ARDUPLANE_MODES = {0: "MANUAL", 5: "FBWA", 10: "AUTO", 11: "RTL", 12: "LOITER", 15: "GUIDED"}
-_PX4_AUTO_SUB = {2: "TAKEOFF", 3: "LOITER", 4: "AUTO", 5: "RTL", 6: "LAND"}
-
-
-def mode_name(custom_mode: int) -> str:
-    if custom_mode >= 1 << 16:  # PX4 packs main mode in bits 16-23, the AUTO sub-mode in 24-31
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        return _PX4_AUTO_SUB.get(sub, f"PX4 {main}/{sub}") if main == 4 else f"PX4 {main}"
-    return _ARDUPLANE_MODES.get(custom_mode, str(custom_mode))
 
 
 def resolve_signing_key(ref: str | None) -> bytes | None:
@@ -107,7 +96,8 @@ class _Watcher:
         out.update(
             alive=bool(s.connected),
             armed=bool(s.armed),
-            mode=mode_name(int(s.custom_mode)),
+            mode=self.monitor.mode_name(),
+            autopilot=self.monitor.profile.name,
             heartbeat_age_s=None if math.isinf(s.heartbeat_age_s) else round(s.heartbeat_age_s, 2),
             mission_seq=s.mission_current if s.mission_current >= 0 else None,
             last_reached=s.last_reached if s.last_reached >= 0 else None,
@@ -272,32 +262,42 @@ class Fleet:
 
     def upload(self, plan_row: PlanRow, plan: Plan, assigned: dict[str, VehicleRow], *, start: bool) -> UploadRow:
         """Upload, verify and optionally start every UAV's mission; the row is stored whatever happens."""
-        from gcs_planner.link import upload_mission
-        from gcs_planner.mission import build_mission
+        from gcs_planner.link import UploadResult, UploadStatus, UploadTarget, upload_plan
 
-        missions = {uav: build_mission(plan, uav) for uav in assigned}
-
-        def one(uav: str) -> dict[str, Any]:
+        uavs = list(assigned)
+        targets: list[UploadTarget] = []
+        bad_keys: dict[str, str] = {}
+        for uav in uavs:
             row = assigned[uav]
-            res: dict[str, Any] = {"uav_id": uav, "vehicle_id": row.id, "vehicle_name": row.name, "backend": row.backend}
+            try:
+                key = resolve_signing_key(row.signing_key_ref)
+            except InputError as exc:  # the reference led somewhere when registered; not any more
+                bad_keys[uav] = str(exc)
+                continue
+            targets.append(UploadTarget(uav, row.connection, backend=row.backend, signing_key=key))  # type: ignore[arg-type]
+        by_uav = {
+            r.uav_id: r
+            for r in upload_plan(
+                plan, targets, timeout_s=self.settings.link_timeout_s, heartbeat_timeout_s=min(5.0, self.settings.link_timeout_s)
+            )
+        }
+        for uav, why in bad_keys.items():
+            row = assigned[uav]
+            by_uav[uav] = UploadResult.not_sent(UploadStatus.LINK_ERROR, why, backend=row.backend, connection=row.connection,
+                                                system_id=row.system_id, uav_id=uav)
+        missions = {uav: r.mission for uav, r in by_uav.items() if r.mission is not None}
+        results: list[dict[str, Any]] = []
+        for uav in uavs:
+            row, up = assigned[uav], by_uav[uav]
+            d = up.to_dict()
+            d.pop("connection", None)
             with logs.log_ids(vehicle_id=row.id):
-                try:
-                    up = upload_mission(
-                        row.connection, missions[uav], backend=row.backend,  # type: ignore[arg-type]
-                        signing_key=resolve_signing_key(row.signing_key_ref),
-                        timeout_s=self.settings.link_timeout_s, heartbeat_timeout_s=min(5.0, self.settings.link_timeout_s),
-                    )
-                except (LinkError, InputError) as exc:
-                    logs.warning("upload failed", uav_id=uav, error=str(exc))
-                    return {**res, "verified": False, "started": False, "status": "LINK_FAILED", "error": str(exc),
-                            "items_sent": 0, "elapsed_s": 0.0}
-                d = up.to_dict()
-                d.pop("connection", None)
-                logs.info("mission uploaded", uav_id=uav, status=up.status.value, items=up.items, elapsed_s=round(up.elapsed_s, 3))
-                return {**res, **d, "started": False, "error": None if up.verified else up.reason}
-
-        with ThreadPoolExecutor(max_workers=max(1, len(assigned))) as pool:
-            results = list(pool.map(one, list(assigned)))
+                if up.status == UploadStatus.LINK_ERROR:
+                    logs.warning("upload failed", uav_id=uav, error=up.reason)
+                else:
+                    logs.info("mission uploaded", uav_id=uav, status=up.status.value, items=up.items, elapsed_s=round(up.elapsed_s, 3))
+            results.append({**d, "uav_id": uav, "vehicle_id": row.id, "vehicle_name": row.name, "backend": row.backend,
+                            "started": False, "error": None if up.verified else up.reason})
         verified = all(r["verified"] for r in results)
         with Session(self.engine) as s:
             up_row = UploadRow(plan_id=plan_row.id, verified=verified, results=results)

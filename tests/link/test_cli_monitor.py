@@ -162,9 +162,9 @@ def test_mavproxy_loads_and_lists_our_wpl(emulator_factory, connect, tmp_path):
     assert saved.exists(), proc.stdout[-2000:] + proc.stderr[-2000:]
     # what MAVProxy put on the vehicle equals our file to the wire's tolerance (seq 0 is the vehicle's home)
     on_vehicle = download_mission(connect(emu), 1)
-    assert first_mismatch(mission.items, on_vehicle, ardupilot_home=True) is None
+    assert first_mismatch(mission.items, on_vehicle, home_at_seq0=True) is None
     # what `wp list` fetched and `wp save` wrote: the same items, positions at the file's 1e-6°
-    listed = from_wpl(saved.read_text()).items
+    listed = from_wpl(saved.read_text(), autopilot="ardupilot").items
     assert [(it.seq, it.command, it.frame, round(it.param2, 3)) for it in listed] == [
         (it.seq, it.command, it.frame, round(it.param2, 3)) for it in mission.items
     ]

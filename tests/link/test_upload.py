@@ -29,7 +29,7 @@ def test_upload_is_verified_and_the_vehicle_holds_the_mission(emulator_factory, 
     assert stored == expected
     assert steps and steps[-1][0] == "verify"
     back = download_mission(connect(emu), 1, backend=backend)
-    assert first_mismatch(mission.items, back, ardupilot_home=autopilot == "ardupilot") is None
+    assert first_mismatch(mission.items, back, home_at_seq0=autopilot == "ardupilot") is None
 
 
 def test_a_new_upload_replaces_the_old_mission(emulator_factory, connect):
@@ -59,9 +59,17 @@ def test_no_vehicle_is_a_heartbeat_timeout(backend):
 @pytest.mark.parametrize(("mission_flavour", "vehicle_flavour"), [("ardupilot", "generic"), ("generic", "ardupilot"), ("px4", "ardupilot")])
 def test_wrong_autopilot_flavour_is_refused_before_sending(emulator_factory, connect, mission_flavour, vehicle_flavour):
     emu = emulator_factory([vehicle_config(vehicle_flavour)], speedup=50.0)
-    with pytest.raises(UploadError, match="rebuild it with autopilot="):
+    with pytest.raises(UploadError, match="rebuild it for that autopilot"):
         upload_mission(connect(emu), mission_for(mission_flavour))
     assert emu.vehicle("uav1").state["uploads_accepted"] == 0
+
+
+def test_a_mission_for_another_profile_with_the_same_layout_goes_with_a_warning(emulator_factory, connect):
+    emu = emulator_factory([vehicle_config("px4")], speedup=50.0)
+    res = upload_mission(connect(emu), mission_for("generic"))
+    assert res.verified
+    assert any("built for generic autopilot but the vehicle reports PX4 fixed-wing" in w for w in res.warnings)
+    assert any("lower bound" in w for w in res.warnings)
 
 
 def test_mavsdk_refuses_a_signing_key():

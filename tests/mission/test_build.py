@@ -71,12 +71,25 @@ def test_margins_shrink_the_radius_along_the_route():
 def test_mission_returns_to_start_and_loiters_or_rtl():
     plan = make_plan()
     m = build_mission(plan, "uav1")
-    assert m.items[-1].command == CMD_NAV_LOITER_UNLIM and m.items[-1].param3 == 80.0
+    # the tightest circle the UAV can hold at its final airspeed: v / ω_max = 25 m/s / 0.1 rad/s
+    vehicle = plan.problem().vehicle("uav1")
+    omega = max(abs(w) for w in vehicle.turn_rate_bounds_rad_s)
+    v_end = plan.vehicle("uav1").route.trajectory.speed_m_s[-1]
+    assert m.items[-1].command == CMD_NAV_LOITER_UNLIM and m.items[-1].param3 == math.ceil(v_end / omega)
     last_wp = m.items[-2]
     assert math.hypot(*_enu(m, plan, last_wp)) < 0.02
     assert math.hypot(*_enu(m, plan, m.items[-1])) < 0.02
     rtl = build_mission(plan, "uav1", MissionOptions(end="rtl"))
     assert rtl.items[-1].command == CMD_NAV_RETURN_TO_LAUNCH
+
+
+def test_a_loiter_radius_tighter_than_the_turn_radius_is_raised_and_said():
+    plan = make_plan()
+    m = build_mission(plan, "uav1", MissionOptions(loiter_radius_m=80.0))
+    assert m.items[-1].param3 > 80.0
+    assert any("loiter radius 80 m is tighter" in w for w in m.warnings)
+    wide = build_mission(plan, "uav1", MissionOptions(loiter_radius_m=900.0))
+    assert wide.items[-1].param3 == 900.0 and not any("loiter" in w for w in wide.warnings)
 
 
 def test_pass_through_spacing_follows_the_option():

@@ -53,9 +53,32 @@ def test_qgc_document_shape(mission):
 def test_wpl_round_trip(mission):
     text = to_wpl(mission)
     assert text.splitlines()[0] == "QGC WPL 110"
-    back = from_wpl(text)
+    back = from_wpl(text, autopilot=mission.autopilot, vehicle_kind=mission.vehicle_kind)
     assert back.items == mission.items
-    assert back.autopilot == ("ardupilot" if mission.autopilot == "ardupilot" else "generic")
+    assert back.autopilot == mission.autopilot
+    assert back.home == pytest.approx(mission.home)
+
+
+def test_every_wpl_file_starts_with_a_home_line(mission):
+    """QGroundControl takes line 0 as home whatever the firmware; a first DO_CHANGE_SPEED there
+    would put home at 0°, 0° and drop the command."""
+    lines = to_wpl(mission).splitlines()
+    seq, current, frame, command, *_, lat, lon, alt, _auto = lines[1].split("\t")
+    assert (seq, frame, command) == ("0", "0", "16")
+    assert (float(lat), float(lon), float(alt)) == pytest.approx(mission.home, abs=1e-7)
+    # the mission's own items follow, every one of them
+    assert len(lines) - 1 == len(mission.items) + (0 if mission.has_home_item else 1)
+
+
+def test_a_wpl_file_from_before_home_lines_reads_as_it_stands():
+    m = build_mission(make_plan(), "uav1")
+    legacy = "QGC WPL 110\n" + "\n".join(to_wpl(m).splitlines()[2:])
+    renumbered = legacy.splitlines()
+    fixed = ["QGC WPL 110"]
+    for i, line in enumerate(renumbered[1:]):
+        parts = line.split("\t")
+        fixed.append("\t".join([str(i), "1" if i == 0 else "0", *parts[2:]]))
+    assert from_wpl("\n".join(fixed) + "\n").items == m.items
 
 
 def test_json_round_trip(mission):

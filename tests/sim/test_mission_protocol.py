@@ -207,23 +207,39 @@ def test_ardupilot_reports_home_at_seq_zero(emulator_factory, gcs_for):
 
 
 @pytest.mark.parametrize(
-    ("autopilot", "param2", "param3", "mode"),
+    ("autopilot", "param1", "param2", "param3", "mode"),
     [
-        ("px4", 4, 4, "AUTO"),  # PX4: main mode AUTO, sub mode MISSION
-        ("px4", 4, 5, "RTL"),
-        ("px4", (4 << 16) | (3 << 24), 0, "LOITER"),  # the packed heartbeat form is accepted too
-        ("generic", 4, 4, "AUTO"),
-        ("generic", 10, 0, "AUTO"),  # a generic autopilot also takes ArduPilot's numbers
-        ("px4", 10, 0, None),
-        ("ardupilot", 10, 0, "AUTO"),
-        ("ardupilot", 11, 0, "RTL"),
-        ("px4", 4, 99, None),
+        ("px4", 1, 4, 4, "AUTO"),  # PX4: main mode AUTO, sub mode MISSION
+        ("px4", 1, 4, 5, "RTL"),
+        ("px4", 1, (4 << 16) | (3 << 24), 0, "LOITER"),  # the packed heartbeat form is accepted too
+        ("px4", 1, 10, 0, None),
+        ("px4", 1, 4, 99, None),
+        ("px4", 0, 4, 4, None),  # no custom-mode flag: not a PX4 mode change
+        ("ardupilot", 1, 10, 0, "AUTO"),
+        ("ardupilot", 1, 11, 0, "RTL"),
+        # a generic autopilot has no custom modes: base-mode flags only, neither PX4's nor ArduPlane's numbers
+        ("generic", 4, 0, 0, "AUTO"),
+        ("generic", 92, 0, 0, "AUTO"),  # MAV_MODE_AUTO_DISARMED
+        ("generic", 64, 0, 0, "MANUAL"),
+        ("generic", 1, 10, 0, None),
+        ("generic", 1, 4, 4, None),
     ],
 )
-def test_set_mode_is_read_as_each_autopilot_reads_it(autopilot, param2, param3, mode) -> None:
-    from sim.vehicle import decode_set_mode
+def test_set_mode_is_read_as_each_autopilot_reads_it(autopilot, param1, param2, param3, mode) -> None:
+    from sim.autopilot import decode_set_mode
 
-    assert decode_set_mode(autopilot, float(param2), float(param3)) == mode
+    assert decode_set_mode(autopilot, float(param1), float(param2), float(param3)) == mode
+
+
+@pytest.mark.parametrize("autopilot", ["generic", "px4", "ardupilot"])
+@pytest.mark.parametrize("mode", ["AUTO", "MANUAL"])
+def test_the_heartbeat_says_a_mode_the_same_flavour_can_set(autopilot, mode) -> None:
+    from sim.autopilot import decode_custom_mode, heartbeat_mode
+
+    base, custom = heartbeat_mode(autopilot, mode, armed=True)
+    assert decode_custom_mode(autopilot, custom, base & ~128) == mode
+    if autopilot == "generic":
+        assert custom == 0  # never PX4's packed numbers
 
 
 def test_a_forged_signature_does_not_lock_out_the_real_ground_station(emulator_factory, gcs_for):

@@ -1,0 +1,80 @@
+"""The emulated vehicle's own autopilot knowledge per flavour (mode numbers and how commands set them).
+
+The emulator keeps this copy because it must not import the planner; it speaks each flavour as that
+autopilot does: ArduPlane's mode numbers (``Plane::Number``), PX4's main/sub modes packed into
+HEARTBEAT.custom_mode (``px4_custom_mode.h``; DO_SET_MODE takes them in param2/param3, each cast to
+a byte by the commander), and for a generic autopilot no custom modes at all, only the standard
+MAV_MODE_FLAG bits of base_mode.
+"""
+
+from __future__ import annotations
+
+from sim._mavlink import dialect as d
+
+ARDUPLANE_MODES = {"MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
+_ARDUPLANE_BY_NUMBER = {v: k for k, v in ARDUPLANE_MODES.items()}
+PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
+_PX4_SUB = {"LOITER": 3, "AUTO": 4, "RTL": 5}
+_PX4_SUB_BY_NUMBER = {v: k for k, v in _PX4_SUB.items()}
+# Modes the vehicle flies; the generic base-mode flags say AUTO for every automatic one.
+_AUTOMATIC = ("AUTO", "RTL", "LOITER")
+_GENERIC_AUTO = d.MAV_MODE_FLAG_AUTO_ENABLED | d.MAV_MODE_FLAG_GUIDED_ENABLED | d.MAV_MODE_FLAG_STABILIZE_ENABLED
+
+AUTOPILOT_IDS = {
+    "generic": d.MAV_AUTOPILOT_GENERIC,
+    "px4": d.MAV_AUTOPILOT_PX4,
+    "ardupilot": d.MAV_AUTOPILOT_ARDUPILOTMEGA,
+}
+
+
+def heartbeat_mode(autopilot: str, mode: str, armed: bool) -> tuple[int, int]:
+    """(base_mode, custom_mode) a HEARTBEAT of this flavour carries in ``mode``."""
+    base = d.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+    if autopilot == "generic":
+        # MAV_MODE_AUTO_* / MAV_MODE_MANUAL_*: manual input is always enabled on a generic vehicle
+        base |= d.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | (_GENERIC_AUTO if mode in _AUTOMATIC else 0)
+        return base, 0
+    base |= d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if mode in _AUTOMATIC:
+        base |= _GENERIC_AUTO
+    if autopilot == "ardupilot":
+        return base, ARDUPLANE_MODES.get(mode, 0)
+    if mode in _PX4_SUB:
+        return base, (PX4_MAIN_AUTO << 16) | (_PX4_SUB[mode] << 24)
+    return base, PX4_MAIN_MANUAL << 16
+
+
+def decode_set_mode(autopilot: str, param1: float, param2: float, param3: float) -> str | None:
+    """The mode a MAV_CMD_DO_SET_MODE asks for, read the way this flavour reads it (None: refused).
+
+    ArduPilot takes its mode number in param2 (custom-mode flag set); PX4 its main mode in param2 and
+    AUTO sub-mode in param3 (also the packed HEARTBEAT form, which some ground stations send); a
+    generic autopilot has no custom modes and reads the base-mode flags in param1.
+    """
+    base = int(param1)
+    if autopilot == "generic":
+        if base & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return None  # no custom modes: neither ArduPlane's numbers nor PX4's
+        return "AUTO" if base & d.MAV_MODE_FLAG_AUTO_ENABLED else "MANUAL"
+    if not base & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return None
+    custom, sub = int(param2), int(param3)
+    if autopilot == "ardupilot":
+        return _ARDUPLANE_BY_NUMBER.get(custom)
+    if custom >= (1 << 16):
+        return decode_custom_mode(autopilot, custom)
+    if custom == PX4_MAIN_AUTO:
+        return _PX4_SUB_BY_NUMBER.get(sub)
+    return "MANUAL" if custom == PX4_MAIN_MANUAL else None
+
+
+def decode_custom_mode(autopilot: str, custom_mode: int, base_mode: int = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) -> str | None:
+    """The mode a SET_MODE message (or a packed custom mode) asks for, in this flavour's encoding."""
+    if autopilot == "generic":
+        return decode_set_mode(autopilot, float(base_mode), 0.0, 0.0)
+    if autopilot == "ardupilot":
+        return _ARDUPLANE_BY_NUMBER.get(custom_mode)
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    if main == PX4_MAIN_AUTO:
+        return _PX4_SUB_BY_NUMBER.get(sub)
+    return "MANUAL" if main in (1, 2, 3, 7) else None

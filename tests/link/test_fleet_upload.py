@@ -1,0 +1,74 @@
+"""One call puts a plan on a fleet: built per vehicle for the autopilot its HEARTBEAT reports."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+from link_helpers import as_tuples, held, make_plan, vehicle_config
+
+from gcs_planner.autopilots import profile_for
+from gcs_planner.cli import app
+from gcs_planner.errors import InputError
+from gcs_planner.link import UploadStatus, UploadTarget, read_mission, upload_plan
+from gcs_planner.mission import build_mission
+from gcs_planner.mission._items import CMD_NAV_WAYPOINT, FRAME_GLOBAL
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_a_generic_plan_is_built_for_the_vehicle_that_answers(emulator_factory, connect, autopilot):
+    plan = make_plan()  # the template's autopilot: generic
+    emu = emulator_factory([vehicle_config(autopilot)], speedup=50.0)
+    [res] = upload_plan(plan, [UploadTarget("uav1", connect(emu))], timeout_s=20.0, heartbeat_timeout_s=5.0)
+    assert res.status == UploadStatus.VERIFIED, res.reason
+    profile = profile_for(autopilot, "plane")
+    assert res.profile == profile.name and res.mission is not None and res.mission.profile is profile
+    assert held(emu)[1:] == as_tuples(build_mission(plan, "uav1", profile=profile))[1:]
+    first = emu.vehicle("uav1").mission_items[0]
+    assert (first["frame"] == FRAME_GLOBAL and first["command"] == CMD_NAV_WAYPOINT) == (autopilot == "ardupilot")
+    if autopilot == "px4":
+        assert any("lower bound" in w for w in res.warnings)  # PX4 fixed-wing raises param2
+    back = read_mission(connect(emu), 1, heartbeat_timeout_s=5.0)
+    assert back.profile is profile and len(back.items) == len(res.mission.items)
+
+
+def test_an_unreachable_vehicle_is_a_link_error_and_the_others_go_on(emulator_factory, connect):
+    emu = emulator_factory([vehicle_config("generic")], speedup=50.0)
+    plan = make_plan()
+    silent = f"udpout:127.0.0.1:{_free_udp_port()}"
+    results = upload_plan(
+        plan, [UploadTarget("uav1", silent), UploadTarget("uav1", connect(emu))], timeout_s=20.0, heartbeat_timeout_s=1.5
+    )
+    assert [r.status for r in results] == [UploadStatus.LINK_ERROR, UploadStatus.VERIFIED]
+    assert "heartbeat" in results[0].reason and results[0].items_sent == 0 and results[0].mission is None
+    assert results[0].to_dict()["status"] == "LINK_ERROR" and "mission" not in results[0].to_dict()
+
+
+def test_bad_targets_are_refused_before_anything_is_sent():
+    plan = make_plan()
+    with pytest.raises(InputError, match="uav9"):
+        upload_plan(plan, [UploadTarget("uav9", "udpout:127.0.0.1:9")])
+    with pytest.raises(InputError, match="backend"):
+        upload_plan(plan, [UploadTarget("uav1", "udpout:127.0.0.1:9", backend="carrier-pigeon")])  # type: ignore[arg-type]
+
+
+def test_export_builds_for_the_autopilot_asked(tmp_path):
+    from typer.testing import CliRunner
+
+    plan_file = tmp_path / "plan.json"
+    make_plan().save(plan_file)
+    runner = CliRunner()
+    out = tmp_path / "m.wpl"
+    res = runner.invoke(app, ["export", str(plan_file), "--vehicle", "uav1", "--format", "wpl", "--autopilot", "ardupilot", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    line1 = out.read_text().splitlines()[1].split("\t")
+    assert line1[:4] == ["0", "1", "0", "16"]
+    assert "finish line" in res.output  # ArduPlane's warning
+    bad = runner.invoke(app, ["export", str(plan_file), "--vehicle", "uav1", "--autopilot", "apm"])
+    assert bad.exit_code == 2 and "--autopilot" in bad.output
