@@ -14,11 +14,17 @@ import numpy as np
 
 
 class RouteStatus(StrEnum):
+    """How a route came out; ``reason`` beside it says why. Only OPTIMAL and FALLBACK_USED are ok."""
+
     OPTIMAL = "OPTIMAL"  # locally optimal, every margin as required
     FALLBACK_USED = "FALLBACK_USED"  # solved, but at least one site's margin fell back (§4.2): see arrivals
     INFEASIBLE = "INFEASIBLE"  # no trajectory meets the limits and waypoints (reason says which)
     SOLVER_FAILED = "SOLVER_FAILED"  # the NLP solver gave up on every start
     TIME_LIMIT = "TIME_LIMIT"  # stopped by the solver's time limit
+    # the solver converged, but the re-flown solution breaks a limit, waypoint or start/end condition
+    CHECK_FAILED = "CHECK_FAILED"
+    # the solver converged, but a step is longer than the margin method is valid for (its step bound)
+    STEP_BOUND_EXCEEDED = "STEP_BOUND_EXCEEDED"
 
     @property
     def ok(self) -> bool:

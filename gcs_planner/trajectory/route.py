@@ -135,7 +135,7 @@ class RoutePlanner:
         broken = step_limit_finding(opts, result.steps.node_t_s) if result.ok and result.steps is not None else ""
         if broken:
             # the margins were computed under an assumption this grid does not meet: not a valid plan
-            return replace(result, status=RouteStatus.SOLVER_FAILED, reason=broken, total_time_s=math.inf)
+            return replace(result, status=RouteStatus.STEP_BOUND_EXCEEDED, reason=broken, total_time_s=math.inf)
         return result
 
 

@@ -131,7 +131,7 @@ class Transcription(ABC):
             )
         return replace(
             out,
-            status=RouteStatus.SOLVER_FAILED,
+            status=RouteStatus.CHECK_FAILED,
             reason="solution failed the independent check: " + "; ".join(findings),
             total_time_s=math.inf,
         )
