@@ -200,9 +200,10 @@ class PaperFlatTranscription(Transcription):
         x0, y0 = veh.start_xy_m
         vx0, vy0 = veh.start_velocity_m_s
         x_lo[:, 0] = x_hi[:, 0] = (x0, y0, vx0, vy0)
-        x_lo[0:2, -1] = x_hi[0:2, -1] = (x0, y0)
+        x_lo[0:2, -1] = x_hi[0:2, -1] = self.route.return_xy_m
         if st.terminal == "state":
-            x_lo[2:4, -1] = x_hi[2:4, -1] = (vx0, vy0)
+            v_end, th_end = self.route.return_speed_m_s, self.route.return_heading_rad
+            x_lo[2:4, -1] = x_hi[2:4, -1] = (v_end * math.cos(th_end), v_end * math.sin(th_end))
         a_box = math.hypot(max(abs(amin), abs(amax)), max(abs(wmin), abs(wmax)) * vmax)
         u_lo = np.full((NU, st.intervals), -a_box)
         u_hi = np.full((NU, st.intervals), a_box)

@@ -47,7 +47,7 @@ class UnicycleTranscription(Transcription):
 
     def _auto_substeps(self) -> int:
         veh = self.route.vehicle
-        pts = np.column_stack([veh.start_xy_m, self.route.sites_xy_m, veh.start_xy_m])
+        pts = np.column_stack([veh.start_xy_m, self.route.sites_xy_m, self.route.return_xy_m])
         longest_leg_m = float(np.max(np.hypot(*np.diff(pts, axis=1)))) if pts.shape[1] > 1 else 0.0
         w_max = max(abs(w) for w in veh.turn_rate_bounds_rad_s)
         # the slowest plausible interval: the longest leg at mid speed, plus a half turn
@@ -72,9 +72,9 @@ class UnicycleTranscription(Transcription):
         x0, y0 = veh.start_xy_m
         start = np.array([x0, y0, veh.start_speed_m_s, veh.start_heading_rad])
         x_lo[:, 0] = x_hi[:, 0] = start
-        x_lo[0:2, -1] = x_hi[0:2, -1] = (x0, y0)
+        x_lo[0:2, -1] = x_hi[0:2, -1] = self.route.return_xy_m
         if st.terminal == "state":
-            x_lo[2, -1] = x_hi[2, -1] = veh.start_speed_m_s
+            x_lo[2, -1] = x_hi[2, -1] = self.route.return_speed_m_s
             x_lo[3, -1] = x_hi[3, -1] = end_heading_rad
         u_lo = np.tile([[veh.accel_bounds_m_s2[0]], [veh.turn_rate_bounds_rad_s[0]]], (1, st.intervals))
         u_hi = np.tile([[veh.accel_bounds_m_s2[1]], [veh.turn_rate_bounds_rad_s[1]]], (1, st.intervals))
@@ -93,14 +93,14 @@ class UnicycleTranscription(Transcription):
     def solve(self, radii_m: np.ndarray, guesses: Sequence[Guess]) -> SolveOutcome:
         nb = _nlp.get_nlp(self.structure)
         p = self.params()
-        theta0 = self.route.vehicle.start_heading_rad
+        theta_end = self.route.return_heading_rad
 
         def start_from(make: Guess) -> SolverArgs:
             def args() -> dict[str, Any]:
                 w0 = make()
                 # the terminal heading's winding is the one nearest the guess's final heading
                 guess_end = float(w0[nb.layout.u0 - 1])
-                end_heading = theta0 + 2 * math.pi * round((guess_end - theta0) / (2 * math.pi))
+                end_heading = theta_end + 2 * math.pi * round((guess_end - theta_end) / (2 * math.pi))
                 return solver_args(w0, p, self.bounds(radii_m, end_heading))
 
             return args
@@ -164,7 +164,7 @@ class UnicycleTranscription(Transcription):
         veh = self.route.vehicle
         mu = self.route.mu
         start = np.array(veh.start_xy_m, dtype=float)
-        pts = np.column_stack([start, self.route.sites_xy_m, start])
+        pts = np.column_stack([start, self.route.sites_xy_m, np.array(self.route.return_xy_m, dtype=float)])
         vmin, vmax = veh.speed_bounds_m_s
         v = float(np.clip(speed_m_s, vmin, vmax))
         t = np.empty(st.segments)
@@ -203,7 +203,7 @@ class UnicycleTranscription(Transcription):
         if min(abs(w) for w in veh.turn_rate_bounds_rad_s) <= 0.0:
             return None
         eps = self.route.eps_m
-        targets = [*self.route.sites_xy_m.T, np.array(veh.start_xy_m, dtype=float)]
+        targets = [*self.route.sites_xy_m.T, np.array(self.route.return_xy_m, dtype=float)]
         tols = [capture * eps] * (len(targets) - 1) + [max(0.02 * eps, 0.5)]
         flight = _fly_pursuit(veh, self.route.mu, speed_m_s, targets, tols)
         return None if flight is None else self._resample_flight(*flight)
