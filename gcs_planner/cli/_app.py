@@ -6,7 +6,7 @@ import json
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -67,6 +67,21 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+MARGIN_METHOD_HELP = "margin method: exact | chebyshev | grid-sdp | independent | wasserstein | any registered one"
+# the one flag for the margin method on every command; older spellings stay as hidden aliases
+MarginMethodOpt = Annotated[str | None, typer.Option("--margin-method", help=f"{MARGIN_METHOD_HELP} [default: exact]")]
+
+
+def margin_method_from(margin_method: str | None, alias: str | None, alias_flag: str) -> str:
+    """The margin method from ``--margin-method`` or its older spelling ``alias_flag`` (default exact)."""
+    if margin_method is not None and alias is not None and margin_method != alias:
+        raise InputError(
+            f"--margin-method {margin_method!r} and {alias_flag} {alias!r} name different margin methods; "
+            "give --margin-method alone"
+        )
+    return margin_method or alias or "exact"
 
 
 def parse_float_list(text: str | None, what: str) -> list[float] | None:

@@ -11,10 +11,12 @@ from rich.progress import Progress
 from rich.table import Table
 
 from gcs_planner.cli._app import (
+    MarginMethodOpt,
     app,
     cli_errors,
     console,
     err_console,
+    margin_method_from,
     parse_float_list,
     parse_key_values,
     print_json,
@@ -38,7 +40,8 @@ def margins(
     times: Annotated[
         str | None, typer.Option("--times", help="accumulated times in s, comma-separated; default 10,20,…,300")
     ] = None,
-    method: Annotated[str, typer.Option("--method", help="exact | chebyshev | grid-sdp | any registered method")] = "exact",
+    margin_method: MarginMethodOpt = None,
+    method_alias: Annotated[str | None, typer.Option("--method", hidden=True, help="old name of --margin-method")] = None,
     n_grid: Annotated[int | None, typer.Option("--n-grid", help="grid-sdp: number of grid points N_dis")] = None,
     margin_option: Annotated[
         list[str] | None,
@@ -51,6 +54,7 @@ def margins(
 ) -> None:
     """Print the worst-case safety margin γ (m) over accumulated time for one or more δ."""
     with cli_errors():
+        method = margin_method_from(margin_method, method_alias, "--method")
         sc = load_scenario(scenario, disturbance=disturbance)
         problem = problem_from_scenario(sc)
         info = method_info(method)

@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, print_json, say
+from gcs_planner.cli._app import EXIT_FAILED, MarginMethodOpt, app, cli_errors, console, print_json, say
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
@@ -37,9 +37,7 @@ def trajectory(
     k: Annotated[
         int | None, typer.Option("--K", help="control intervals per segment (default from the K study)")
     ] = None,
-    margin_method: Annotated[
-        str, typer.Option("--margin-method", help="exact | chebyshev | grid-sdp | …")
-    ] = "exact",
+    margin_method: MarginMethodOpt = None,
     disturbance: Annotated[
         str | None, typer.Option("--disturbance", help="replace the wind with a preset, e.g. paper-table7/8")
     ] = None,
@@ -73,7 +71,7 @@ def trajectory(
             deterministic=deterministic,
             refine=refine,
             K=k,
-            margin_method=margin_method,
+            margin_method=margin_method or "exact",
             max_wall_time_s=time_limit_s,
             transcription=transcription,
         )

@@ -12,10 +12,12 @@ from rich.table import Table
 
 from gcs_planner.assignment import PlannerOptions
 from gcs_planner.cli._app import (
+    MarginMethodOpt,
     app,
     cli_errors,
     console,
     err_console,
+    margin_method_from,
     parse_float_list,
     parse_key_values,
     print_json,
@@ -164,13 +166,14 @@ def tradeoff(
     deltas: Annotated[
         str, typer.Option("--deltas", help="violation probabilities δ, comma-separated")
     ] = "0.01,0.02,0.05,0.1,0.2",
+    margin_method: MarginMethodOpt = None,
     margin_model: Annotated[
-        str, typer.Option("--margin-model", help="exact | independent | wasserstein | any registered method")
-    ] = "exact",
+        str | None, typer.Option("--margin-model", hidden=True, help="old name of --margin-method")
+    ] = None,
     margin_option: Annotated[
         list[str] | None,
         typer.Option(
-            "--margin-option", help="KEY=VALUE option of the margin model (repeat), e.g. step_s=3.5"
+            "--margin-option", help="KEY=VALUE option of the margin method (repeat), e.g. step_s=3.5"
         ),
     ] = None,
     sequence: Annotated[
@@ -199,6 +202,7 @@ def tradeoff(
 ) -> None:
     """Makespan and Monte Carlo success rate for each δ: the risk–time choice, as a table and a plot."""
     with cli_errors():
+        margin_model = margin_method_from(margin_method, margin_model, "--margin-model")
         sc = load_scenario(scenario, disturbance=disturbance)
         ds = parse_float_list(deltas, "--deltas") or []
         mc = MonteCarloOptions(samples=samples, noise=noise, seed=seed)

@@ -30,15 +30,21 @@ def test_json_rows_for_the_scenario_delta_by_default():
 
 def test_repeated_delta_and_times():
     rows = _json(["paper-single-uav-5-sites", "--delta", "0.05", "--delta", "0.01", "--times", "10,20,30"])
-    assert [(r["delta"], r["time_s"]) for r in rows] == [(d, t) for d in (0.05, 0.01) for t in (10.0, 20.0, 30.0)]
+    assert [(r["delta"], r["time_s"]) for r in rows] == [
+        (d, t) for d in (0.05, 0.01) for t in (10.0, 20.0, 30.0)
+    ]
     assert rows[0]["margin_m"] == pytest.approx(math.sqrt(10 * 1.2 / 0.05))
 
 
 def test_disturbance_preset_changes_the_margins():
     base = _json(["paper-single-uav-5-sites", "--times", "100"])[0]["margin_m"]
-    other = _json(["paper-single-uav-5-sites", "--times", "100", "--disturbance", "paper-table7/4"])[0]["margin_m"]
+    other = _json(["paper-single-uav-5-sites", "--times", "100", "--disturbance", "paper-table7/4"])[0][
+        "margin_m"
+    ]
     assert other == pytest.approx(math.sqrt(100 * 1.2 / 0.1))  # also tr Σc = 1.2, box not binding
-    weaker = _json(["paper-single-uav-5-sites", "--times", "100", "--disturbance", "paper-table4/1"])[0]["margin_m"]
+    weaker = _json(["paper-single-uav-5-sites", "--times", "100", "--disturbance", "paper-table4/1"])[0][
+        "margin_m"
+    ]
     assert weaker == pytest.approx(math.sqrt(100 * 0.5 / 0.1)) and weaker < base
 
 
@@ -85,10 +91,21 @@ def test_unknown_scenario_exits_2():
 
 
 def test_method_options_reach_the_model() -> None:
-    loose = _json(["paper-single-uav-5-sites", "--method", "independent", "--times", "120", "--delta", "0.01"])
+    loose = _json(
+        ["paper-single-uav-5-sites", "--method", "independent", "--times", "120", "--delta", "0.01"]
+    )
     tight = _json(
-        ["paper-single-uav-5-sites", "--method", "independent", "--times", "120", "--delta", "0.01",
-         "--margin-option", "step_s=2.0"]
+        [
+            "paper-single-uav-5-sites",
+            "--method",
+            "independent",
+            "--times",
+            "120",
+            "--delta",
+            "0.01",
+            "--margin-option",
+            "step_s=2.0",
+        ]
     )
     # a shorter assumed step bounds each independent increment more tightly: never a larger margin
     assert tight[0]["margin_m"] <= loose[0]["margin_m"]
@@ -96,3 +113,24 @@ def test_method_options_reach_the_model() -> None:
     assert res.exit_code == 2 and "bogus" in res.output
     res = runner.invoke(app, ["margins", "paper-single-uav-5-sites", "--margin-option", "novalue"])
     assert res.exit_code == 2 and "KEY=VALUE" in res.output
+
+
+@pytest.mark.parametrize("command", ["margins", "trajectory", "tradeoff"])
+def test_one_flag_names_the_margin_method_on_every_command(command):
+    help_text = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).stdout
+    assert "--margin-method" in help_text
+    assert "--margin-model" not in help_text and " --method " not in help_text  # old spellings hidden
+
+
+def test_old_margin_flags_still_work_and_a_disagreement_is_refused():
+    args = ["paper-single-uav-5-sites", "--times", "10"]
+    new = _json([*args, "--margin-method", "chebyshev"])
+    assert (
+        new
+        == _json([*args, "--method", "chebyshev"])
+        == _json([*args, "--method", "chebyshev", "--margin-method", "chebyshev"])
+    )
+    assert new[0]["method"] == "chebyshev" and new[0]["margin_m"] == pytest.approx(math.sqrt(10 * 1.2 / 0.1))
+    clash = runner.invoke(app, ["margins", *args, "--method", "chebyshev", "--margin-method", "exact"])
+    assert clash.exit_code == 2
+    assert "--margin-method 'exact' and --method 'chebyshev' name different margin methods" in clash.output
