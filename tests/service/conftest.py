@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import socket
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -119,3 +123,22 @@ def wait_job(c: httpx.Client, job_id: str, timeout_s: float = 120.0) -> dict:
 def client(service: LiveService) -> Iterator[httpx.Client]:
     with service.client() as c:
         yield c
+
+
+CHROMIUM = "/usr/bin/chromium"  # Debian's; .ci/run installs it
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run"]
+
+
+def launch_chromium(playwright: Any) -> Any:
+    """Headless Chromium that starts whatever the temp folder's path.
+
+    Chromium binds its profile's singleton socket under TMPDIR and dies ("Socket path too long") where
+    that path passes the 108 bytes of a Unix socket address, so it gets a short temp folder of its own.
+    """
+    env = dict(os.environ)
+    if len(tempfile.gettempdir()) > 60:
+        short = Path(tempfile.mkdtemp(prefix="gcs-chromium-", dir="/tmp"))
+        atexit.register(shutil.rmtree, short, ignore_errors=True)
+        env["TMPDIR"] = str(short)
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, env=env)

@@ -11,12 +11,9 @@ import pytest
 from gcs_planner.scenario import load_scenario
 from sim import setup_from_scenario
 
-from .conftest import API_KEY, start_service
+from .conftest import API_KEY, CHROMIUM, launch_chromium, start_service
 
-CHROMIUM = "/usr/bin/chromium"
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
 
 pytestmark = [
     pytest.mark.browser,
@@ -42,7 +39,7 @@ def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
                 assert c.post("/api/vehicles", json={"name": vid, "connection": f"udpout:{host}:{port}",
                                                      "system_id": sysid}).status_code == 201
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))

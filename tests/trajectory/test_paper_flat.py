@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -156,6 +156,7 @@ def test_cli_selects_the_transcription():
     a=st.tuples(st.floats(-8, 8), st.floats(-8, 8)),
     dt=st.floats(0.2, 8.0),
 )
+@example(v=(0.09375, 2.0), a=(1.0078125, -4.0), dt=7.0)  # a peak between the old grid's points
 def test_samples_hold_each_steps_speed_minimum_and_turn_rate_peak(v, a, dt):
     states = np.array([[0.0, 0.0], [0.0, 0.0], [v[0], v[0] + a[0] * dt], [v[1], v[1] + a[1] * dt]])
     accel = np.array([[a[0]], [a[1]]])
@@ -163,11 +164,14 @@ def test_samples_hold_each_steps_speed_minimum_and_turn_rate_peak(v, a, dt):
     tau = np.linspace(0.0, dt, 20001)
     vx, vy = v[0] + a[0] * tau, v[1] + a[1] * tau
     s2 = vx**2 + vy**2
-    speed_min = float(np.sqrt(np.min(s2)))
+    # closed form, not the grid: a sharp turn-rate peak falls between grid points (seen: 7.1e-6 relative)
+    a2 = a[0] ** 2 + a[1] ** 2
+    tau_min = min(max(-(v[0] * a[0] + v[1] * a[1]) / a2, 0.0), dt) if a2 > 0 else 0.0
+    s2_min = (v[0] + a[0] * tau_min) ** 2 + (v[1] + a[1] * tau_min) ** 2
+    speed_min = math.sqrt(s2_min)
     assert float(np.min(traj.speed_m_s)) <= speed_min + 1e-9 * max(1.0, speed_min)
     if speed_min > 0.5:
-        turn = (v[0] * a[1] - v[1] * a[0]) / s2
-        peak = float(np.max(np.abs(turn)))
+        peak = abs(v[0] * a[1] - v[1] * a[0]) / s2_min  # v × a is constant along the step
         assert float(np.max(np.abs(traj.turn_rate_rad_s))) == pytest.approx(peak, rel=1e-6, abs=1e-12)
         tangential = (vx * a[0] + vy * a[1]) / np.sqrt(s2)
         assert float(np.max(traj.tangential_accel_m_s2)) == pytest.approx(
