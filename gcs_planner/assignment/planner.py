@@ -25,7 +25,7 @@ from gcs_planner.assignment.executor import Cancelled, ExecutorSpec, RouteEvalua
 from gcs_planner.assignment.ga import GASettings, genetic
 from gcs_planner.assignment.surrogate import RouteEstimator
 from gcs_planner.errors import InputError
-from gcs_planner.model import Problem
+from gcs_planner.model import Problem, scenario_dict_from_problem
 from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
 from gcs_planner.scenario import Scenario
 from gcs_planner.trajectory import RouteResult, RouteStatus, TrajectoryOptions, check_route
@@ -282,61 +282,6 @@ def _assemble(
         search=search,
         options=options.to_dict(),
     )
-
-
-def scenario_dict_from_problem(problem: Problem) -> dict[str, Any]:
-    """The scenario file of a problem built without one, so the plan stays self-contained."""
-    eps = problem.vehicles[0].delivery_radius_m if problem.vehicles else 50.0
-    d = problem.disturbance
-    types = sorted({s.demand_type for s in problem.sites} | {k for v in problem.vehicles for k, _ in v.capacity})
-    out: dict[str, Any] = {
-        "name": problem.name,
-        "origin": {"lat_deg": problem.origin[0], "lon_deg": problem.origin[1], "alt_m": problem.origin[2]},
-        "delivery_radius_m": eps,
-        "violation_probability": problem.delta,
-        "demand_types": types,
-        "sites": [
-            {"id": s.id, "x_m": s.xy_m[0], "y_m": s.xy_m[1], "type": s.demand_type, "value": s.value}
-            for s in problem.sites
-        ],
-        "terminal": problem.terminal,
-        "fleet": [
-            {
-                "id": v.id,
-                "system_id": v.system_id,
-                "start": {
-                    "x_m": v.start_xy_m[0],
-                    "y_m": v.start_xy_m[1],
-                    "speed_m_s": v.start_speed_m_s,
-                    "heading_rad": v.start_heading_rad,
-                },
-                "airspeed_m_s": list(v.speed_bounds_m_s),
-                "tangential_accel_m_s2": list(v.accel_bounds_m_s2),
-                "turn_rate_rad_s": list(v.turn_rate_bounds_rad_s),
-                "capacity": dict(v.capacity),
-                "max_duration_s": None if math.isinf(v.max_duration_s) else v.max_duration_s,
-                "success_rate": dict(v.success_rate),
-                "success_rate_default": v.success_rate_default,
-                "cruise_alt_m": v.cruise_alt_m,
-                "delivery_radius_m": v.delivery_radius_m,
-                "autopilot": v.autopilot,
-            }
-            for v in problem.vehicles
-        ],
-    }
-    if problem.required_demand > 0:
-        out["min_demand"] = {"value": problem.required_demand}
-    if not d.is_calm:
-        out["disturbance"] = {
-            "mean_m_s": list(d.mean_m_s),
-            "covariance_m2_s": [list(r) for r in d.covariance_m2_s],
-            "support_m_s": {
-                "x": [d.support_lo_m_s[0], d.support_hi_m_s[0]],
-                "y": [d.support_lo_m_s[1], d.support_hi_m_s[1]],
-            },
-            "correlation_time_s": d.correlation_time_s,
-        }
-    return out
 
 
 __all__ = ["METHODS", "PlannerOptions", "ProgressEvent", "plan_problem", "routes_from_owner"]
