@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 from rich.console import Console
 from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError, ScenarioError
 
@@ -52,6 +53,15 @@ def cli_errors() -> Iterator[None]:
     except GcsPlannerError as exc:
         say(f"[bold red]error:[/] {escape(str(exc))}", err=True)
         raise typer.Exit(EXIT_FAILED) from None
+
+
+@contextmanager
+def fraction_bar(label: str, *, disable: bool = False) -> Iterator[Callable[[float, str], None]]:
+    """A transient progress bar on stderr, fed by the library's ``progress(fraction, message)`` callbacks."""
+    columns = (TextColumn(label), BarColumn(), TextColumn("{task.percentage:>5.1f} %"), TimeRemainingColumn())
+    with Progress(*columns, console=err_console, transient=True, disable=disable) as bar:
+        task = bar.add_task(label, total=1.0)
+        yield lambda fraction, _message: bar.update(task, completed=fraction)
 
 
 def print_json(obj: Any) -> None:

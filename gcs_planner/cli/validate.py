@@ -17,6 +17,7 @@ from gcs_planner.cli._app import (
     cli_errors,
     console,
     err_console,
+    fraction_bar,
     margin_method_from,
     parse_float_list,
     parse_key_values,
@@ -54,7 +55,6 @@ def _mc_options(
     disturbance: str | None,
     tau: float | None,
     plan: Plan,
-    progress: bool,
 ) -> MonteCarloOptions:
     dist = None
     if disturbance is not None:
@@ -64,7 +64,7 @@ def _mc_options(
             parse_scenario(data, source=f"plan scenario with wind {disturbance}")
         ).disturbance
     return MonteCarloOptions(
-        samples=samples, noise=noise, seed=seed, disturbance=dist, correlation_time_s=tau, progress=progress
+        samples=samples, noise=noise, seed=seed, disturbance=dist, correlation_time_s=tau
     )
 
 
@@ -118,8 +118,9 @@ def validate(
     """Replay a plan's controls under sampled wind: per-site success and arrival-distance statistics."""
     with cli_errors():
         p = Plan.load(plan)
-        opts = _mc_options(samples, noise, seed, disturbance, correlation_time, p, progress=not as_json)
-        result = run_plan(p, opts)
+        opts = _mc_options(samples, noise, seed, disturbance, correlation_time, p)
+        with fraction_bar("Monte Carlo", disable=as_json) as progress:
+            result = run_plan(p, opts, progress=progress)
         report = result.report()
         if plots is not None:
             from gcs_planner.validation import figures  # matplotlib loads only when a plot is asked for

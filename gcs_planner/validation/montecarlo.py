@@ -70,7 +70,6 @@ class MonteCarloOptions:
     correlation_time_s: float | None = None
     disturbance: Disturbance | None = None
     memory_budget_mb: float = 64.0
-    progress: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
@@ -470,24 +469,16 @@ def run_monte_carlo(
     skipped = tuple(r.vehicle_id for r in routes if r not in flyable)
     total = max(1, options.samples * len(flyable))
     started = time.perf_counter()
-    report_fn = progress
-    bar = None
-    if report_fn is None and options.progress:
-        bar, report_fn = _rich_progress(total)
-    try:
-        done = 0
-        out = []
-        for r in flyable:
+    done = 0
+    out = []
+    for r in flyable:
 
-            def on_chunk(paths: int, base: int = done, vid: str = r.vehicle_id) -> None:
-                if report_fn is not None:
-                    report_fn((base + paths) / total, f"{vid}: {paths} of {options.samples} paths")
+        def on_chunk(paths: int, base: int = done, vid: str = r.vehicle_id) -> None:
+            if progress is not None:
+                progress((base + paths) / total, f"{vid}: {paths} of {options.samples} paths")
 
-            out.append(simulate_route(r, problem, options, rng=rng, on_chunk=on_chunk))
-            done += options.samples
-    finally:
-        if bar is not None:
-            bar.stop()
+        out.append(simulate_route(r, problem, options, rng=rng, on_chunk=on_chunk))
+        done += options.samples
     return MonteCarloResult(
         routes=tuple(out),
         options=options,
@@ -496,25 +487,6 @@ def run_monte_carlo(
         wall_time_s=time.perf_counter() - started,
         skipped=skipped,
     )
-
-
-def _rich_progress(total: int) -> tuple[Any, ProgressFn]:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    bar = Progress(
-        TextColumn("Monte Carlo"),
-        BarColumn(),
-        TextColumn("{task.percentage:>5.1f} %"),
-        TimeRemainingColumn(),
-        transient=True,
-    )
-    task = bar.add_task("paths", total=total)
-    bar.start()
-
-    def update(fraction: float, message: str) -> None:
-        bar.update(task, completed=fraction * total)
-
-    return bar, update
 
 
 def run_plan(

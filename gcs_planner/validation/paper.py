@@ -1,16 +1,13 @@
 """Reproduce the paper's validation numbers side by side with ours (docs/validation.md is made from this).
 
-    python -m gcs_planner.validation.paper [--samples 100000] [--seed 0] [--json out.json]
-
-Prints Markdown tables: Tables 5/6 (deterministic vs robust under Table 4's sets), Table 9 (robust plan
+:func:`reproduce` computes them and :func:`markdown` writes the tables; ``python bench/paper_validation.py
+[--samples 100000] [--seed 0] [--json out.json]`` runs both. The tables: Tables 5/6 (deterministic vs robust under Table 4's sets), Table 9 (robust plan
 under the twelve Table 7 sets), Table 11 (moment vs Wasserstein margins), the independent-steps margin
 against the moment margin, and the risk–time trade-off for both.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 from dataclasses import replace
 from typing import Any
 
@@ -256,21 +253,3 @@ def reproduce(samples: int = 100_000, seed: int = 0, step_s: float = 3.5) -> dic
         "independent": independent_vs_moment(step_s),
         "tradeoff": tradeoff(samples, seed, step_s),
     }
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    ap.add_argument("--samples", type=int, default=100_000)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--step-s", type=float, default=3.5, help="step length the independent margin assumes")
-    ap.add_argument("--json", default=None, help="also write the raw numbers to this file")
-    args = ap.parse_args()
-    res = reproduce(args.samples, args.seed, args.step_s)
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(res, fh, indent=1)
-    print(markdown(res))
-
-
-if __name__ == "__main__":
-    main()

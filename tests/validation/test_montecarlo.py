@@ -209,3 +209,17 @@ def test_routes_that_cannot_be_replayed_are_refused(five_site_problem, make_rout
         simulate_route(replace(route, steps=StepGrid(np.array([0.0, 10.0]), (5,))), five_site_problem)
     with pytest.raises(InputError, match="must not decrease"):
         simulate_route(replace(route, steps=StepGrid(np.array([0.0, 10.0, 5.0]), (1,))), five_site_problem)
+
+
+def test_progress_is_a_callback_that_reaches_one_and_leaves_the_figures_alone(five_site_problem, make_route):
+    # the core reports fractions; drawing a bar is the caller's business (the CLI's fraction_bar)
+    pb = replace(five_site_problem, disturbance=ISO, _site_index={})
+    route = make_route(pb, [0.0, 40.0, 100.0], [1, 2], [(0.0, 0.0), (0.0, 0.0)])
+    seen: list[tuple[float, str]] = []
+    opts = MonteCarloOptions(samples=5_000, seed=3, replay="steps", memory_budget_mb=0.01)
+    with_bar = run_monte_carlo([route], pb, opts, progress=lambda f, msg: seen.append((f, msg)))
+    quiet = run_monte_carlo([route], pb, opts)
+    fractions = [f for f, _ in seen]
+    assert len(seen) > 2 and fractions == sorted(fractions) and fractions[-1] == pytest.approx(1.0)
+    assert seen[-1][1] == "uav1: 5000 of 5000 paths"
+    assert with_bar.report()["sites"] == quiet.report()["sites"]
