@@ -12,7 +12,6 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
-import pymap3d
 
 from gcs_planner.autopilots import (
     FAMILIES,
@@ -23,6 +22,7 @@ from gcs_planner.autopilots import (
     profile_for,
 )
 from gcs_planner.errors import InputError
+from gcs_planner.geodesy import geodetic_to_local, local_to_geodetic
 from gcs_planner.mission._items import (
     CMD_DO_CHANGE_SPEED,
     CMD_DO_GRIPPER,
@@ -221,10 +221,9 @@ class _Items:
 
 
 def _geodetic(problem: Problem, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    lat0, lon0, h0 = problem.origin
     # Positions are ground footprints (the sites are on the ground), so lat/lon come from the
     # tangent plane at height 0; the flying height travels separately as relative altitude.
-    lat, lon, _ = pymap3d.enu2geodetic(xy_m[:, 0], xy_m[:, 1], np.zeros(len(xy_m)), lat0, lon0, h0)
+    lat, lon = local_to_geodetic(xy_m[:, 0], xy_m[:, 1], problem.origin)
     return np.atleast_1d(lat), np.atleast_1d(lon)
 
 
@@ -568,7 +567,6 @@ def check_mission(plan: Plan, mission: Mission) -> list[str]:
     """
     problem = plan.problem()
     route = plan.vehicle(mission.vehicle_id).route
-    lat0, lon0, h0 = problem.origin
     problems: list[str] = []
     by_seq = {it.seq: it for it in mission.items}
     if [d.site for d in mission.deliveries] != list(route.sequence):
@@ -578,7 +576,7 @@ def check_mission(plan: Plan, mission: Mission) -> list[str]:
         if item is None or item.command != CMD_NAV_WAYPOINT:
             problems.append(f"site {note.site}: seq {note.seq} is not a NAV_WAYPOINT")
             continue
-        e, n, _ = pymap3d.geodetic2enu(item.lat_deg, item.lon_deg, h0, lat0, lon0, h0)
+        e, n = geodetic_to_local(item.lat_deg, item.lon_deg, problem.origin)
         off = math.hypot(float(e) - arrival.nominal_xy_m[0], float(n) - arrival.nominal_xy_m[1])
         # 1e-7° is about 1.1 cm: the integer encoding may move the point by that much
         if off > arrival.radius_m + 0.02:

@@ -20,7 +20,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-import pymap3d
+from gcs_planner.geodesy import geodetic_to_local
 
 _RELEASE_TEXT = re.compile(r"released\D*?item\s+(?P<seq>\d+)", re.IGNORECASE)
 _MISS_TEXT = re.compile(r"miss\s+(?P<miss>[0-9]+(?:\.[0-9]+)?)\s*m", re.IGNORECASE)
@@ -59,7 +59,7 @@ class DeliveryTracker:
         self._closest = {t.site: _Closest() for t in self.targets}
 
     def local_xy_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        e, n, _u = pymap3d.geodetic2enu(lat_deg, lon_deg, self.origin[2], *self.origin)
+        e, n = geodetic_to_local(lat_deg, lon_deg, self.origin)
         return float(e), float(n)
 
     @property

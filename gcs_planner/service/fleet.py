@@ -19,6 +19,7 @@ from sqlalchemy.engine import Engine
 from sqlmodel import select
 
 from gcs_planner.errors import ConflictError, InputError, LinkError, UploadError
+from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.plan import Plan
 from gcs_planner.service import logs
 from gcs_planner.service.db import DeliveryRow, PlanRow, Session, UploadRow, VehicleRow
@@ -105,9 +106,7 @@ class _Watcher:
         if math.isfinite(s.lat_deg):
             out.update(lat_deg=s.lat_deg, lon_deg=s.lon_deg, relative_alt_m=s.relative_alt_m, ground_speed_m_s=s.ground_speed_m_s)
             if self.origin is not None:
-                import pymap3d
-
-                e, n, _ = pymap3d.geodetic2enu(s.lat_deg, s.lon_deg, self.origin[2], *self.origin)
+                e, n = geodetic_to_local(s.lat_deg, s.lon_deg, self.origin)
                 out.update(x_m=round(float(e), 2), y_m=round(float(n), 2))
         return out
 
