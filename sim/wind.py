@@ -14,6 +14,7 @@ from sim.config import WindConfig
 
 
 def _sqrt_psd(cov: np.ndarray) -> np.ndarray:
+    # sim/ never imports gcs_planner, so this is its own copy of validation.montecarlo's root.
     # Cholesky fails on singular covariances (one calm axis, perfectly correlated axes); the symmetric
     # square root works for every PSD matrix and gives the same distribution.
     w, v = np.linalg.eigh(cov)

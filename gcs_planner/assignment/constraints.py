@@ -7,7 +7,6 @@ level's times and is checked by the caller with :func:`endurance_problems`.
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -225,21 +224,3 @@ def routes_from_owner(inst: Instance, owner: Mapping[str, int]) -> Routes:
         fixed = inst.fixed[m]
         out.append(fixed if fixed is not None else tuple(s for s in inst.site_ids if owner.get(s) == m))
     return tuple(out)
-
-
-def routes_from_mapping(inst: Instance, mapping: Mapping[str, Sequence[str]]) -> Routes:
-    unknown = [v for v in mapping if v not in inst.vehicle_ids]
-    if unknown:
-        raise InputError(f"unknown UAV(s) {unknown}; fleet: {', '.join(inst.vehicle_ids)}")
-    return tuple(tuple(str(s) for s in mapping.get(v, ())) for v in inst.vehicle_ids)
-
-
-def lexi_better(a: tuple[float, float], b: tuple[float, float], tol_s: float = 1e-3) -> bool:
-    """(makespan, Σ t_m) lexicographically smaller than ``b`` (ties within ``tol_s`` go to the sum)."""
-    if not math.isfinite(a[0]):
-        return False
-    if not math.isfinite(b[0]):
-        return True
-    if a[0] < b[0] - tol_s:
-        return True
-    return abs(a[0] - b[0]) <= tol_s and a[1] < b[1] - tol_s

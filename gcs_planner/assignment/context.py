@@ -57,10 +57,6 @@ class SearchContext:
     best_coarse: float = math.inf
 
     @property
-    def budget_left_s(self) -> float:
-        return self.deadline - time.perf_counter()
-
-    @property
     def out_of_budget(self) -> bool:
         return time.perf_counter() >= self.deadline
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from gcs_planner.trajectory.result import Trajectory
@@ -82,7 +80,3 @@ def sample_trajectory(
         turn_rate_rad_s=om,
     )
     return traj, node_idx
-
-
-def wrap_angle(rad: float) -> float:
-    return (rad + math.pi) % (2 * math.pi) - math.pi

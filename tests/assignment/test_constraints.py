@@ -9,7 +9,8 @@ from gcs_planner.assignment import (
     demand_bound,
     plan_problem,
 )
-from gcs_planner.assignment.constraints import endurance_problems, lexi_better
+from gcs_planner.assignment.constraints import endurance_problems
+from gcs_planner.assignment.search import key_better
 from gcs_planner.errors import InputError
 
 from .conftest import build, scenario_dict, vehicle
@@ -85,7 +86,9 @@ def test_endurance_and_lexicographic_order(two_rows):
     _, pb = two_rows
     inst = build_instance(pb)
     assert endurance_problems(inst, [10.0, 20.0]) == []
-    assert lexi_better((10.0, 15.0), (10.0, 18.0))
-    assert not lexi_better((10.0, 18.0), (10.0, 15.0))
-    assert lexi_better((9.0, 30.0), (10.0, 15.0))
-    assert not lexi_better((math.inf, 0.0), (10.0, 15.0))
+    # the search's one comparator: (violation, makespan, Σ t_m)
+    assert key_better((0.0, 10.0, 15.0), (0.0, 10.0, 18.0))
+    assert not key_better((0.0, 10.0, 18.0), (0.0, 10.0, 15.0))
+    assert key_better((0.0, 9.0, 30.0), (0.0, 10.0, 15.0))
+    assert not key_better((0.0, math.inf, 0.0), (0.0, 10.0, 15.0))
+    assert key_better((0.0, 99.0, 99.0), (1.0, 10.0, 15.0))  # admissible first
