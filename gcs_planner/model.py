@@ -31,15 +31,42 @@ class Site:
     value: float
 
 
+def gauss_markov_time_s(time_s: float, correlation_time_s: float) -> float:
+    """T − τ(1 − e^{−T/τ}): the time that, times Σc, gives a Gauss–Markov gust's accumulated covariance.
+
+    A first-order gust of correlation time τ and stationary covariance Σc/(2τ) accumulates over T the
+    deviation covariance Σc·(T − τ(1 − e^{−T/τ})); it is T for τ = 0 (white, the paper's T·Σc) and
+    tends to T²/(2τ) for τ ≫ T (a gust frozen over the whole interval). Computed without cancellation.
+    """
+    if time_s <= 0.0:
+        return 0.0
+    if correlation_time_s <= 0.0:
+        return float(time_s)
+    x = time_s / correlation_time_s
+    if x < 1e-4:
+        # τ·(x − 1 + e^{−x}) by its series: the closed form loses every digit to cancellation here.
+        return correlation_time_s * x * x * (0.5 - x / 6.0 + x * x / 24.0)
+    return correlation_time_s * (x + math.expm1(-x))
+
+
+_ZERO2 = ((0.0, 0.0), (0.0, 0.0))
+
+
 @dataclass(frozen=True)
 class Disturbance:
-    """Wind ξ: mean μ (m/s), white-noise intensity Σc (m²/s), support box [lo, hi] per axis (m/s)."""
+    """Wind ξ: mean μ (m/s), white-noise intensity Σc (m²/s), support box [lo, hi] per axis (m/s).
+
+    ``correlation_time_s`` τ: the gusts' Gauss–Markov correlation time (0 = white, the paper's model).
+    ``mean_uncertainty_m2_s2`` M: a bound (μ_true − μ)(μ_true − μ)ᵀ ⪯ M on how far the true mean may
+    lie from ``mean_m_s`` (zero when the mean is known; an estimate from flight data sets it).
+    """
 
     mean_m_s: tuple[float, float]
     covariance_m2_s: tuple[tuple[float, float], tuple[float, float]]
     support_lo_m_s: tuple[float, float]
     support_hi_m_s: tuple[float, float]
     correlation_time_s: float = 0.0
+    mean_uncertainty_m2_s2: tuple[tuple[float, float], tuple[float, float]] = _ZERO2
 
     @classmethod
     def calm(cls) -> Disturbance:
@@ -47,7 +74,7 @@ class Disturbance:
 
     @property
     def is_calm(self) -> bool:
-        return not np.any(self.sigma) and self.mean_m_s == (0.0, 0.0)
+        return not np.any(self.sigma) and not np.any(self.mean_uncertainty) and self.mean_m_s == (0.0, 0.0)
 
     @property
     def mu(self) -> np.ndarray:
@@ -56,6 +83,19 @@ class Disturbance:
     @property
     def sigma(self) -> np.ndarray:
         return np.array(self.covariance_m2_s, dtype=float)
+
+    @property
+    def mean_uncertainty(self) -> np.ndarray:
+        return np.array(self.mean_uncertainty_m2_s2, dtype=float)
+
+    def deviation_second_moment_m2(self, time_s: float) -> np.ndarray:
+        """Bound on E[ηηᵀ] of the position deviation from the nominal path after ``time_s`` seconds.
+
+        Σc·(T − τ(1 − e^{−T/τ})) for the gusts plus T²·M for a mean that may be off by up to M.
+        For τ = 0 and M = 0 it is the paper's T·Σc (eq. 74).
+        """
+        t = max(float(time_s), 0.0)
+        return self.sigma * gauss_markov_time_s(t, self.correlation_time_s) + t * t * self.mean_uncertainty
 
     @property
     def radius_m_s(self) -> tuple[float, float]:
@@ -146,6 +186,10 @@ def problem_from_scenario(sc: Scenario) -> Problem:
             support_lo_m_s=(d.support_m_s.x.min, d.support_m_s.y.min),
             support_hi_m_s=(d.support_m_s.x.max, d.support_m_s.y.max),
             correlation_time_s=d.correlation_time_s,
+            mean_uncertainty_m2_s2=(
+                (float(d.mean_uncertainty_m2_s2[0][0]), float(d.mean_uncertainty_m2_s2[0][1])),
+                (float(d.mean_uncertainty_m2_s2[1][0]), float(d.mean_uncertainty_m2_s2[1][1])),
+            ),
         )
     vehicles = tuple(
         Vehicle(
@@ -235,4 +279,6 @@ def scenario_dict_from_problem(problem: Problem) -> dict[str, Any]:
             },
             "correlation_time_s": d.correlation_time_s,
         }
+        if np.any(d.mean_uncertainty):
+            out["disturbance"]["mean_uncertainty_m2_s2"] = [list(r) for r in d.mean_uncertainty_m2_s2]
     return out

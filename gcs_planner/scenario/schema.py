@@ -98,7 +98,13 @@ class DisturbanceSpec(StrictModel):
     )
     support_m_s: SupportBox
     correlation_time_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
-        0.0, description="gust correlation time for emulation and correlated Monte Carlo (0 = white)"
+        0.0,
+        description="gust correlation time τ: the `correlated` margin, emulation and correlated Monte Carlo (0 = white)",
+    )
+    mean_uncertainty_m2_s2: tuple[tuple[Finite, Finite], tuple[Finite, Finite]] = Field(
+        ((0.0, 0.0), (0.0, 0.0)),
+        description="bound M on (μ_true − mean)(μ_true − mean)ᵀ (m²/s²) when the mean is an estimate; "
+        "the `correlated` margin adds T²·M",
     )
 
     @model_validator(mode="after")
@@ -111,6 +117,11 @@ class DisturbanceSpec(StrictModel):
             raise ValueError(
                 f"covariance_m2_s must be positive semi-definite, its eigenvalues are "
                 f"{eig[0]:.4g} and {eig[1]:.4g}"
+            )
+        (mxx, mxy), (myx, myy) = self.mean_uncertainty_m2_s2
+        if not math.isclose(mxy, myx, rel_tol=1e-9, abs_tol=1e-12) or mxx < 0 or myy < 0 or mxx * myy < mxy * mxy * (1 - 1e-9):
+            raise ValueError(
+                f"mean_uncertainty_m2_s2 must be a symmetric positive semi-definite matrix, got {self.mean_uncertainty_m2_s2}"
             )
         mx, my = self.mean_m_s
         if not self.support_m_s.x.contains(mx) or not self.support_m_s.y.contains(my):

@@ -1,0 +1,417 @@
+"""From wind samples to a disturbance: mean, covariance, support, Gauss–Markov τ — with confidence.
+
+docs/wind.md derives every step. In short, for N samples ξ_k on a regular grid of spacing h:
+
+- μ̂ = sample mean, Σ̂ = sample covariance (sensor noise included, which only makes it larger).
+- τ̂ from the autocovariance c(k) = tr Ĉ(k) at lags k ≥ 1 (lag 0 also holds the sensor noise, which
+  is white): c(k) ≈ s·φ^k, φ = e^{−h/τ}, fitted over the lags that stand out of the noise.
+- Effective sample counts for an AR(1) with coefficient φ: n_μ = N(1 − φ)/(1 + φ) for the mean and
+  n_Σ = N(1 − φ²)/(1 + φ²) for the covariance (Bartlett 1946); taken at the upper bound φ⁺.
+- A confidence 1 − β is split in three (β/3 each, union bound):
+  τ ≤ τ⁺ from φ⁺ = φ̂ + (1 + 3φ̂)/N + z·√((1 − φ̂²)/N) (bias-corrected, one-sided normal);
+  Σ_w ⪯ γ_Σ·Σ̂ with γ_Σ = (n_Σ − 1)/q, q the β/3 quantile of λ_min of a W₂(n_Σ − 1, I);
+  (μ − μ̂)(μ − μ̂)ᵀ ⪯ M = γ_μ·Σ̂ with γ_μ = γ_Σ·χ²₂(1 − β/3)/n_μ.
+  This is the shape of Delage & Ye (2010) — mean in an ellipsoid about μ̂, covariance bounded by a
+  multiple of Σ̂, both shrinking with n — with Gaussian (Wishart, χ²) constants in place of their
+  distribution-free ones, which need thousands of independent samples before they are finite.
+- The robust disturbance: Σc = 2·γ_Σ·Σ̂·τ⁺ with τ⁺, so that Σc·(T − τ⁺(1 − e^{−T/τ⁺})) bounds the
+  true Σ(T) = 2Σ_w·τ·(T − τ(1 − e^{−T/τ})) (increasing in Σ_w and in τ), and M for the mean.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from gcs_planner.errors import InputError
+from gcs_planner.model import Disturbance, gauss_markov_time_s
+from gcs_planner.wind import _wishart
+from gcs_planner.wind.samples import InsufficientWindData, WindSamples
+
+MIN_SAMPLES = 20
+MIN_EFFECTIVE_SAMPLES = 5.0
+# A gap longer than this many sample intervals is a telemetry outage, not jitter.
+_GAP_FACTOR = 2.5
+_MAX_GAP_SHARE = 0.2
+# The support cannot be learnt from a minute of data: take it wide (a wider box only enlarges the
+# margin) — at least this many upper-bound standard deviations beyond the mean, and past every sample.
+SUPPORT_SIGMAS = 4.0
+_SUPPORT_SLACK = 1.1
+
+
+@dataclass(frozen=True)
+class WindEstimate:
+    """A wind estimate from one window of samples, with its confidence set.
+
+    Point estimates: ``mean_m_s`` μ̂, ``covariance_m2_s2`` Σ̂ (stationary wind covariance),
+    ``correlation_time_s`` τ̂ and ``intensity_m2_s`` Σ̂c = 2Σ̂τ̂. Confidence ``confidence`` = 1 − β:
+    with at least that probability the true mean, covariance and τ satisfy
+    (μ − μ̂)(μ − μ̂)ᵀ ⪯ ``mean_uncertainty_m2_s2``, Σ_w ⪯ ``covariance_factor``·Σ̂ and
+    ``correlation_time_lo_s`` ≤ τ ≤ ``correlation_time_hi_s``; :meth:`disturbance` is the ambiguity
+    set that contains the truth then.
+    """
+
+    mean_m_s: tuple[float, float]
+    covariance_m2_s2: tuple[tuple[float, float], tuple[float, float]]
+    correlation_time_s: float
+    correlation_time_lo_s: float
+    correlation_time_hi_s: float
+    samples: int
+    effective_samples_mean: float
+    effective_samples_covariance: float
+    sample_interval_s: float
+    duration_s: float
+    confidence: float
+    covariance_factor: float
+    covariance_factor_lo: float
+    mean_uncertainty_m2_s2: tuple[tuple[float, float], tuple[float, float]]
+    support_lo_m_s: tuple[float, float]
+    support_hi_m_s: tuple[float, float]
+    signal_fraction: float
+    source: str = "telemetry"
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def mu(self) -> np.ndarray:
+        return np.array(self.mean_m_s, dtype=float)
+
+    @property
+    def sigma_w(self) -> np.ndarray:
+        return np.array(self.covariance_m2_s2, dtype=float)
+
+    @property
+    def intensity_m2_s(self) -> np.ndarray:
+        """Point estimate of the long-run intensity Σc = 2Σ̂τ̂ (m²/s)."""
+        return 2.0 * self.sigma_w * self.correlation_time_s
+
+    def accumulated_covariance_m2(self, time_s: float, *, bound: str = "upper") -> np.ndarray:
+        """Σ(T) = 2Σ_w·τ·(T − τ(1 − e^{−T/τ})) at the point estimate, the upper or the lower confidence bound."""
+        if bound == "point":
+            sw, tau = self.sigma_w, self.correlation_time_s
+        elif bound == "upper":
+            sw, tau = self.covariance_factor * self.sigma_w, self.correlation_time_hi_s
+        elif bound == "lower":
+            sw, tau = self.covariance_factor_lo * self.signal_fraction * self.sigma_w, self.correlation_time_lo_s
+        else:
+            raise InputError(f"bound must be 'point', 'upper' or 'lower', got {bound!r}")
+        if tau <= 0.0:
+            # white at the sampling interval: each sample independent over h
+            return sw * self.sample_interval_s * max(time_s, 0.0)
+        return 2.0 * sw * tau * gauss_markov_time_s(time_s, tau)
+
+    def disturbance(self) -> Disturbance:
+        """The ambiguity set with confidence ``confidence``, for the ``correlated`` margin."""
+        tau = self.correlation_time_hi_s
+        sigma_c = 2.0 * self.covariance_factor * self.sigma_w * tau
+        return Disturbance(
+            mean_m_s=self.mean_m_s,
+            covariance_m2_s=_pair(sigma_c),
+            support_lo_m_s=self.support_lo_m_s,
+            support_hi_m_s=self.support_hi_m_s,
+            correlation_time_s=tau,
+            mean_uncertainty_m2_s2=self.mean_uncertainty_m2_s2,
+        )
+
+    def disturbance_block(self) -> dict[str, Any]:
+        """The ``disturbance`` block of a scenario (what ``gcs-plan wind estimate`` prints)."""
+        d = self.disturbance()
+        return {
+            "mean_m_s": [_r(x) for x in d.mean_m_s],
+            "covariance_m2_s": [[_r(x) for x in row] for row in d.covariance_m2_s],
+            "support_m_s": {
+                "x": [_r(d.support_lo_m_s[0]), _r(d.support_hi_m_s[0])],
+                "y": [_r(d.support_lo_m_s[1]), _r(d.support_hi_m_s[1])],
+            },
+            "correlation_time_s": _r(d.correlation_time_s),
+            "mean_uncertainty_m2_s2": [[_r(x) for x in row] for row in d.mean_uncertainty_m2_s2],
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The point estimate in the shape the demo reports (``mean_m_s``, ``covariance_m2_s``, ``tau_s``, …).
+
+        ``covariance_m2_s`` is the point estimate of the long-run intensity Σc = 2Σ̂τ̂ (the quantity a
+        scenario's ``covariance_m2_s`` holds), ``wind_covariance_m2_s2`` the stationary Σ̂.
+        """
+        return {
+            "mean_m_s": [float(x) for x in self.mean_m_s],
+            "covariance_m2_s": [[float(x) for x in row] for row in self.intensity_m2_s],
+            "wind_covariance_m2_s2": [list(map(float, row)) for row in self.covariance_m2_s2],
+            "tau_s": self.correlation_time_s,
+            "tau_bounds_s": [self.correlation_time_lo_s, self.correlation_time_hi_s],
+            "samples": self.samples,
+            "effective_samples": self.effective_samples_covariance,
+            "confidence": self.confidence,
+        }
+
+
+def _r(x: float) -> float:
+    return float(f"{x:.6g}")
+
+
+def _pair(m: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+    s = 0.5 * (m + m.T)
+    return ((float(s[0, 0]), float(s[0, 1])), (float(s[1, 0]), float(s[1, 1])))
+
+
+def _regular_grid(samples: WindSamples) -> tuple[np.ndarray, float, list[str]]:
+    """Samples on a grid of their median interval (linear interpolation over jitter), or an error for outages."""
+    t, x = samples.time_s, samples.wind_en_m_s
+    dt = np.diff(t)
+    h = float(np.median(dt))
+    notes: list[str] = []
+    gaps = dt[dt > _GAP_FACTOR * h]
+    if gaps.sum() > _MAX_GAP_SHARE * samples.duration_s:
+        raise InsufficientWindData(
+            f"telemetry has outages: {gaps.size} gaps longer than {_GAP_FACTOR:g}× the {h:g} s sample "
+            f"interval cover {gaps.sum():.1f} of {samples.duration_s:.1f} s; estimate from a window without them"
+        )
+    if gaps.size:
+        notes.append(f"{gaps.size} telemetry gaps ({gaps.sum():.1f} s) bridged by interpolation")
+    if np.allclose(dt, h, rtol=1e-3, atol=1e-6):
+        return x, h, notes
+    grid = t[0] + h * np.arange(int(math.floor((t[-1] - t[0]) / h + 1e-9)) + 1)
+    out = np.stack([np.interp(grid, t, x[:, i]) for i in range(2)], axis=1)
+    return out, h, notes
+
+
+def _fit_ar1(resid: np.ndarray) -> tuple[float, float]:
+    """AR(1) coefficient φ̂ ∈ [0, 1) and the signal share of the lag-0 variance, from lags ≥ 1.
+
+    Subtracting the sample mean lowers every autocovariance by about Var(x̄) = s(1 + φ)/(N(1 − φ)),
+    which on a short window is a large share of the correlated part and would bias τ̂ low; the fit
+    adds it back, re-estimated from its own φ and s, until it settles.
+    """
+    n = resid.shape[0]
+    max_lag = max(2, min(n // 4, 200))
+    c = np.array([float(np.sum(resid[: n - k] * resid[k:])) / n for k in range(max_lag + 1)])
+    if c[0] <= 0.0:
+        return 0.0, 1.0
+    threshold = 2.0 * c[0] / math.sqrt(n)  # ≈ 2 standard errors of an autocovariance of white noise
+    lags: list[int] = []
+    for k in range(1, max_lag + 1):
+        if c[k] <= threshold:
+            break
+        lags.append(k)
+    if not lags:
+        return float(min(max(c[1] / c[0], 0.0), 0.999999)), 1.0
+    k_arr = np.array(lags, dtype=float)
+    offset = 0.0
+    phi, s = 0.0, c[0]
+    for _ in range(20):
+        cc = c[lags] + offset
+        if len(lags) == 1:
+            phi = float(cc[0] / (c[0] + offset))
+            s = c[0] + offset
+        else:
+            slope, intercept = np.polyfit(k_arr, np.log(cc), 1)
+            phi, s = math.exp(slope), math.exp(intercept)
+        phi = min(max(phi, 0.0), 0.999)
+        new = s * (1.0 + phi) / (n * (1.0 - phi))
+        if abs(new - offset) <= 1e-6 * c[0]:
+            break
+        offset = new
+    return float(min(max(phi, 0.0), 0.999999)), float(min(1.0, s / (c[0] + offset)))
+
+
+_TEST_PATHS = 300
+_TEST_MAX_N = 600
+
+
+def _lag1(y: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Lag-1 autocorrelation of the trace (axes weighted), per path; y is (paths, n, axes)."""
+    r = y - y.mean(axis=1, keepdims=True)
+    c0 = np.einsum("pna,a->p", r * r, weights)
+    c1 = np.einsum("pna,a->p", r[:, 1:] * r[:, :-1], weights)
+    return c1 / c0
+
+
+class _Lag1Law:
+    """The law of the lag-1 autocorrelation r₁ of AR(1)-plus-white-noise paths like the data's.
+
+    Common random numbers across φ make P_φ(r₁ ≤ x) monotone in φ, so a bound is a bisection.
+    Seeded: the same window always gives the same estimate.
+    """
+
+    def __init__(self, n: int, variances: np.ndarray, signal: float):
+        rng = np.random.default_rng(20100101)
+        self._z = rng.standard_normal((_TEST_PATHS, n, 2))
+        self._e = rng.standard_normal((_TEST_PATHS, n, 2))
+        self._w = variances / max(float(variances.sum()), 1e-300)
+        self._signal = signal
+
+    def lag1(self, phi: float) -> np.ndarray:
+        from scipy.signal import lfilter
+
+        z = self._z.copy()
+        z[:, 0] /= math.sqrt(max(1.0 - phi * phi, 1e-12))  # stationary start
+        x = lfilter([math.sqrt(1.0 - phi * phi)], [1.0, -phi], z, axis=1)
+        y = math.sqrt(self._signal) * x + math.sqrt(1.0 - self._signal) * self._e
+        return _lag1(y, self._w)
+
+    def p_below(self, phi: float, r1: float) -> float:
+        return float(np.mean(self.lag1(phi) <= r1))
+
+    def invert(self, r1: float, level: float) -> float | None:
+        """The φ with P_φ(r₁ ≤ observed) = level (None if even φ → 1 keeps it above level)."""
+        lo, hi = 0.0, 0.9995
+        if self.p_below(hi, r1) >= level:
+            return None
+        if self.p_below(lo, r1) <= level:
+            return 0.0
+        for _ in range(16):
+            mid = 0.5 * (lo + hi)
+            if self.p_below(mid, r1) >= level:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+
+# Beyond this many effective samples the lag-1 autocorrelation is normal to within its own noise.
+_ASYMPTOTIC_N_EFF = 200.0
+
+
+def _phi_bounds(resid: np.ndarray, cov: np.ndarray, signal: float, beta: float) -> tuple[float, float, float | None]:
+    """Median-unbiased φ̂ and its lower and upper confidence bounds, by test inversion on r₁.
+
+    Short windows (few effective samples) invert the simulated law of r₁, which is skewed and biased
+    low there; long ones use its normal limit r₁ ~ N(f·φ, (1 − r₁²)/N) (f the signal share).
+    """
+    n = resid.shape[0]
+    w, v = np.linalg.eigh(cov)
+    w = np.clip(w, 0.0, None)
+    weights = w / max(float(w.sum()), 1e-300)
+    r1 = float(_lag1((resid @ v)[None, :, :], weights)[0])
+    n_eff = n * (1.0 - r1) / (1.0 + r1) if r1 < 1.0 else 0.0
+    if n_eff >= _ASYMPTOTIC_N_EFF:
+        z = float(stats.norm.ppf(1.0 - beta))
+        se = math.sqrt(max(1.0 - r1 * r1, 0.0) / n)
+        f = max(signal, 1e-3)
+        hi_phi = min((r1 + z * se) / f, 0.9995)
+        return min(max(r1 / f, 0.0), 0.9995), min(max((r1 - z * se) / f, 0.0), 0.9995), hi_phi
+    # Thinning keeps a strongly correlated series informative and the simulation short.
+    step = max(1, math.ceil(n / _TEST_MAX_N)) if r1 > 0.5 else 1
+    x = resid[::step] @ v
+    r1_thin = float(_lag1(x[None, :, :], weights)[0])
+    law = _Lag1Law(x.shape[0], w, signal)
+    med = law.invert(r1_thin, 0.5)
+    lo = law.invert(r1_thin, 1.0 - beta)
+    hi = law.invert(r1_thin, beta)
+    root = 1.0 / step  # back to the original sampling: φ per sample = φ_thinned^(1/step)
+    med = 0.9995 if med is None else med
+    lo = 0.9995 if lo is None else lo
+    return med**root, lo**root, (None if hi is None else hi**root)
+
+
+def estimate_wind(
+    samples: WindSamples,
+    *,
+    confidence: float = 0.95,
+    tau_max_s: float | None = None,
+) -> WindEstimate:
+    """Estimate the wind's mean, covariance, support and Gauss–Markov τ from one window of samples.
+
+    Parameters
+    ----------
+    samples : the window (see :func:`~gcs_planner.wind.wind_samples`).
+    confidence : 1 − β, the probability with which the returned set holds the true mean, covariance
+        and correlation time (split evenly between the three, union bound).
+    tau_max_s : an outside bound on τ (site meteorology, the autopilot's wind model). Without it a
+        window too short to bound τ from above is refused; with it τ⁺ never exceeds it.
+
+    Raises
+    ------
+    InsufficientWindData
+        Fewer than ``MIN_SAMPLES`` samples, fewer than ``MIN_EFFECTIVE_SAMPLES`` effective ones, long
+        telemetry outages, samples that do not vary (no ground-velocity measurement), or a τ that the
+        window cannot bound.
+    """
+    if not isinstance(confidence, int | float) or isinstance(confidence, bool) or not (0.5 <= confidence < 1.0):
+        raise InputError(f"confidence must lie in [0.5, 1), got {confidence!r}")
+    if tau_max_s is not None and not (isinstance(tau_max_s, int | float) and math.isfinite(tau_max_s) and tau_max_s > 0):
+        raise InputError(f"tau_max_s must be a positive number of seconds, got {tau_max_s!r}")
+    if len(samples) < MIN_SAMPLES:
+        raise InsufficientWindData(
+            f"too few wind samples: {len(samples)} from {samples.source}, at least {MIN_SAMPLES} are needed "
+            f"(samples of a vehicle not flying are not counted: {samples.dropped_not_flying} dropped)"
+        )
+    x, h, notes = _regular_grid(samples)
+    n = x.shape[0]
+    mu = x.mean(axis=0)
+    resid = x - mu
+    cov = np.cov(x, rowvar=False, ddof=1)
+    spread = float(np.trace(cov))
+    if not spread > 1e-10:
+        raise InsufficientWindData(
+            f"the {n} wind samples from {samples.source} do not vary (total variance {spread:.3g} m²/s²): "
+            "the ground velocity is not being measured (no GNSS fix: dead reckoning reports air velocity + "
+            "forecast wind), so the wind cannot be estimated"
+        )
+    beta = (1.0 - confidence) / 3.0
+    _, signal = _fit_ar1(resid)
+    phi, phi_lo, phi_hi_or_none = _phi_bounds(resid, cov, signal, beta)
+    tau = _tau(phi, h)
+    tau_lo = _tau(phi_lo, h)
+    if phi_hi_or_none is None:
+        if tau_max_s is None:
+            raise InsufficientWindData(
+                f"{samples.duration_s:.0f} s of samples do not bound the gusts' correlation time at "
+                f"{confidence:.0%} confidence (lag-{h:g} s correlation {phi:.3f}, τ̂ ≈ {tau:.1f} s): fly "
+                "longer or give an outside bound tau_max_s"
+            )
+        tau_hi = float(tau_max_s)
+        phi_hi = math.exp(-h / tau_hi)
+        tau = min(tau, tau_hi)
+        notes.append(f"τ not bounded by the data; the outside bound τ ≤ {tau_max_s:g} s is used")
+    else:
+        phi_hi = phi_hi_or_none
+        tau_hi = _tau(phi_hi, h)
+        if tau_max_s is not None and tau_hi > tau_max_s:
+            tau_hi = float(tau_max_s)
+            phi_hi = math.exp(-h / tau_hi)
+    n_mean = min(n * (1.0 - phi_hi) / (1.0 + phi_hi), float(n))
+    n_cov = min(n * (1.0 - phi_hi**2) / (1.0 + phi_hi**2), float(n))
+    if n_cov < MIN_EFFECTIVE_SAMPLES:
+        raise InsufficientWindData(
+            f"too few effective wind samples: {n} samples over {samples.duration_s:.0f} s with gusts "
+            f"correlated up to τ ≈ {tau_hi:.1f} s are worth {n_cov:.1f} independent ones; at least "
+            f"{MIN_EFFECTIVE_SAMPLES:g} are needed (fly longer)"
+        )
+    dof = n_cov - 1.0
+    gamma_cov = dof / _wishart.min_eigenvalue_quantile(round(dof, 3), beta)
+    gamma_cov_lo = dof / _wishart.max_eigenvalue_quantile(round(dof, 3), beta)
+    gamma_mean = gamma_cov * float(stats.chi2.ppf(1.0 - beta, 2)) / n_mean
+    mean_unc = gamma_mean * cov
+    half = np.maximum(
+        _SUPPORT_SLACK * np.max(np.abs(resid), axis=0), SUPPORT_SIGMAS * np.sqrt(gamma_cov * np.diag(cov))
+    ) + np.sqrt(np.diag(mean_unc))
+    return WindEstimate(
+        mean_m_s=(float(mu[0]), float(mu[1])),
+        covariance_m2_s2=_pair(cov),
+        correlation_time_s=tau,
+        correlation_time_lo_s=tau_lo,
+        correlation_time_hi_s=tau_hi,
+        samples=n,
+        effective_samples_mean=n_mean,
+        effective_samples_covariance=n_cov,
+        sample_interval_s=h,
+        duration_s=samples.duration_s,
+        confidence=float(confidence),
+        covariance_factor=gamma_cov,
+        covariance_factor_lo=gamma_cov_lo,
+        mean_uncertainty_m2_s2=_pair(mean_unc),
+        support_lo_m_s=(float(mu[0] - half[0]), float(mu[1] - half[1])),
+        support_hi_m_s=(float(mu[0] + half[0]), float(mu[1] + half[1])),
+        signal_fraction=signal,
+        source=samples.source,
+        notes=tuple(notes),
+    )
+
+
+def _tau(phi: float, h: float) -> float:
+    # φ = e^{−h/τ}; φ = 0 is white at this sampling interval (τ = 0)
+    return 0.0 if phi <= 0.0 else -h / math.log(phi)
