@@ -101,6 +101,10 @@ def per_plan(samples: int) -> None:
             print(f"| {tau:g} | {name} | {route.total_time_s:.2f} | {margins} | {float(mc.all_success().mean()):.5f} |")
 
 
+def _med(v: list[float]) -> str:
+    return f"{np.median(v):.3g}" if v else "–"
+
+
 def coverage(windows: int) -> None:
     from scipy.signal import lfilter
 
@@ -136,8 +140,7 @@ def coverage(windows: int) -> None:
             tau_hi.append(e.correlation_time_hi_s)
             gam.append(e.covariance_factor)
         got = windows - refused
-        med = (lambda v: f"{np.median(v):.3g}" if v else "–")
-        print(f"| {tau:g} | {n} × {h:g} | {refused} | {covered}/{got} | {med(err_mu)} | {med(taus)} | {med(tau_hi)} | {med(gam)} |")
+        print(f"| {tau:g} | {n} × {h:g} | {refused} | {covered}/{got} | {_med(err_mu)} | {_med(taus)} | {_med(tau_hi)} | {_med(gam)} |")
 
 
 def main() -> None:
