@@ -136,9 +136,13 @@ def _best(evaluated: list[Evaluated]) -> Evaluated | None:
 
 def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
     inst = ctx.inst
-    # On large instances one surrogate descent costs seconds; the constructed starts are already good.
-    restarts = settings.restarts if not nb.granular else min(settings.restarts, 1)
-    starts: list[Routes] = [euclidean_assignment(inst, rng, restarts=restarts), regret_insertion(inst, ctx.surrogate)]
+    # On large instances a descent from a random start costs many passes (tens of seconds at 96
+    # sites) and ends worse than one from the constructed starts: those alone seed the search there.
+    restarts = settings.restarts if not nb.granular else 0
+    starts: list[Routes] = [
+        euclidean_assignment(inst, rng, restarts=restarts, deadline=ctx.deadline),
+        regret_insertion(inst, ctx.surrogate),
+    ]
     owners = demand_seed(inst)
     if owners is not None:
         starts.append(owners)
@@ -147,7 +151,7 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
     for s in starts:
         if ctx.out_of_budget:
             break
-        res = local_search(inst, s, ctx.surrogate, neighbourhood=nb)
+        res = local_search(inst, s, ctx.surrogate, neighbourhood=nb, deadline=ctx.deadline)
         optima[res.routes] = res.key
     admissible = [(k, r) for r, k in optima.items() if not assignment_problems(inst, r)]
     admissible.sort(key=lambda e: (e[0], e[1]))

@@ -19,7 +19,7 @@ from gcs_planner.model import Problem
 
 Routes = tuple[tuple[str, ...], ...]
 
-_DEMAND_TOL = 1e-9
+DEMAND_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -140,22 +140,32 @@ def assignment_problems(inst: Instance, routes: Routes) -> list[str]:
             elif n > c:
                 out.append(f"{vid} is given {n} sites of type {k!r}, above its capacity {c}")
     got = demand(inst, routes)
-    if got + _DEMAND_TOL < inst.required_demand:
+    if got + DEMAND_TOL < inst.required_demand:
         out.append(f"demand fulfilled {got:.2f} is below V_min = {inst.required_demand:.2f}")
     return out
 
 
-def violation(inst: Instance, routes: Routes) -> float:
-    """A graded measure of the constraint violation (0 = admissible), for penalised search."""
+def capacity_violation(inst: Instance, m: int, route: tuple[str, ...]) -> float:
+    """Sites of ``route`` beyond UAV m's capacity per type (all of a type it cannot carry)."""
     pos = inst._site_pos
     v = 0.0
-    for m, r in enumerate(routes):
-        per_type = Counter(inst.site_types[pos[s]] for s in r)
-        for k, n in per_type.items():
-            c = inst.cap(m, k)
-            v += n if c == 0 else max(0, n - c)
+    for k, n in Counter(inst.site_types[pos[s]] for s in route).items():
+        c = inst.cap(m, k)
+        v += n if c == 0 else max(0, n - c)
+    return v
+
+
+def route_demand(inst: Instance, m: int, route: tuple[str, ...]) -> float:
+    """Σ λ_mn V_n over the sites of UAV m's route."""
+    pos = inst._site_pos
+    return float(sum(inst.rate[m, pos[s]] * inst.value[pos[s]] for s in route))
+
+
+def violation(inst: Instance, routes: Routes) -> float:
+    """A graded measure of the constraint violation (0 = admissible), for penalised search."""
+    v = sum(capacity_violation(inst, m, r) for m, r in enumerate(routes))
     short = inst.required_demand - demand(inst, routes)
-    if short > _DEMAND_TOL:
+    if short > DEMAND_TOL:
         v += short / max(1.0, float(inst.value.max(initial=1.0)))
     return v
 
@@ -210,7 +220,7 @@ def demand_bound(inst: Instance) -> DemandBound:
         best += float(gain[rows, cols].sum())
     if problems:
         return DemandBound(0.0, {}, tuple(problems))
-    if best + _DEMAND_TOL < inst.required_demand:
+    if best + DEMAND_TOL < inst.required_demand:
         problems.append(
             f"the best demand reachable under the capacities is {best:.2f}, below V_min = {inst.required_demand:.2f}"
         )

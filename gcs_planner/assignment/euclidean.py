@@ -9,6 +9,7 @@ the paper's 12 sites (its result, [1..6] / [7..12], is what this finds).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -28,15 +29,19 @@ class EuclideanCost:
 
     def __init__(self, inst: Instance):
         self.inst = inst
-        self._xy = {s.id: np.array(s.xy_m, dtype=float) for s in inst.problem.sites}
+        # Points 0..M-1 are the UAVs' starts, then the sites: a route's length is a sum of lookups.
+        starts = [v.start_xy_m for v in inst.problem.vehicles]
+        pts = np.array([*starts, *(inst.problem.site(s).xy_m for s in inst.site_ids)], dtype=float).reshape(-1, 2)
+        self._dist = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1]).tolist()
+        self._index = {s: inst.n_vehicles + i for i, s in enumerate(inst.site_ids)}
         self._cache: dict[tuple[int, tuple[str, ...]], float] = {}
 
     def length_m(self, m: int, seq: tuple[str, ...]) -> float:
         if not seq:
             return 0.0
-        start = np.array(self.inst.problem.vehicles[m].start_xy_m, dtype=float)
-        pts = np.array([start, *(self._xy[s] for s in seq), start])
-        return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+        idx = [m, *(self._index[s] for s in seq), m]
+        d = self._dist
+        return float(sum(d[i][j] for i, j in zip(idx[:-1], idx[1:], strict=True)))
 
     def __call__(self, m: int, seq: tuple[str, ...]) -> float:
         key = (m, seq)
@@ -47,8 +52,14 @@ class EuclideanCost:
         return got
 
 
-def euclidean_assignment(inst: Instance, rng: np.random.Generator, restarts: int = 12) -> Routes:
-    """The min-max Euclidean assignment (best of several local-search descents)."""
+def euclidean_assignment(
+    inst: Instance, rng: np.random.Generator, restarts: int = 12, *, deadline: float | None = None
+) -> Routes:
+    """The min-max Euclidean assignment (best of several local-search descents).
+
+    ``deadline`` (a ``time.perf_counter()`` value) stops the restarts and the descent in progress;
+    the best assignment found so far is returned (the first construction always completes).
+    """
     cost = EuclideanCost(inst)
     nb = Neighbourhood(inst)
     seeds: list[Routes] = [regret_insertion(inst, cost)]
@@ -58,8 +69,10 @@ def euclidean_assignment(inst: Instance, rng: np.random.Generator, restarts: int
     seeds.extend(random_assignment(inst, rng) for _ in range(restarts))
     best: Routes | None = None
     best_key = (math.inf, math.inf, math.inf)
-    for seed in seeds:
-        res = local_search(inst, seed, cost, neighbourhood=nb)
+    for i, seed in enumerate(seeds):
+        if i > 0 and deadline is not None and time.perf_counter() >= deadline:
+            break
+        res = local_search(inst, seed, cost, neighbourhood=nb, deadline=deadline)
         if best is None or key_better(res.key, best_key):
             best, best_key = res.routes, res.key
     assert best is not None

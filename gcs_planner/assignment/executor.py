@@ -86,6 +86,18 @@ def _worker_context() -> multiprocessing.context.BaseContext:
     return ctx
 
 
+def pool_running(workers: int | None = None) -> bool:
+    """Whether the process-wide pool of ``workers`` processes has been started already."""
+    with _POOLS_LOCK:
+        return (workers or default_workers()) in _POOLS
+
+
+# Up to this many free sites, a default (unnamed) executor runs the search inline unless the pool is
+# already up: starting it (forkserver, CasADi import, every worker building its own NLPs) costs more
+# than the small case's whole search, and its batches are too small to keep two workers busy.
+INLINE_SITES = 12
+
+
 @atexit.register
 def _shutdown_pools() -> None:
     with _POOLS_LOCK:
@@ -103,10 +115,19 @@ def dask_address(spec: str) -> str:
 
 
 @contextmanager
-def open_executor(spec: ExecutorSpec, *, workers: int | None = None) -> Iterator[Executor | None]:
-    """Resolve ``spec`` to an executor for the duration of one search (None = run inline)."""
+def open_executor(
+    spec: ExecutorSpec, *, workers: int | None = None, free_sites: int | None = None
+) -> Iterator[Executor | None]:
+    """Resolve ``spec`` to an executor for the duration of one search (None = run inline).
+
+    ``spec`` None picks: inline for at most :data:`INLINE_SITES` ``free_sites`` while the pool is not
+    running yet, the local pool otherwise; ``"local"`` always means the pool.
+    """
     if isinstance(spec, Executor):
         yield spec
+        return
+    if spec is None and free_sites is not None and free_sites <= INLINE_SITES and not pool_running(workers):
+        yield None
         return
     if spec is None or spec == "local":
         yield local_pool(workers)

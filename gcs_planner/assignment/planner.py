@@ -38,8 +38,9 @@ METHODS: tuple[str, ...] = ("bilevel", "euclidean", "ga")
 class PlannerOptions:
     """How the upper level searches.
 
-    ``executor``: None or "local" (process pool sized to the cores), "inline", "dask://HOST:PORT",
-    or a concurrent.futures.Executor. ``fixed_sequences`` pins UAVs' whole routes {uav: (sites…)}.
+    ``executor``: None (inline for up to 12 free sites while the process pool is not running, else
+    the pool), "local" (process pool sized to the cores), "inline", "dask://HOST:PORT", or a
+    concurrent.futures.Executor. ``fixed_sequences`` pins UAVs' whole routes {uav: (sites…)}.
     ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs.
     """
 
@@ -128,7 +129,7 @@ def plan_problem(
     if bound.problems:
         return finish(PlanStatus.INFEASIBLE, "; ".join(bound.problems), None, "infeasible", None)
 
-    with open_executor(options.executor, workers=options.workers) as executor:
+    with open_executor(options.executor, workers=options.workers, free_sites=len(inst.free_sites)) as executor:
         evaluator = RouteEvaluator(problem, executor, cancel)
         ctx = SearchContext(
             inst=inst,
@@ -151,25 +152,32 @@ def plan_problem(
     search["rounds"] = outcome.rounds
     if outcome.best is not None:
         status = PlanStatus.OPTIMAL if outcome.exhaustive else PlanStatus.FEASIBLE
-        reason = (
-            "best over every assignment and order (exhaustive)"
-            if outcome.exhaustive
-            else f"best found by {options.method} ({outcome.stop_reason})"
-        )
+        if outcome.stop_reason == "fixed":
+            reason = "every UAV's sequence is fixed: the plan flies them as given, nothing was searched"
+        elif outcome.exhaustive:
+            reason = "best over every assignment and order (exhaustive)"
+        else:
+            reason = f"best found by {options.method} ({outcome.stop_reason})"
         return finish(status, reason, outcome.best, outcome.stop_reason, ctx)
     status, reason = diagnose(inst, ctx, outcome)
     return finish(status, reason, None, outcome.stop_reason, ctx)
 
 
 def _run(ctx: SearchContext, options: PlannerOptions, rng: np.random.Generator) -> SearchOutcome:
+    if not ctx.inst.free_vehicles:
+        # Nothing to decide: one solution, solved as given; neither OPTIMAL nor a search's result.
+        routes = tuple(r or () for r in ctx.inst.fixed)
+        [ev] = ctx.evaluate([routes], ctx.final_options)
+        return SearchOutcome(ev if ev.ok else None, "fixed", 0, [ev])
     if options.method == "bilevel":
         return bilevel(ctx, options.bilevel, rng)
     if options.method == "ga":
         return genetic(ctx, options.ga, rng)
     ctx.report("Euclidean min-max assignment")
-    routes = euclidean_assignment(ctx.inst, rng)
+    routes = euclidean_assignment(ctx.inst, rng, deadline=ctx.deadline)
+    stop = "budget" if ctx.out_of_budget else "converged"
     [ev] = ctx.evaluate([routes], ctx.final_options)
-    return SearchOutcome(ev if ev.ok else None, "converged", 1, [ev])
+    return SearchOutcome(ev if ev.ok else None, stop, 1, [ev])
 
 
 def _best_so_far(ctx: SearchContext) -> Evaluated | None:

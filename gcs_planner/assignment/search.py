@@ -12,12 +12,21 @@ On large instances relocations and swaps are limited to each site's nearest neig
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_planner.assignment.constraints import Instance, Routes, demand_bound, routes_from_owner, violation
+from gcs_planner.assignment.constraints import (
+    DEMAND_TOL,
+    Instance,
+    Routes,
+    capacity_violation,
+    demand_bound,
+    route_demand,
+    routes_from_owner,
+)
 
 RouteCost = Callable[[int, tuple[str, ...]], float]
 Key = tuple[float, float, float]
@@ -26,13 +35,43 @@ _FULL_NEIGHBOURHOOD_SITES = 16
 _GRANULAR_K = 8
 
 
+class RouteParts:
+    """The per-route pieces of a solution's key, cached per (UAV, sequence), so a move that changes
+    one or two routes is scored from those alone (the local search's inner loop)."""
+
+    def __init__(self, inst: Instance, cost: RouteCost):
+        self.inst = inst
+        self.cost = cost
+        self._cache: dict[tuple[int, tuple[str, ...]], tuple[float, float, float, float]] = {}
+        self.value_scale = max(1.0, float(inst.value.max(initial=1.0)))
+
+    def __call__(self, m: int, seq: tuple[str, ...]) -> tuple[float, float, float, float]:
+        """(time s, capacity violation, demand fulfilled, endurance overrun fraction) of one route."""
+        key = (m, seq)
+        got = self._cache.get(key)
+        if got is None:
+            inst = self.inst
+            t = self.cost(m, seq)
+            over = max(0.0, t - inst.max_duration_s[m]) / max(inst.max_duration_s[m], 1.0) if math.isfinite(t) else 0.0
+            got = (t, capacity_violation(inst, m, seq), route_demand(inst, m, seq), over)
+            self._cache[key] = got
+        return got
+
+    def key(self, parts: list[tuple[float, float, float, float]]) -> Key:
+        inst = self.inst
+        cap = sum(p[1] for p in parts)
+        short = inst.required_demand - sum(p[2] for p in parts)
+        viol = cap + (short / self.value_scale if short > DEMAND_TOL else 0.0) + sum(p[3] for p in parts)
+        times = [p[0] for p in parts]
+        n_inf = sum(1 for t in times if not math.isfinite(t))
+        if n_inf:
+            return (viol + n_inf, math.inf, math.inf)
+        return (viol, max(times, default=0.0), float(sum(times)))
+
+
 def solution_key(inst: Instance, routes: Routes, cost: RouteCost) -> Key:
-    times = [cost(m, r) for m, r in enumerate(routes)]
-    over = sum(max(0.0, t - inst.max_duration_s[m]) / max(inst.max_duration_s[m], 1.0) for m, t in enumerate(times) if math.isfinite(t))
-    finite = [t for t in times if math.isfinite(t)]
-    if len(finite) < len(times):
-        return (violation(inst, routes) + over + (len(times) - len(finite)), math.inf, math.inf)
-    return (violation(inst, routes) + over, max(times, default=0.0), float(sum(times)))
+    parts = RouteParts(inst, cost)
+    return parts.key([parts(m, r) for m, r in enumerate(routes)])
 
 
 def key_better(a: Key, b: Key, tol: float = 1e-6) -> bool:
@@ -62,6 +101,24 @@ class Neighbourhood:
         self.servable = {s: tuple(m for m in inst.free_vehicles if inst.can_serve(m, s)) for s in free}
 
     def moves(self, routes: Routes) -> Iterator[Routes]:
+        """Every neighbour of ``routes`` as a whole solution."""
+        for change in self.changes(routes):
+            yield _replace(routes, change)
+
+    def changes(self, routes: Routes, *, critical: int = -1) -> Iterator[dict[int, tuple[str, ...]]]:
+        """Every neighbour of ``routes`` as the routes it changes {UAV index: new route}.
+
+        With ``critical`` (the UAV flying the makespan) on a granular neighbourhood, the moves that
+        change its route come first: a first-improvement descent then finds a shorter makespan
+        after a small share of the pass.
+        """
+        if self.granular and critical >= 0:
+            yield from (c for c in self._changes(routes) if critical in c)
+            yield from (c for c in self._changes(routes) if critical not in c)
+            return
+        yield from self._changes(routes)
+
+    def _changes(self, routes: Routes) -> Iterator[dict[int, tuple[str, ...]]]:
         inst = self.inst
         free_v = inst.free_vehicles
         where = {s: (m, i) for m in free_v for i, s in enumerate(routes[m])}
@@ -74,7 +131,7 @@ class Neighbourhood:
                     if mb == ma and p == ia:
                         continue
                     new_b = base[:p] + (s,) + base[p:]
-                    yield _replace(routes, {ma: without, mb: new_b} if mb != ma else {ma: new_b})
+                    yield {ma: without, mb: new_b} if mb != ma else {ma: new_b}
         # swap
         sites = list(where)
         for a_i, s in enumerate(sites):
@@ -90,22 +147,22 @@ class Neighbourhood:
                     continue
                 ra = routes[ma][:ia] + (t,) + routes[ma][ia + 1 :]
                 rb = routes[mb][:ib] + (s,) + routes[mb][ib + 1 :]
-                yield _replace(routes, {ma: ra, mb: rb})
+                yield {ma: ra, mb: rb}
         # 2-opt and or-opt inside each route
         for m in free_v:
             r = routes[m]
             n = len(r)
             for i in range(n - 1):
                 for j in range(i + 2, n + 1):
-                    yield _replace(routes, {m: r[:i] + r[i:j][::-1] + r[j:]})
+                    yield {m: r[:i] + r[i:j][::-1] + r[j:]}
             for length in (2, 3):
                 for i in range(n - length + 1):
                     seg = r[i : i + length]
                     rest = r[:i] + r[i + length :]
                     for p in range(len(rest) + 1):
                         if p != i:
-                            yield _replace(routes, {m: rest[:p] + seg + rest[p:]})
-                            yield _replace(routes, {m: rest[:p] + seg[::-1] + rest[p:]})
+                            yield {m: rest[:p] + seg + rest[p:]}
+                            yield {m: rest[:p] + seg[::-1] + rest[p:]}
 
     def _positions(self, s: str, mb: int, base: tuple[str, ...], routes: Routes, where: dict) -> Iterator[int]:
         if not self.granular or len(base) <= 4:
@@ -141,22 +198,80 @@ def local_search(
     *,
     neighbourhood: Neighbourhood | None = None,
     max_iterations: int = 500,
+    deadline: float | None = None,
 ) -> LocalSearchResult:
-    """Best-improvement descent on (violation, makespan, Σ t_m) until no move improves."""
+    """Best-improvement descent on (violation, makespan, Σ t_m) until no move improves.
+
+    A move is scored from the one or two routes it changes (:class:`RouteParts`), not the whole
+    solution, which keeps a pass over 10 000 moves of a 96-site case well under a second. On granular
+    (large) neighbourhoods the descent takes the first improving move instead of the best: a pass
+    there is the expensive part, and the first improvement is found after a small share of it.
+    ``deadline`` (a ``time.perf_counter()`` value) ends the descent early with the best so far.
+    """
     nb = neighbourhood or Neighbourhood(inst)
-    best, best_key = routes, solution_key(inst, routes, cost)
+    rp = RouteParts(inst, cost)
+    current = routes
+    state = _Totals(rp, [rp(m, r) for m, r in enumerate(current)])
     it = 0
-    while it < max_iterations:
+    while it < max_iterations and (deadline is None or time.perf_counter() < deadline):
         it += 1
-        cand, cand_key = best, best_key
-        for move in nb.moves(best):
-            k = solution_key(inst, move, cost)
-            if key_better(k, cand_key):
-                cand, cand_key = move, k
-        if cand is best:
+        best_change: dict[int, tuple[str, ...]] | None = None
+        best_key = state.key
+        for change in nb.changes(current, critical=state.critical):
+            k = state.key_after({m: rp(m, r) for m, r in change.items()})
+            if key_better(k, best_key):
+                best_change, best_key = change, k
+                if nb.granular:
+                    break
+        if best_change is None:
             break
-        best, best_key = cand, cand_key
-    return LocalSearchResult(best, best_key, it)
+        current = _replace(current, best_change)
+        parts = list(state.parts)
+        for m, r in best_change.items():
+            parts[m] = rp(m, r)
+        state = _Totals(rp, parts)
+    return LocalSearchResult(current, state.key, it)
+
+
+class _Totals:
+    """A solution's summed key components, so a move is scored in O(routes it changes)."""
+
+    def __init__(self, rp: RouteParts, parts: list[tuple[float, float, float, float]]):
+        self.rp = rp
+        self.parts = parts
+        self.cap = sum(p[1] for p in parts)
+        self.dem = sum(p[2] for p in parts)
+        self.over = sum(p[3] for p in parts)
+        self.t_sum = sum(p[0] for p in parts if math.isfinite(p[0]))
+        self.n_inf = sum(1 for p in parts if not math.isfinite(p[0]))
+        self.by_time = sorted(range(len(parts)), key=lambda m: -parts[m][0])
+        self.key = rp.key(parts)
+
+    @property
+    def critical(self) -> int:
+        """The UAV flying the makespan: only moves that change its route can shorten it."""
+        return self.by_time[0] if self.by_time else -1
+
+    def key_after(self, new: dict[int, tuple[float, float, float, float]]) -> Key:
+        old = self.parts
+        cap, dem, over, t_sum, n_inf = self.cap, self.dem, self.over, self.t_sum, self.n_inf
+        for m, p in new.items():
+            q = old[m]
+            cap += p[1] - q[1]
+            dem += p[2] - q[2]
+            over += p[3] - q[3]
+            t_sum += (p[0] if math.isfinite(p[0]) else 0.0) - (q[0] if math.isfinite(q[0]) else 0.0)
+            n_inf += (not math.isfinite(p[0])) - (not math.isfinite(q[0]))
+        short = self.rp.inst.required_demand - dem
+        viol = cap + (short / self.rp.value_scale if short > DEMAND_TOL else 0.0) + over
+        if n_inf:
+            return (viol + n_inf, math.inf, math.inf)
+        makespan = max((p[0] for p in new.values()), default=0.0)
+        for m in self.by_time:  # the longest unchanged route: at most len(new) + 1 steps
+            if m not in new:
+                makespan = max(makespan, old[m][0])
+                break
+        return (viol, makespan, t_sum)
 
 
 def nearest_neighbour_order(inst: Instance, m: int, sites: tuple[str, ...]) -> tuple[str, ...]:
@@ -197,7 +312,13 @@ def regret_insertion(inst: Instance, cost: RouteCost, order: list[str] | None = 
         for s in r:
             k = (m, inst.site_types[inst.site_index(s)])
             count[k] = count.get(k, 0) + 1
+    # The best place for site s on UAV m is the one of least route time (makespan and sum both grow
+    # with it), so it depends only on m's route: cached per (s, m), dropped when m's route changes.
+    place: dict[tuple[str, int], tuple[float, tuple[str, ...]]] = {}
     while left:
+        times = [cost(j, r) for j, r in enumerate(routes)]
+        total = sum(times)
+        order_t = sorted(range(len(routes)), key=lambda j: -times[j])
         best_pick: tuple[float, str, int, tuple[str, ...]] | None = None
         for s in left:
             typ = inst.site_types[inst.site_index(s)]
@@ -205,17 +326,13 @@ def regret_insertion(inst: Instance, cost: RouteCost, order: list[str] | None = 
             for m in inst.free_vehicles:
                 if count.get((m, typ), 0) >= inst.cap(m, typ):
                     continue
-                times = [cost(j, r) for j, r in enumerate(routes)]
-                best_m: tuple[float, float, tuple[str, ...]] | None = None
-                for p in range(len(routes[m]) + 1):
-                    r = routes[m][:p] + (s,) + routes[m][p:]
-                    t = cost(m, r)
-                    mk = max([t, *(times[j] for j in range(len(routes)) if j != m)])
-                    tot = sum(times) - times[m] + t
-                    if best_m is None or (mk, tot) < best_m[:2]:
-                        best_m = (mk, tot, r)
-                if best_m is not None:
-                    per_vehicle.append((best_m[0], best_m[1], m, best_m[2]))
+                got = place.get((s, m))
+                if got is None:
+                    got = min((cost(m, r), r) for r in (routes[m][:p] + (s,) + routes[m][p:] for p in range(len(routes[m]) + 1)))
+                    place[(s, m)] = got
+                t, r = got
+                others = next((times[j] for j in order_t if j != m), 0.0)
+                per_vehicle.append((max(t, others), total - times[m] + t, m, r))
             if not per_vehicle:
                 continue
             per_vehicle.sort(key=lambda e: (e[0], e[1]))
@@ -227,6 +344,7 @@ def regret_insertion(inst: Instance, cost: RouteCost, order: list[str] | None = 
         _, s, m, r = best_pick
         routes[m] = r
         left.remove(s)
+        place = {k: v for k, v in place.items() if k[1] != m}
         k = (m, inst.site_types[inst.site_index(s)])
         count[k] = count.get(k, 0) + 1
     if left:

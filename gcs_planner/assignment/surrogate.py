@@ -27,7 +27,8 @@ _TWO_PI = 2.0 * math.pi
 
 
 def _mod2pi(a: np.ndarray) -> np.ndarray:
-    m = np.mod(a, _TWO_PI)
+    a = np.asarray(a, dtype=float)
+    m = a - _TWO_PI * np.floor(a * (1.0 / _TWO_PI))  # np.mod is several times slower on large arrays
     # Round-off just below 2π would add a full spurious loop to a word (e.g. an exact quarter circle).
     return np.where(m > _TWO_PI - 1e-9, 0.0, m)
 
@@ -92,42 +93,83 @@ class SurrogateOptions:
 
 
 class RouteEstimator:
-    """Turn-aware time estimates t̃(m, sequence) for every UAV of ``problem`` (cached)."""
+    """Turn-aware time estimates t̃(m, sequence) for every UAV of ``problem`` (cached).
+
+    The heading grid is absolute (not relative to a UAV's start heading), so every UAV of one kind
+    (same airspeeds and turn rate) shares the site-to-site leg tensors; only the legs from and back
+    to a UAV's start are its own. Legs are computed a row at a time (one source, every target) in one
+    vectorised Dubins evaluation.
+    """
 
     def __init__(self, problem: Problem, options: SurrogateOptions | None = None, *, wind: bool = True):
         self.problem = problem
         self.options = options or SurrogateOptions()
         self._mu = problem.disturbance.mu if wind else np.zeros(2)
+        self._ids = [s.id for s in problem.sites]
         self._xy = {s.id: np.array(s.xy_m, dtype=float) for s in problem.sites}
+        self._xy_all = np.array([s.xy_m for s in problem.sites], dtype=float).reshape(-1, 2)
         self._veh = {v.id: _VehicleGrid.build(v, self.options) for v in problem.vehicles}
-        self._legs: dict[tuple[str, str, str], np.ndarray] = {}
+        self._site_legs: dict[tuple[tuple[float, ...], str, str], np.ndarray] = {}
+        self._start_legs: dict[tuple[str, str, bool], np.ndarray] = {}
         self._routes: dict[tuple[str, tuple[str, ...]], float] = {}
         self.evaluations = 0
 
-    def _point(self, vid: str, key: str) -> np.ndarray:
-        return self._veh[vid].start_xy if key == "" else self._xy[key]
+    def _times(self, g: _VehicleGrid, p: np.ndarray, q: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
+        """Leg times for points p → q (broadcast over trailing target axes) at the grid's speeds."""
+        s = g.speeds[None, None, :, None]
+        length = dubins_length(p[0], p[1], ha, q[..., 0], q[..., 1], hb, s / g.turn_rate)
+        chord = q - p
+        norm = np.hypot(chord[..., 0], chord[..., 1])
+        along = np.where(norm > 0, (chord @ self._mu) / np.where(norm > 0, norm, 1.0), 0.0)
+        ground = np.maximum(s + along, 0.2 * s)  # mean wind along the chord; a head wind never stops it
+        return length / ground
 
-    def _leg(self, vid: str, a: str, b: str) -> np.ndarray:
-        """Time tensor T[h_a, h_b, s] for flying a → b ("" = the start) at leg airspeed s."""
-        key = (vid, a, b)
-        got = self._legs.get(key)
+    def _times_to(self, g: _VehicleGrid, p: np.ndarray, q: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
+        """Leg times from every point of ``p`` (N, 2) to the one point ``q``: (H, Hb, S, N)."""
+        s = g.speeds[None, None, :, None]
+        length = dubins_length(p[:, 0], p[:, 1], ha, q[0], q[1], hb, s / g.turn_rate)
+        chord = q[None, :] - p
+        norm = np.hypot(chord[:, 0], chord[:, 1])
+        along = np.where(norm > 0, (chord @ self._mu) / np.where(norm > 0, norm, 1.0), 0.0)
+        ground = np.maximum(s + along, 0.2 * s)
+        return length / ground
+
+    def _site_leg(self, vid: str, a: str, b: str) -> np.ndarray:
+        """Time tensor T[h_a, h_b, s] for flying site a → site b at leg airspeed s."""
+        g = self._veh[vid]
+        got = self._site_legs.get((g.kind, a, b))
+        if got is not None:
+            return got
+        # One row: a → every site, in one vectorised evaluation (a route's next leg is usually there).
+        q = self._xy_all[None, None, None, :, :]
+        t = self._times(g, self._xy[a], q, g.heads[:, None, None, None], g.heads[None, :, None, None])
+        for j, tid in enumerate(self._ids):
+            self._site_legs[(g.kind, a, tid)] = t[..., j]
+        return self._site_legs[(g.kind, a, b)]
+
+    def _start_leg(self, vid: str, site: str, outbound: bool) -> np.ndarray:
+        """From the start (fixed heading) to ``site``: T[h_site, s]; or back: T[h_site, h_end, s]."""
+        key = (vid, site, outbound)
+        got = self._start_legs.get(key)
         if got is not None:
             return got
         g = self._veh[vid]
-        p, q = self._point(vid, a), self._point(vid, b)
-        ha = g.heads[:, None, None] if a != "" else np.full((1, 1, 1), g.start_heading)
-        hb = g.heads[None, :, None]
-        s = g.speeds[None, None, :]
-        length = dubins_length(p[0], p[1], ha, q[0], q[1], hb, s / g.turn_rate)
-        chord = q - p
-        norm = float(np.hypot(*chord))
-        along = float(self._mu @ chord) / norm if norm > 0 else 0.0
-        ground = np.maximum(s + along, 0.2 * s)  # mean wind along the chord; a head wind never stops it
-        t = length / ground
-        if a == "":
-            t = np.broadcast_to(t, (g.heads.size, g.heads.size, g.speeds.size)).copy()
-        self._legs[key] = t
-        return t
+        one = np.full((1, 1, 1, 1), g.start_heading)
+        grid_a, grid_b = g.heads[:, None, None, None], g.heads[None, :, None, None]
+        q = self._xy_all[None, None, None, :, :]
+        if outbound:
+            # start → every site at once: (1, H, S, N) from the one start point
+            t = self._times(g, g.start_xy, q, one, grid_b)[0]
+            for j, sid in enumerate(self._ids):
+                self._start_legs[(vid, sid, True)] = t[..., j]
+        else:
+            # every site → start; a "state" terminal ends on the start heading exactly, a "position"
+            # one on any heading. Points broadcast: p is per target here, q the one start point.
+            end = one if self.problem.terminal == "state" else grid_b
+            t = self._times_to(g, self._xy_all, g.start_xy, grid_a, end)
+            for j, sid in enumerate(self._ids):
+                self._start_legs[(vid, sid, False)] = t[..., j]
+        return self._start_legs[key]
 
     def estimate(self, vehicle_id: str, sequence: Sequence[str]) -> float:
         seq = tuple(sequence)
@@ -143,18 +185,16 @@ class RouteEstimator:
     def _dp(self, vid: str, seq: tuple[str, ...]) -> float:
         g = self._veh[vid]
         # state after arriving at a point: cost[h, s] with h the heading there, s the last leg's airspeed
-        first = self._leg(vid, "", seq[0])[0]  # (H, S) from the fixed start heading
-        cost = first + g.start_penalty[None, :]
+        cost = self._start_leg(vid, seq[0], True) + g.start_penalty[None, :]
         for a, b in zip(seq[:-1], seq[1:], strict=True):
-            leg = self._leg(vid, a, b)
+            leg = self._site_leg(vid, a, b)
             through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)  # (H, S'): after speed change
             cost = (through[:, None, :] + leg).min(axis=0)
-        back = self._leg(vid, seq[-1], "")  # (H, H, S) towards the start
+        back = self._start_leg(vid, seq[-1], False)  # (H, H_end, S) towards the start
         through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)
         total = through[:, :, None] + back.transpose(0, 2, 1)  # (H_a, S, H_end)
         if self.problem.terminal == "state":
-            end = g.end_heading_index
-            return float((total[:, :, end] + g.end_penalty[None, :]).min())
+            return float((total[:, :, 0] + g.end_penalty[None, :]).min())
         return float(total.min())
 
     def lower_bound(self, vehicle_id: str, sequence: Sequence[str]) -> float:
@@ -180,15 +220,14 @@ class _VehicleGrid:
     penalty: np.ndarray  # (S, S): time lost changing airspeed s → s'
     start_penalty: np.ndarray  # (S,)
     end_penalty: np.ndarray  # (S,)
-    end_heading_index: int
     radius_m: float
+    kind: tuple[float, ...]  # what site legs depend on: UAVs with equal kinds share them
 
     @classmethod
     def build(cls, v: Vehicle, opt: SurrogateOptions) -> _VehicleGrid:
         vmin, vmax = v.speed_bounds_m_s
         speeds = np.linspace(max(vmin, 0.3 * vmax), vmax, opt.speeds) if opt.speeds > 1 else np.array([vmax])
-        # The grid holds the start heading exactly, so a "state" terminal can demand it.
-        heads = _mod2pi(v.start_heading_rad + np.arange(opt.headings) * (_TWO_PI / opt.headings))
+        heads = np.arange(opt.headings) * (_TWO_PI / opt.headings)
         turn = min(abs(v.turn_rate_bounds_rad_s[0]), abs(v.turn_rate_bounds_rad_s[1]))
         amin, amax = v.accel_bounds_m_s2
 
@@ -209,6 +248,6 @@ class _VehicleGrid:
             penalty=lost(speeds[:, None], speeds[None, :]),
             start_penalty=lost(np.array(v0), speeds),
             end_penalty=lost(speeds, np.array(v0)),
-            end_heading_index=0,
             radius_m=v.delivery_radius_m,
+            kind=(turn, *speeds.tolist()),
         )

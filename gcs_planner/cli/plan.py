@@ -40,7 +40,7 @@ def plan(
     method: Annotated[str, typer.Option("--method", help="bilevel | euclidean | ga")] = "bilevel",
     budget_s: Annotated[float, typer.Option("--budget", help="search time budget, s")] = 300.0,
     executor: Annotated[
-        str | None, typer.Option("--executor", help="local (default) | inline | dask://HOST:PORT")
+        str | None, typer.Option("--executor", help="local | inline | dask://HOST:PORT (default: inline up to 12 sites, else local)")
     ] = None,
     sequence: Annotated[
         list[str] | None,

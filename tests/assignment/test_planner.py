@@ -99,6 +99,16 @@ def test_fixed_sequence_is_kept_and_the_rest_assigned(two_rows):
     assert set(plan.vehicle("north").sequence) == {"b1", "b2"}
 
 
+def test_every_sequence_fixed_says_so_and_is_not_called_optimal(two_rows):
+    sc, pb = two_rows
+    fixed = {"south": ("a2", "a1"), "north": ("b1", "b2")}
+    plan = plan_problem(pb, PlannerOptions(executor="inline", deterministic=True, fixed_sequences=fixed), scenario=sc)
+    assert plan.status == PlanStatus.FEASIBLE and plan.search["stop_reason"] == "fixed"
+    assert "every UAV's sequence is fixed" in plan.reason and "exhaustive" not in plan.reason
+    assert plan.vehicle("south").sequence == ("a2", "a1") and plan.vehicle("north").sequence == ("b1", "b2")
+    assert plan.search["exact_solves"] == 2
+
+
 def _five_sites():
     return build(
         scenario_dict(
