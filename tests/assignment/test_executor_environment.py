@@ -21,4 +21,5 @@ def test_the_local_pool_plans_under_a_temp_folder_too_long_for_a_unix_socket(tmp
     )
     assert done.returncode == 0, done.stderr[-2000:]
     plan = json.loads(done.stdout)
-    assert plan["status"] == "OPTIMAL" and plan["makespan_s"] > 0
+    # every sequence fixed: the plan flies it as given (FEASIBLE, nothing searched)
+    assert plan["status"] == "FEASIBLE" and plan["search"]["stop_reason"] == "fixed" and plan["makespan_s"] > 0
