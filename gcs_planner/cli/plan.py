@@ -15,6 +15,7 @@ from gcs_planner.assignment import METHODS, PlannerOptions, ProgressEvent, plan_
 from gcs_planner.cli._app import EXIT_FAILED, app, cli_errors, console, err_console, print_json, say
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
+from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario
 
 
@@ -98,21 +99,26 @@ def plan(
     if as_json:
         print_json(result.to_dict())
     else:
-        colour = "green" if result.ok else "red"
-        say(f"[bold {colour}]{result.status.value}[/] {escape(f'{sc.name}: {result.reason}')}")
-        table = Table("UAV", "sequence", "time s", "status")
-        for v in result.vehicles:
-            t = v.route.total_time_s
-            table.add_row(v.vehicle_id, ",".join(v.sequence) or "(idle)", f"{t:.2f}" if math.isfinite(t) else "—", v.route.status.value)
-        console.print(table)
-        s = result.search
-        mk = f"{result.makespan_s:.2f} s" if math.isfinite(result.makespan_s) else "—"
-        say(
-            f"makespan {mk}; demand {result.demand_fulfilled:.2f} ≥ {result.demand_required:.2f} required; "
-            f"{s.get('exact_solves', 0)} exact solves, {s.get('coarse_solves', 0)} coarse, "
-            f"stop: {s.get('stop_reason')}, {s.get('wall_time_s', 0.0):.1f} s"
-        )
-        if out is not None:
-            say(escape(f"plan written to {out}"))
+        _print_plan(result, sc.name, out)
     if not result.ok:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _print_plan(result: Plan, scenario_name: str, out: str | None) -> None:
+    """Status line, one row per UAV, and the search figures."""
+    colour = "green" if result.ok else "red"
+    say(f"[bold {colour}]{result.status.value}[/] {escape(f'{scenario_name}: {result.reason}')}")
+    table = Table("UAV", "sequence", "time s", "status")
+    for v in result.vehicles:
+        t = v.route.total_time_s
+        table.add_row(v.vehicle_id, ",".join(v.sequence) or "(idle)", f"{t:.2f}" if math.isfinite(t) else "—", v.route.status.value)
+    console.print(table)
+    s = result.search
+    mk = f"{result.makespan_s:.2f} s" if math.isfinite(result.makespan_s) else "—"
+    say(
+        f"makespan {mk}; demand {result.demand_fulfilled:.2f} ≥ {result.demand_required:.2f} required; "
+        f"{s.get('exact_solves', 0)} exact solves, {s.get('coarse_solves', 0)} coarse, "
+        f"stop: {s.get('stop_reason')}, {s.get('wall_time_s', 0.0):.1f} s"
+    )
+    if out is not None:
+        say(escape(f"plan written to {out}"))

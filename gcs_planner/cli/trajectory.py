@@ -13,7 +13,7 @@ from gcs_planner.cli._app import EXIT_FAILED, MarginMethodOpt, app, cli_errors, 
 from gcs_planner.errors import InputError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
-from gcs_planner.trajectory import TrajectoryOptions, plan_route
+from gcs_planner.trajectory import RouteResult, TrajectoryOptions, plan_route
 
 
 def _parse_sequence(text: str) -> list[str]:
@@ -79,29 +79,34 @@ def trajectory(
     if as_json:
         print_json(result.to_dict(include_trajectory=with_trajectory))
     else:
-        mode = "robust" if result.robust else "deterministic"
-        title = f"{result.vehicle_id}: {' → '.join(result.sequence)} ({mode}, {result.transcription})"
-        table = Table("site", "arrival s", "margin γ m", "radius ε−γ m", "distance m", "note", title=title)
-        for a in result.arrivals:
-            table.add_row(
-                a.site,
-                f"{a.time_s:.2f}",
-                f"{a.margin_m:.2f}",
-                f"{a.radius_m:.2f}",
-                f"{a.distance_m:.2f}",
-                a.fallback_reason,
-            )
-        if result.arrivals:
-            console.print(table)
-        st = result.solver
-        total = f"{result.total_time_s:.2f} s" if math.isfinite(result.total_time_s) else "—"
-        say(
-            f"[bold]{result.status.value}[/] total time {total}; stages {', '.join(st.stages) or '—'}; "
-            f"IPOPT iterations {list(st.iterations)}; wall {sum(st.wall_time_s):.3f} s; K = {st.segments_k}"
-        )
-        for v in result.violations:
-            say(f"[yellow]between nodes:[/] {escape(str(v))}")
-        if not result.ok:
-            say(f"[bold red]{result.status.value}:[/] {escape(result.reason)}", err=True)
+        _print_route(result)
     if not result.ok:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _print_route(result: RouteResult) -> None:
+    """The arrivals table and one line of solver figures (findings and failures on their own lines)."""
+    mode = "robust" if result.robust else "deterministic"
+    title = f"{result.vehicle_id}: {' → '.join(result.sequence)} ({mode}, {result.transcription})"
+    table = Table("site", "arrival s", "margin γ m", "radius ε−γ m", "distance m", "note", title=title)
+    for a in result.arrivals:
+        table.add_row(
+            a.site,
+            f"{a.time_s:.2f}",
+            f"{a.margin_m:.2f}",
+            f"{a.radius_m:.2f}",
+            f"{a.distance_m:.2f}",
+            a.fallback_reason,
+        )
+    if result.arrivals:
+        console.print(table)
+    st = result.solver
+    total = f"{result.total_time_s:.2f} s" if math.isfinite(result.total_time_s) else "—"
+    say(
+        f"[bold]{result.status.value}[/] total time {total}; stages {', '.join(st.stages) or '—'}; "
+        f"IPOPT iterations {list(st.iterations)}; wall {sum(st.wall_time_s):.3f} s; K = {st.segments_k}"
+    )
+    for v in result.violations:
+        say(f"[yellow]between nodes:[/] {escape(str(v))}")
+    if not result.ok:
+        say(f"[bold red]{result.status.value}:[/] {escape(result.reason)}", err=True)

@@ -230,8 +230,14 @@ def tradeoff(
     if as_json:
         print_json(out)
         return
+    console.print(_tradeoff_table(out["rows"]))
+    if plot is not None:
+        say(escape(f"figure written to {plot}"))
+
+
+def _tradeoff_table(rows: list[dict[str, Any]]) -> Table:
     table = Table("δ", "status", "makespan s", "all-sites success", "worst site", "fallbacks")
-    for r in out["rows"]:
+    for r in rows:
         table.add_row(
             "γ = 0" if r["deterministic"] else f"{r['delta']:g}",
             r["status"],
@@ -240,9 +246,7 @@ def tradeoff(
             "—" if r["min_site_success_rate"] is None else f"{100 * r['min_site_success_rate']:.3f} %",
             str(r["fallbacks"]),
         )
-    console.print(table)
-    if plot is not None:
-        say(escape(f"figure written to {plot}"))
+    return table
 
 
 @app.command()

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs_planner.errors import InputError
+from gcs_planner.model import Problem
 from gcs_planner.plan import Plan
 from gcs_planner.validation import figures
 from gcs_planner.validation.montecarlo import MonteCarloOptions, MonteCarloResult, run_plan
@@ -53,11 +54,21 @@ def _pct(x: float | None) -> str:
 def render_report(plan: Plan, result: MonteCarloResult | None) -> str:
     """The HTML text of the report (``result`` None: plan only, no Monte Carlo section)."""
     problem = plan.problem()
-    routes = [v.route for v in plan.vehicles]
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>Plan report — {html.escape(problem.name)}</title><style>{_STYLE}</style></head><body>",
         f"<h1>Plan report — {html.escape(problem.name)}</h1>",
+        *_plan_section(plan, problem),
+        *_arrivals_section(plan),
+        *_figures_section(plan, problem),
+        *(_monte_carlo_section(result) if result is not None else []),
+        "</body></html>",
+    ]
+    return "\n".join(parts)
+
+
+def _plan_section(plan: Plan, problem: Problem) -> list[str]:
+    parts = [
         "<h2>Plan</h2>",
         _table(
             ["status", "makespan", "demand fulfilled", "demand required", "δ", "UAVs", "sites"],
@@ -92,28 +103,31 @@ def render_report(plan: Plan, result: MonteCarloResult | None) -> str:
             ],
         )
     )
-    parts.append("<h2>Arrivals</h2>")
-    parts.append(
-        _table(
-            ["UAV", "site", "arrival [s]", "margin γ [m]", "ε − γ [m]", "nominal distance [m]", "fallback"],
-            [
-                [
-                    v.vehicle_id,
-                    a.site,
-                    a.time_s,
-                    a.margin_m,
-                    a.radius_m,
-                    a.distance_m,
-                    a.fallback_reason or ("yes" if a.fallback else ""),
-                ]
-                for v in plan.vehicles
-                for a in v.route.arrivals
-            ],
-        )
-    )
-    parts.append("<h2>Figures</h2>")
-    flyable = [r for r in routes if r.ok]
-    if flyable:
+    return parts
+
+
+def _arrivals_section(plan: Plan) -> list[str]:
+    rows = [
+        [
+            v.vehicle_id,
+            a.site,
+            a.time_s,
+            a.margin_m,
+            a.radius_m,
+            a.distance_m,
+            a.fallback_reason or ("yes" if a.fallback else ""),
+        ]
+        for v in plan.vehicles
+        for a in v.route.arrivals
+    ]
+    header = ["UAV", "site", "arrival [s]", "margin γ [m]", "ε − γ [m]", "nominal distance [m]", "fallback"]
+    return ["<h2>Arrivals</h2>", _table(header, rows)]
+
+
+def _figures_section(plan: Plan, problem: Problem) -> list[str]:
+    routes = [v.route for v in plan.vehicles]
+    parts = ["<h2>Figures</h2>"]
+    if any(r.ok for r in routes):
         parts.append(f"<div class='fig'>{_svg(figures.trajectories_figure(routes, problem))}</div>")
         parts.append(f"<div class='fig'>{_svg(figures.kinematics_figure(routes, problem))}</div>")
     if not problem.disturbance.is_calm:
@@ -122,79 +136,43 @@ def render_report(plan: Plan, result: MonteCarloResult | None) -> str:
             problem.disturbance, problem.delta, times, {"exact (moment)": {"method": "exact"}}
         )
         parts.append(f"<div class='fig'>{_svg(figures.margins_figure(curves, delta=problem.delta))}</div>")
-    if result is not None:
-        rep = result.report()
-        parts.append("<h2>Monte Carlo</h2>")
-        parts.append(
-            f"<p>{rep['samples']} paths, {html.escape(rep['noise'])} wind, seed {rep['seed']}; "
-            f"all sites served on <b>{_pct(rep['overall_success_rate'])}</b> of paths.</p>"
-        )
-        site_rows = []
-        for s in rep["sites"]:
-            site_rows.append(
-                [
-                    s["vehicle"],
-                    s["site"],
-                    _pct(s["success_rate"]),
-                    s["mean_m"],
-                    s["std_m"],
-                    s["max_m"],
-                    s["margin_m"],
-                    s["p5_m"],
-                    s["p50_m"],
-                    s["p95_m"],
-                    s["p99_m"],
-                    s["range_m"],
-                ]
-            )
-        parts.append(
-            _table(
-                [
-                    "UAV",
-                    "site",
-                    "success",
-                    "mean [m]",
-                    "std [m]",
-                    "max [m]",
-                    "margin [m]",
-                    "5 %",
-                    "50 %",
-                    "95 %",
-                    "99 %",
-                    "range 5–99 % [m]",
-                ],
-                site_rows,
-            )
-        )
-        mx = rep["max_distance"]
-        if mx is not None:
-            parts.append(
-                _table(
-                    [
-                        "per path",
-                        "all-sites success",
-                        "mean max distance [m]",
-                        "std [m]",
-                        "90 %",
-                        "95 %",
-                        "98 %",
-                    ],
-                    [
-                        [
-                            "plan",
-                            _pct(rep["overall_success_rate"]),
-                            mx["mean_m"],
-                            mx["std_m"],
-                            mx["p90_m"],
-                            mx["p95_m"],
-                            mx["p98_m"],
-                        ]
-                    ],
-                )
-            )
-        parts.append(f"<div class='fig'>{_svg(figures.distance_boxplots_figure(result))}</div>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    return parts
+
+
+_SITE_COLUMNS = (
+    ("UAV", "vehicle"),
+    ("site", "site"),
+    ("success", "success_rate"),
+    ("mean [m]", "mean_m"),
+    ("std [m]", "std_m"),
+    ("max [m]", "max_m"),
+    ("margin [m]", "margin_m"),
+    ("5 %", "p5_m"),
+    ("50 %", "p50_m"),
+    ("95 %", "p95_m"),
+    ("99 %", "p99_m"),
+    ("range 5–99 % [m]", "range_m"),
+)
+
+
+def _monte_carlo_section(result: MonteCarloResult) -> list[str]:
+    rep = result.report()
+    parts = [
+        "<h2>Monte Carlo</h2>",
+        f"<p>{rep['samples']} paths, {html.escape(rep['noise'])} wind, seed {rep['seed']}; "
+        f"all sites served on <b>{_pct(rep['overall_success_rate'])}</b> of paths.</p>",
+    ]
+    site_rows = [
+        [_pct(s[key]) if key == "success_rate" else s[key] for _, key in _SITE_COLUMNS] for s in rep["sites"]
+    ]
+    parts.append(_table([title for title, _ in _SITE_COLUMNS], site_rows))
+    mx = rep["max_distance"]
+    if mx is not None:
+        header = ["per path", "all-sites success", "mean max distance [m]", "std [m]", "90 %", "95 %", "98 %"]
+        row = ["plan", _pct(rep["overall_success_rate"]), mx["mean_m"], mx["std_m"], mx["p90_m"], mx["p95_m"], mx["p98_m"]]
+        parts.append(_table(header, [row]))
+    parts.append(f"<div class='fig'>{_svg(figures.distance_boxplots_figure(result))}</div>")
+    return parts
 
 
 def write_report(

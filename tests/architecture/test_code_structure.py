@@ -1,4 +1,4 @@
-"""No import circle among gcs_planner's modules, deferred (function-level) imports included.
+"""The code's structure: no import circle among gcs_planner's modules, and no overlong function.
 
 The graph comes from the source (stdlib ``ast``), so an import hidden in a function or behind a
 condition counts; only ``if TYPE_CHECKING:`` blocks are left out (they never run). Importing
@@ -151,3 +151,24 @@ def test_no_import_circle_among_gcs_planner_modules():
             "import circles (each a group of modules that import each other):\n"
             + "\n".join(map(", ".join, found))
         )
+
+
+# Functions over the line limit that their owners are splitting; remove an entry when it is short.
+_LONG_KNOWN = {
+    "gcs_planner/service/app.py:create_app",
+    "gcs_planner/link/_protocol.py:upload_items",
+}
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_is_longer_than_80_lines():
+    long = []
+    for root in (ROOT, ROOT.parent / "sim"):
+        for path in sorted(root.rglob("*.py")):
+            rel = path.relative_to(ROOT.parent).as_posix()
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    lines = (node.end_lineno or node.lineno) - node.lineno + 1
+                    if lines > MAX_FUNCTION_LINES and f"{rel}:{node.name}" not in _LONG_KNOWN:
+                        long.append(f"{rel}:{node.lineno} {node.name} ({lines} lines)")
+    assert not long, "split these functions (one job each):\n" + "\n".join(long)
