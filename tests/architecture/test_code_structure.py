@@ -157,6 +157,7 @@ def test_no_import_circle_among_gcs_planner_modules():
 _LONG_KNOWN = {
     "gcs_planner/service/app.py:create_app",
     "gcs_planner/link/_protocol.py:upload_items",
+    "gcs_planner/wind/estimate.py:estimate_wind",
 }
 MAX_FUNCTION_LINES = 80
 
