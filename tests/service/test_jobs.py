@@ -8,6 +8,7 @@ import time
 import httpx
 import pytest
 
+from gcs_planner.mission import from_wpl
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario
 from gcs_planner.service.db import JobState, PlanJobRow, ScenarioRow, Session, make_engine
@@ -73,7 +74,9 @@ def test_plan_sub_resources(client, two_uav_plan):
         qgc = client.get(f"/api/plans/{pid}/missions/{uav}", params={"format": "qgc"})
         assert qgc.json()["fileType"] == "Plan" and "attachment" in qgc.headers["content-disposition"]
         wpl = client.get(f"/api/plans/{pid}/missions/{uav}", params={"format": "wpl"}).text
-        assert wpl.startswith("QGC WPL 110") and len(wpl.splitlines()) == len(js["items"]) + 1
+        assert wpl.startswith("QGC WPL 110")
+        # every WPL file starts with a home line; read back, the file holds the JSON's items
+        assert [it.command for it in from_wpl(wpl).items] == [d["command"] for d in js["items"]]
     r = client.get(f"/api/plans/{pid}/missions/uav9")
     assert r.status_code == 422 and "uav9" in r.json()["detail"]
     r = client.get(f"/api/plans/{pid}/missions/uav1", params={"format": "kml"})
