@@ -25,6 +25,8 @@ Autopilot = AutopilotFamily  # the scenario's autopilot per UAV; what it means: 
 
 @dataclass(frozen=True)
 class Site:
+    """A relief site: position (local east/north m), demand type χ_n and value V_n."""
+
     id: str
     xy_m: tuple[float, float]
     demand_type: str
@@ -108,6 +110,9 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class Vehicle:
+    """A UAV: start state (m, m/s, rad from east), limits on airspeed (m/s), tangential acceleration
+    (m/s²) and turn rate (rad/s), capacity per demand type, endurance (s), delivery radius ε (m)."""
+
     id: str
     system_id: int
     start_xy_m: tuple[float, float]
@@ -143,6 +148,12 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Problem:
+    """Everything the planner needs: sites, fleet, wind, δ, the terminal condition and V_min.
+
+    ``origin`` (lat_deg, lon_deg, alt_m) anchors the local frame; ``terminal`` is "position" (return
+    to the start point) or "state" (also the start velocity).
+    """
+
     name: str
     origin: tuple[float, float, float]  # lat_deg, lon_deg, alt_m (AMSL)
     sites: tuple[Site, ...]
@@ -174,6 +185,18 @@ class Problem:
 
 
 def problem_from_scenario(sc: Scenario) -> Problem:
+    """The numerical problem of a validated scenario (pydantic stops here).
+
+    Parameters
+    ----------
+    sc : Scenario
+        From :func:`~gcs_planner.scenario.load_scenario` or :func:`~gcs_planner.scenario.parse_scenario`.
+
+    Returns
+    -------
+    Problem
+        Plain numbers in the same units (headings in rad from east); no disturbance means calm, V_min absolute.
+    """
     dist = Disturbance.calm()
     if sc.disturbance is not None:
         d = sc.disturbance

@@ -110,6 +110,18 @@ def method_names() -> list[str]:
 
 
 def method_info(method: str) -> MethodInfo:
+    """The registry entry of ``method``, importing its module on first use.
+
+    Parameters
+    ----------
+    method : str
+        A method name; one not registered yet is looked up as a module of this package.
+
+    Raises
+    ------
+    InputError
+        No such method; the message lists the known ones.
+    """
     info = METHODS.get(method)
     if info is None and isinstance(method, str) and method.replace("-", "_").isidentifier():
         module = f"{_PACKAGE}.{method.replace('-', '_')}"
@@ -124,15 +136,40 @@ def method_info(method: str) -> MethodInfo:
 def max_step_s(method: str, options: Mapping[str, Any] | None = None) -> float | None:
     """The longest grid step (s) margin method ``method`` is valid for under ``options`` (None: any).
 
-    Raises :class:`InputError` for an unknown method. A step option that is not a positive number
-    gives None here: the margin call itself rejects it by name.
+    Parameters
+    ----------
+    method : str
+        A registered method name.
+    options : mapping, optional
+        The method's options (``step_s`` for ``independent``).
+
+    Returns
+    -------
+    float or None
+        Seconds, or None when the method holds for steps of any length. A step option that is not
+        a positive number gives None here: the margin call itself rejects it by name.
+
+    Raises
+    ------
+    InputError
+        Unknown method.
     """
     info = method_info(method)
     return None if info.step_bound is None else info.step_bound(dict(options or {}))
 
 
 def check_margin_inputs(time_s: float, delta: float, disturbance: Disturbance) -> None:
-    """Raise :class:`InputError` naming the first thing wrong with a margin request."""
+    """Raise :class:`InputError` naming the first thing wrong with a margin request.
+
+    Parameters
+    ----------
+    time_s : float
+        Accumulated time (s): finite.
+    delta : float
+        Violation probability: strictly between 0 and 1.
+    disturbance : Disturbance
+        Σc symmetric positive semi-definite (m²/s), covariance and support finite.
+    """
     if not isinstance(disturbance, Disturbance):
         raise InputError(f"disturbance must be a gcs_planner.model.Disturbance, got {type(disturbance).__name__}")
     if not _is_real(time_s) or not math.isfinite(time_s):
@@ -158,8 +195,33 @@ def margin(time_s: float, delta: float, disturbance: Disturbance, method: str = 
     """Safety margin γ (m): the smallest γ with sup over the ambiguity set of P(‖η‖ > γ) ≤ δ.
 
     The ambiguity set for accumulated time ``time_s``: zero mean, second moment ⪯ time_s·Σc, support in
-    the box of half-widths time_s·r (paper eq. 74–80). 0.0 when ``time_s <= 0`` or the wind is calm.
-    ``method`` picks the model (see :func:`method_names`); ``options`` go to that method.
+    the box of half-widths time_s·r (paper eq. 74–80), or the chosen method's own set.
+
+    Parameters
+    ----------
+    time_s : float
+        Accumulated time T (s).
+    delta : float
+        Allowed violation probability δ, in (0, 1).
+    disturbance : Disturbance
+        Wind: mean μ (m/s), intensity Σc (m²/s), support box Λ (m/s).
+    method : str
+        The model (see :func:`method_names`): ``exact`` (default), ``chebyshev``, ``grid-sdp``,
+        ``independent``, ``wasserstein`` or any registered one.
+    **options
+        That method's options (e.g. ``step_s`` for ``independent``, ``n_grid`` for ``grid-sdp``).
+
+    Returns
+    -------
+    float
+        γ in metres; 0.0 when ``time_s <= 0`` or the wind is calm.
+
+    Raises
+    ------
+    InputError
+        Unknown method or option, δ outside (0, 1), a non-finite time, Σc not symmetric PSD.
+    SolverError
+        The method returned something that is not a finite, non-negative number.
     """
     info = method_info(method)
     check_margin_inputs(time_s, delta, disturbance)

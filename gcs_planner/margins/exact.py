@@ -71,7 +71,22 @@ def _violation(gamma_m: float, sxx: float, sxy: float, syy: float, hx_m: float, 
 
 
 def worst_case_violation(gamma_m: float, time_s: float, disturbance: Disturbance) -> float:
-    """sup over the ambiguity set at ``time_s`` of P(‖η‖ ≥ γ); its right limit in γ is sup P(‖η‖ > γ)."""
+    """sup over the ambiguity set at ``time_s`` of P(‖η‖ ≥ γ); its right limit in γ is sup P(‖η‖ > γ).
+
+    Parameters
+    ----------
+    gamma_m : float
+        Radius γ (m).
+    time_s : float
+        Accumulated time T (s).
+    disturbance : Disturbance
+        Wind: mean μ (m/s), intensity Σc (m²/s), support box Λ (m/s).
+
+    Returns
+    -------
+    float
+        The worst-case probability, in [0, 1].
+    """
     (sxx, sxy), (_, syy) = disturbance.covariance_m2_s
     rx, ry = disturbance.radius_m_s
     t = max(time_s, 0.0)
@@ -79,13 +94,43 @@ def worst_case_violation(gamma_m: float, time_s: float, disturbance: Disturbance
 
 
 def chebyshev_margin(time_s: float, delta: float, disturbance: Disturbance) -> float:
-    """The multivariate Chebyshev value √(T·tr Σc/δ): the box ignored, never below the exact margin."""
+    """The multivariate Chebyshev value √(T·tr Σc/δ): the box ignored, never below the exact margin.
+
+    Parameters
+    ----------
+    time_s : float
+        Accumulated time T (s) since the last position fix.
+    delta : float
+        Allowed violation probability δ, in (0, 1).
+    disturbance : Disturbance
+        Wind: mean μ (m/s), intensity Σc (m²/s), support box Λ (m/s).
+
+    Returns
+    -------
+    float
+        γ in metres.
+    """
     (sxx, _), (_, syy) = disturbance.covariance_m2_s
     return math.sqrt(time_s * (sxx + syy) / delta)
 
 
 def box_binds(time_s: float, delta: float, disturbance: Disturbance) -> bool:
-    """Whether the support box changes the margin, i.e. exact < Chebyshev."""
+    """Whether the support box changes the margin, i.e. exact < Chebyshev.
+
+    Parameters
+    ----------
+    time_s : float
+        Accumulated time T (s) since the last position fix.
+    delta : float
+        Allowed violation probability δ, in (0, 1).
+    disturbance : Disturbance
+        Wind: mean μ (m/s), intensity Σc (m²/s), support box Λ (m/s).
+
+    Returns
+    -------
+    bool
+        True when the box Λ·T binds (the exact margin is below √(T·tr Σc/δ)).
+    """
     (sxx, _), (_, syy) = disturbance.covariance_m2_s
     rx, ry = disturbance.radius_m_s
     return not _free_at(chebyshev_margin(time_s, delta, disturbance), time_s * sxx, time_s * syy, time_s * rx, time_s * ry)
@@ -100,7 +145,25 @@ def _free_at(gamma_m: float, sxx: float, syy: float, hx_m: float, hy_m: float) -
 
 
 def exact_margin(time_s: float, delta: float, disturbance: Disturbance, *, tol_rel: float = 1e-9) -> float:
-    """The exact moment-and-box margin (closed form, bisection only where the box binds)."""
+    """The exact moment-and-box margin (closed form, bisection only where the box binds).
+
+    Parameters
+    ----------
+    time_s : float
+        Accumulated time T (s) since the last position fix.
+    delta : float
+        Allowed violation probability δ, in (0, 1).
+    disturbance : Disturbance
+        Wind: mean μ (m/s), intensity Σc (m²/s), support box Λ (m/s).
+    tol_rel : float
+        Relative tolerance of the bisection where the box binds.
+
+    Returns
+    -------
+    float
+        γ in metres: the smallest radius with sup P(‖η‖ > γ) ≤ δ over mean 0, second moment ⪯ T·Σc
+        and support in the box T·Λ (paper eq. 74–80).
+    """
     if time_s <= 0.0:
         return 0.0
     (sxx, sxy), (_, syy) = disturbance.covariance_m2_s

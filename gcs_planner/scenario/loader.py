@@ -25,6 +25,7 @@ def templates_dir() -> Path:
 
 
 def template_names() -> list[str]:
+    """The names ``load_scenario`` accepts besides a path (``paper-single-uav-5-sites``, …), sorted."""
     return sorted(p.stem for p in templates_dir().glob("*.yaml"))
 
 
@@ -39,7 +40,18 @@ def _loc(loc: tuple[Any, ...]) -> str:
 
 
 def problems_from_validation(exc: ValidationError) -> list[FieldProblem]:
-    """Turn pydantic's errors into one located sentence each (unpacking the cross-field rules)."""
+    """Turn pydantic's errors into one located sentence each (unpacking the cross-field rules).
+
+    Parameters
+    ----------
+    exc : pydantic.ValidationError
+        From validating a :class:`Scenario`.
+
+    Returns
+    -------
+    list of FieldProblem
+        One per problem: the field's path and what is wrong with it.
+    """
     problems: list[FieldProblem] = []
     for err in exc.errors(include_url=False):
         ctx = err.get("ctx") or {}
@@ -62,6 +74,24 @@ def problems_from_validation(exc: ValidationError) -> list[FieldProblem]:
 
 
 def parse_scenario(data: Mapping[str, Any], *, source: str | None = None) -> Scenario:
+    """A validated scenario from parsed YAML/JSON data.
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario's fields (as ``yaml.safe_load`` or ``json.loads`` give them).
+    source : str, optional
+        Where the data came from, for the error message (a path, "request body", …).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        Every problem found, each naming its field (``sites[2].x_m``, ``fleet[0].capacity.water``).
+    """
     if not isinstance(data, Mapping):
         raise ScenarioError(f"a scenario must be a mapping of fields, got {type(data).__name__}", source=source)
     try:
@@ -71,7 +101,20 @@ def parse_scenario(data: Mapping[str, Any], *, source: str | None = None) -> Sce
 
 
 def parse_scenario_text(text: str, *, source: str | None = None) -> Scenario:
-    """YAML (a superset of JSON) text to a scenario."""
+    """YAML (a superset of JSON) text to a scenario.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    source : str, optional
+        Where it came from, for the error message.
+
+    Raises
+    ------
+    ScenarioError
+        Not YAML/JSON, or a scenario with problems (see :func:`parse_scenario`).
+    """
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -80,7 +123,25 @@ def parse_scenario_text(text: str, *, source: str | None = None) -> Scenario:
 
 
 def load_scenario(ref: str | Path, *, disturbance: str | None = None) -> Scenario:
-    """Load a scenario from a file path or a template name; optionally swap in a named disturbance."""
+    """Load a scenario from a file path or a template name; optionally swap in a named disturbance.
+
+    Parameters
+    ----------
+    ref : str or Path
+        A YAML or JSON file (``.json`` is read as JSON, anything else as YAML), or a template name
+        (:func:`template_names`).
+    disturbance : str, optional
+        A preset name (``paper-table7/8``) replacing the file's wind.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        No such file or template, unreadable or not UTF-8, not YAML/JSON, or an invalid scenario.
+    """
     path = Path(ref)
     if not path.exists():
         named = templates_dir() / f"{ref}.yaml"

@@ -71,6 +71,8 @@ class Origin(StrictModel):
 
 
 class SiteSpec(StrictModel):
+    """A relief site: position in the local frame (m), demand type and value V_n."""
+
     id: Identifier
     x_m: Finite = Field(description="east of the origin, metres")
     y_m: Finite = Field(description="north of the origin, metres")
@@ -134,7 +136,18 @@ class DisturbanceSpec(StrictModel):
 
 
 def disturbance_preset(name: str) -> DisturbanceSpec:
-    """The paper's disturbance set ``name`` (see :func:`~gcs_planner.scenario.presets.preset_names`)."""
+    """The paper's disturbance set ``name`` (Tables 4 and 7), validated.
+
+    Parameters
+    ----------
+    name : str
+        ``paper-table4/1`` … ``paper-table7/12`` (:func:`~gcs_planner.scenario.presets.preset_names`).
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name; the message lists the known ones.
+    """
     return DisturbanceSpec.model_validate(preset_data(name))
 
 
@@ -146,6 +159,8 @@ class StartState(StrictModel):
 
 
 class VehicleSpec(StrictModel):
+    """A UAV: MAVLink system id, start state, kinematic limits, capacity per demand type, endurance."""
+
     id: Identifier
     system_id: Annotated[int, Field(ge=1, le=255)] = Field(description="MAVLink system id")
     start: StartState

@@ -380,9 +380,22 @@ def sample_flat(
 def limit_excess(problem: Problem, vehicle_id: str, route: RouteResult) -> dict[str, float]:
     """How far the sampled trajectory exceeds each limit, relative to the bound (0 = within it).
 
-    Keys: ``turn_rate``, ``min_speed``, ``max_speed``, ``tangential_accel`` — e.g. 0.4 means 40 %
-    beyond the bound it exceeds most (the larger of the two sides for two-sided limits). Uses the
-    reported analytic values at the samples; both transcriptions sample each step's extremes.
+    Uses the reported analytic values at the samples; both transcriptions sample each step's extremes.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem the route was planned for.
+    vehicle_id : str
+        Whose limits apply.
+    route : RouteResult
+        The route (its trajectory samples are read).
+
+    Returns
+    -------
+    dict of str to float
+        ``turn_rate``, ``min_speed``, ``max_speed``, ``tangential_accel``: the excess as a fraction of
+        the bound (0.4 = 40 % beyond it; the larger side for two-sided limits).
     """
     veh = problem.vehicle(vehicle_id)
     tr = route.trajectory

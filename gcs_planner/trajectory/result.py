@@ -134,6 +134,8 @@ class StepGrid:
 
 @dataclass(frozen=True)
 class SolverStats:
+    """What planning a route cost, stage by stage (IPOPT iterations, wall time s, starts tried)."""
+
     stages: tuple[str, ...] = ()  # e.g. ("nominal", "robust", "refine-1")
     iterations: tuple[int, ...] = ()  # IPOPT iterations per stage
     wall_time_s: tuple[float, ...] = ()  # per stage
@@ -166,6 +168,26 @@ class SolverStats:
 
 @dataclass(frozen=True, eq=False)
 class RouteResult:
+    """One UAV's planned route: status and reason, arrivals, sampled trajectory, step grid, solver cost.
+
+    Attributes
+    ----------
+    status : RouteStatus
+        OPTIMAL or FALLBACK_USED when flyable (:attr:`ok`); otherwise what went wrong.
+    reason : str
+        Why, in words a person can act on (the stage, the solver's code, the checker's findings).
+    total_time_s : float
+        Flight time back to the start (s); ``math.inf`` unless ok.
+    arrivals : tuple of Arrival
+        Per site in sequence order: time (s), margin γ (m), radius ε − γ (m), nominal distance (m).
+    trajectory, steps : Trajectory, StepGrid
+        The dense samples (local east/north m, airspeed m/s, …) and the control grid (node times s).
+    robust, delta, margin_method, transcription : bool, float, str, str
+        How it was planned ("none" as margin method when deterministic).
+    violations : tuple of str
+        The independent check's findings kept for the paper-flat baseline (empty otherwise).
+    """
+
     status: RouteStatus
     reason: str
     vehicle_id: str

@@ -280,8 +280,31 @@ def sample_arrival_deviations(
 ) -> tuple[np.ndarray, float]:
     """Deviation Σ_{j<k} Δt_j·(ξ_j − μ) at each arrival node, shape (n_paths, n_arrivals, 2) in metres.
 
-    Returns the deviations and, for the bounded family, the fraction of step draws the support clip
-    changed (0 otherwise). ``on_chunk(paths_done)`` is called after each chunk of paths.
+    Parameters
+    ----------
+    steps : StepGrid
+        The route's control grid (node times s, arrival nodes).
+    disturbance : Disturbance
+        The wind the paths are drawn from (μ m/s, Σc m²/s, support m/s).
+    n_paths : int
+        How many wind paths.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    noise, replay, bounded_shape : str
+        Wind family (``gaussian``, ``bounded``, ``correlated``), replay mode, bounded step law.
+    correlation_time_s : float
+        τ (s) of the correlated family.
+    memory_budget_mb : float
+        Cap on one chunk's sample array (MB) in the step-wise replay.
+    on_chunk : callable, optional
+        ``on_chunk(paths_done)`` after each chunk of paths.
+
+    Returns
+    -------
+    deviations_m : ndarray, shape (n_paths, n_arrivals, 2)
+        East/north deviation at each arrival (m).
+    clipped_fraction : float
+        For the bounded family, the fraction of step draws the support clip changed (0 otherwise).
     """
     t, nodes = _check_grid(steps, "Monte Carlo")
     n_arr = nodes.size
@@ -407,7 +430,33 @@ def simulate_route(
     planned_disturbance: Disturbance | None = None,
     on_chunk: Callable[[int], None] | None = None,
 ) -> RouteSamples:
-    """Arrival distances of one route under sampled wind (the route must be flyable and carry its grid)."""
+    """Arrival distances of one route under sampled wind (the route must be flyable and carry its grid).
+
+    Parameters
+    ----------
+    route : RouteResult
+        An ok route with its step grid.
+    problem : Problem
+        The problem it was planned for (sites, ε, the planned wind).
+    options : MonteCarloOptions
+        Paths, wind family, seed, replay, a replacement wind.
+    rng : numpy.random.Generator, optional
+        Default: ``numpy.random.default_rng(options.seed)``.
+    planned_disturbance : Disturbance, optional
+        The wind the controls were planned for, when it differs from the problem's.
+    on_chunk : callable, optional
+        ``on_chunk(paths_done)`` after each chunk of paths.
+
+    Returns
+    -------
+    RouteSamples
+        Per-site arrival distances (m) of every path and the success per site.
+
+    Raises
+    ------
+    InputError
+        The route is not flyable, has no grid, or its grid does not match its arrivals.
+    """
     what = f"route of {route.vehicle_id}"
     if not route.ok:
         raise InputError(f"{what} has status {route.status.value} ({route.reason}); there is nothing to fly")
@@ -462,7 +511,26 @@ def run_monte_carlo(
     rng: np.random.Generator | None = None,
     progress: ProgressFn | None = None,
 ) -> MonteCarloResult:
-    """Replay several routes of one problem; each UAV draws its own wind path from the same generator."""
+    """Replay several routes of one problem; each UAV draws its own wind path from the same generator.
+
+    Parameters
+    ----------
+    routes : sequence of RouteResult
+        The routes; those not ok (or without sites) are skipped and listed in ``skipped``.
+    problem : Problem
+        The problem they were planned for.
+    options : MonteCarloOptions
+        Paths, wind family, seed, replay mode, a replacement wind.
+    rng : numpy.random.Generator, optional
+        Default: ``numpy.random.default_rng(options.seed)``; every result is reproducible from it.
+    progress : callable, optional
+        ``progress(fraction, message)`` as paths are flown (the CLI draws a bar from it).
+
+    Returns
+    -------
+    MonteCarloResult
+        Per-route samples, the wind used, wall time (s); ``report()`` gives the JSON summary.
+    """
     rng = rng if rng is not None else np.random.default_rng(options.seed)
     actual = options.disturbance if options.disturbance is not None else problem.disturbance
     flyable = [r for r in routes if r.ok and r.arrivals]
@@ -496,7 +564,28 @@ def run_plan(
     rng: np.random.Generator | None = None,
     progress: ProgressFn | None = None,
 ) -> MonteCarloResult:
-    """Replay every UAV route of a plan (the plan file carries its own scenario)."""
+    """Replay every UAV route of a plan (the plan file carries its own scenario).
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan with at least one flyable route.
+    options : MonteCarloOptions
+        Paths, wind family, seed, replay mode, a replacement wind.
+    rng : numpy.random.Generator, optional
+        Default: ``numpy.random.default_rng(options.seed)``; every result is reproducible from it.
+    progress : callable, optional
+        ``progress(fraction, message)`` as paths are flown (the CLI draws a bar from it).
+
+    Returns
+    -------
+    MonteCarloResult
+
+    Raises
+    ------
+    InputError
+        The plan has no routes, or none is flyable.
+    """
     if not plan.vehicles:
         raise InputError("the plan has no UAV routes to replay")
     if not any(v.route.ok and v.route.arrivals for v in plan.vehicles):
@@ -513,5 +602,22 @@ def monte_carlo(
     rng: np.random.Generator | None = None,
     progress: ProgressFn | None = None,
 ) -> dict[str, Any]:
-    """The Monte Carlo report of a plan: ``overall_success_rate``, ``sites``, ``vehicles``, … (JSON-ready)."""
+    """The Monte Carlo report of a plan: ``overall_success_rate``, ``sites``, ``vehicles``, … (JSON-ready).
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan with at least one flyable route.
+    options : MonteCarloOptions
+        Paths, wind family, seed, replay mode, a replacement wind.
+    rng : numpy.random.Generator, optional
+        Default: ``numpy.random.default_rng(options.seed)``; every result is reproducible from it.
+    progress : callable, optional
+        ``progress(fraction, message)`` as paths are flown (the CLI draws a bar from it).
+
+    Returns
+    -------
+    dict
+        ``run_plan(...).report()``: success rates (fractions), distance statistics (m), the options.
+    """
     return run_plan(plan, options, rng=rng, progress=progress).report()
