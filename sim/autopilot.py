@@ -9,7 +9,12 @@ MAV_MODE_FLAG bits of base_mode.
 
 from __future__ import annotations
 
+import math
+import struct
+
 from sim._mavlink import dialect as d
+
+G_M_S2 = 9.80665
 
 ARDUPLANE_MODES = {"MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
 _ARDUPLANE_BY_NUMBER = {v: k for k, v in ARDUPLANE_MODES.items()}
@@ -78,3 +83,37 @@ def decode_custom_mode(autopilot: str, custom_mode: int, base_mode: int = d.MAV_
     if main == PX4_MAIN_AUTO:
         return _PX4_SUB_BY_NUMBER.get(sub)
     return "MANUAL" if main in (1, 2, 3, 7) else None
+
+
+def bytewise_params(autopilot: str) -> bool:
+    """Whether PARAM_VALUE carries an integer's bytes in its float (PX4) or the value cast to float (ArduPilot)."""
+    return autopilot != "ardupilot"
+
+
+def encode_param(autopilot: str, value: float, param_type: int) -> float:
+    """The float PARAM_VALUE.param_value carries for ``value`` of MAV_PARAM_TYPE ``param_type``."""
+    if param_type == d.MAV_PARAM_TYPE_REAL32 or not bytewise_params(autopilot):
+        return float(value)
+    return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
+
+
+def decode_param(autopilot: str, raw: float, param_type: int) -> float:
+    """The value a PARAM_SET means, read in this flavour's encoding."""
+    if param_type == d.MAV_PARAM_TYPE_REAL32 or not bytewise_params(autopilot):
+        return float(raw)
+    return float(struct.unpack("<i", struct.pack("<f", raw))[0])
+
+
+def attitude(airspeed_m_s: float, turn_rate_rad_s: float, climb_m_s: float) -> tuple[float, float]:
+    """(roll, pitch) in radians of a coordinated turn and a climb: tan φ = V·ω/g, sin θ = climb/V."""
+    roll = math.atan(airspeed_m_s * turn_rate_rad_s / G_M_S2)
+    pitch = math.asin(max(-1.0, min(1.0, climb_m_s / max(airspeed_m_s, 1.0))))
+    return roll, pitch
+
+
+def throttle_percent(airspeed_m_s: float, speed_bounds_m_s: tuple[float, float], accel_m_s2: float, accel_max_m_s2: float) -> int:
+    """A throttle that rises with airspeed and with the acceleration asked for (0-100 %)."""
+    lo, hi = speed_bounds_m_s
+    cruise = 30.0 + 40.0 * (airspeed_m_s - lo) / max(hi - lo, 1e-6)
+    push = 30.0 * accel_m_s2 / accel_max_m_s2 if accel_max_m_s2 > 0 else 0.0
+    return int(round(max(0.0, min(100.0, cruise + push))))

@@ -220,6 +220,8 @@ class FaultConfig:
     ``reboot_after_items``: reboot once when an upload has received that many items.
     ``reboot_keeps_mission``: whether a stored mission survives a reboot (ArduPilot keeps it in EEPROM).
     ``reboot_duration_s``: silent time of a reboot (wall clock).
+    ``mission_peer``: how the vehicle times its side of an upload (``fast``, ``spec``, ``ardupilot``,
+    ``px4``; see :mod:`sim.mission`), so a client can be tried against the timings real autopilots use.
     """
 
     to_vehicle: tuple[LinkFaults, ...] = ()
@@ -228,8 +230,13 @@ class FaultConfig:
     reboot_after_items: int | None = None
     reboot_keeps_mission: bool = True
     reboot_duration_s: float = 1.0
+    mission_peer: str = "fast"
 
     def __post_init__(self) -> None:
+        from sim.mission import MISSION_PEERS
+
+        if self.mission_peer not in MISSION_PEERS:
+            raise EmulatorConfigError(f"mission_peer must be one of {', '.join(MISSION_PEERS)}, got {self.mission_peer!r}")
         if not 0.0 <= self.nack_probability <= 1.0:
             raise EmulatorConfigError(f"nack_probability must be in [0, 1], got {self.nack_probability}")
         if self.reboot_after_items is not None and self.reboot_after_items < 0:
@@ -248,7 +255,10 @@ class FaultConfig:
 
     @property
     def is_clean(self) -> bool:
-        return not self.to_vehicle and not self.from_vehicle and not self.nack_probability and self.reboot_after_items is None
+        return (
+            not self.to_vehicle and not self.from_vehicle and not self.nack_probability
+            and self.reboot_after_items is None and self.mission_peer == "fast"
+        )
 
 
 @dataclass(frozen=True)
@@ -287,7 +297,8 @@ def parse_fault_spec(text: str) -> FaultConfig:
     """Faults from a command-line spec, clauses separated by ``;``.
 
     ``up:drop=0.05,dup=0.02,delay=0.05,jitter=0.1,types=MISSION_ITEM_INT+MISSION_COUNT`` (``up`` = to
-    the vehicle, ``down`` = from it, ``both``), ``nack=0.1``, ``reboot-after=3``, ``reboot=keep|lose``.
+    the vehicle, ``down`` = from it, ``both``), ``nack=0.1``, ``reboot-after=3``, ``reboot=keep|lose``,
+    ``peer=fast|spec|ardupilot|px4`` (the vehicle's mission-protocol timing).
     """
     to_v: list[LinkFaults] = []
     from_v: list[LinkFaults] = []
@@ -327,9 +338,12 @@ def parse_fault_spec(text: str) -> FaultConfig:
                 top["reboot_after_items"] = int(value)
             elif key == "reboot" and value in ("keep", "lose"):
                 top["reboot_keeps_mission"] = value == "keep"
+            elif key == "peer":
+                top["mission_peer"] = value
             else:
                 raise EmulatorConfigError(
-                    f"unknown fault clause {clause!r}; use up:/down:/both: rules, nack=P, reboot-after=N, reboot=keep|lose"
+                    f"unknown fault clause {clause!r}; use up:/down:/both: rules, nack=P, reboot-after=N, "
+                    "reboot=keep|lose, peer=fast|spec|ardupilot|px4"
                 )
         except ValueError:
             raise EmulatorConfigError(f"fault clause {clause!r}: {value!r} is not a number") from None

@@ -159,6 +159,9 @@ class Flight:
         self.alt = float(c.cruise_alt_m)
         self.alt_cmd = float(c.cruise_alt_m)
         self.leg_from: tuple[float, float] = (self.bx, self.by)
+        self.turn_rate_rad_s = 0.0
+        self.accel_m_s2 = 0.0
+        self.climb_m_s = 0.0
         self.loiter_center: tuple[float, float] | None = None
         self.loiter_until_s: float | None = None
         self._next_log_s = self.time_s
@@ -255,6 +258,7 @@ class Flight:
         turn_cmd = self._guidance()
         w = _clip(turn_cmd, self.wmin, self.wmax)
         a = _clip((self.speed_cmd - self.airspeed) / dt, self.amin, self.amax)
+        self.turn_rate_rad_s, self.accel_m_s2 = w, a  # what ATTITUDE and VFR_HUD report
         self.airspeed = _clip(self.airspeed + a * dt, self.vmin, self.vmax)
         self.heading = _wrap(self.heading + w * dt)
         vax = self.airspeed * math.cos(self.heading)
@@ -270,7 +274,9 @@ class Flight:
         else:
             self.bx, self.by = self.x, self.y
         climb = self.cfg.climb_rate_m_s * dt
-        self.alt += _clip(self.alt_cmd - self.alt, -climb, climb)
+        step_m = _clip(self.alt_cmd - self.alt, -climb, climb)
+        self.alt += step_m
+        self.climb_m_s = step_m / dt
         if self.mode == "AUTO":
             self._check_progress()
         if self.time_s + 1e-9 >= self._next_log_s:
@@ -583,8 +589,10 @@ class Flight:
         )
         self.log.deliveries.append(delivery)
         self.event("release", f"payload released at item {tgt.seq}, miss {miss:.1f} m", tgt.seq)
+        # An autopilot states only what it believes (ArduPlane: "Reached waypoint #n dist m"); the true
+        # miss, which dead reckoning cannot see, stays in the flight log.
         self._on_text(
-            f"Payload released item {tgt.seq} wp {wp.seq}: miss {miss:.1f} m (radius {wp.radius_m:.1f} m) "
+            f"Payload released item {tgt.seq} wp {wp.seq}: miss {believed:.1f} m (radius {wp.radius_m:.1f} m) "
             f"t={delivery.mission_time_s:.1f}s",
             d.MAV_SEVERITY_NOTICE,
         )

@@ -1,8 +1,12 @@
 """Vehicle side of the MAVLink mission protocol (upload, download, clear), per mission type.
 
 A new list replaces the stored one only once every item has arrived and passed validation; a failed,
-cancelled or abandoned upload leaves the old list untouched. Timeouts follow mavlink.io: 1500 ms for
-the first item, 250 ms while items flow, at most 5 re-requests of one item.
+cancelled or abandoned upload leaves the old list untouched. How the vehicle times its requests is a
+:class:`MissionTiming` (the *mission peer*): ``fast`` (the default: 1500 ms for the first item, 250 ms
+while items flow, at most 5 re-requests of one item), ``spec`` (mavlink.io's 1500 ms for every item,
+5 retries), ``ardupilot`` (MissionItemProtocol::update: a re-request after 1 s without the item, the
+upload cancelled 8 s after the last item arrived) and ``px4`` (mavlink_mission.cpp: a re-request every
+250 ms, cancelled 5 s after the last message).
 """
 
 from __future__ import annotations
@@ -20,6 +24,36 @@ from sim._mavlink import dialect as d
 FIRST_ITEM_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
+
+
+@dataclass(frozen=True)
+class MissionTiming:
+    """How the vehicle side of an upload waits: re-request after a timeout, give up after retries or
+    after a silence (None: no such limit)."""
+
+    name: str
+    first_item_timeout_s: float
+    item_timeout_s: float
+    max_retries: int | None
+    give_up_after_s: float | None = None
+    # An item we already hold arrives again (our request was lost): "request" the next one at once,
+    # "nack" it (MISSION_ACK INVALID_SEQUENCE, ArduPilot's answer to an item it did not ask for), or
+    # "ignore" it and wait for the timer.
+    on_duplicate: str = "request"
+    # The ground side re-sends the last item because our final ACK was lost: ACK again, or stay silent
+    # (the list is stored; only a read-back can then tell the ground station so).
+    reack_last_item: bool = True
+
+
+MISSION_PEERS: dict[str, MissionTiming] = {
+    t.name: t
+    for t in (
+        MissionTiming("fast", FIRST_ITEM_TIMEOUT_S, ITEM_TIMEOUT_S, MAX_RETRIES),
+        MissionTiming("spec", 1.5, 1.5, MAX_RETRIES, on_duplicate="ignore", reack_last_item=False),
+        MissionTiming("ardupilot", 1.0, 1.0, None, 8.0, on_duplicate="nack", reack_last_item=False),
+        MissionTiming("px4", 0.25, 0.25, None, 5.0, on_duplicate="request", reack_last_item=False),
+    )
+}
 MAX_ITEMS = 4096
 MISSION_TYPES = (d.MAV_MISSION_TYPE_MISSION, d.MAV_MISSION_TYPE_FENCE, d.MAV_MISSION_TYPE_RALLY)
 GLOBAL_FRAMES = frozenset(
@@ -142,6 +176,7 @@ class _Upload:
     items: list[MissionItem]
     deadline: float
     retries: int = 0
+    last_received: float = 0.0
 
 
 Send = Callable[..., None]  # send(message_name, **fields)
@@ -165,8 +200,10 @@ class MissionServer:
         nack_probability: float = 0.0,
         rng: np.random.Generator | None = None,
         on_item_received: Callable[[int], None] | None = None,
+        timing: MissionTiming = MISSION_PEERS["fast"],
     ):
         self._send = send
+        self.timing = timing
         self._on_replaced = on_replaced
         self._home_item = home_item
         self._can_clear = can_clear
@@ -229,7 +266,9 @@ class MissionServer:
         up = self._upload
         if up is None or now < up.deadline:
             return
-        if up.retries >= MAX_RETRIES:
+        t = self.timing
+        silent_too_long = t.give_up_after_s is not None and now - up.last_received > t.give_up_after_s
+        if silent_too_long or (t.max_retries is not None and up.retries >= t.max_retries):
             self._upload = None
             self.uploads_failed += 1
             self._ack(up.partner, d.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
@@ -259,7 +298,7 @@ class MissionServer:
             seq=seq,
             mission_type=up.mission_type,
         )
-        up.deadline = now + (FIRST_ITEM_TIMEOUT_S if seq == 0 else ITEM_TIMEOUT_S)
+        up.deadline = now + (self.timing.first_item_timeout_s if seq == 0 else self.timing.item_timeout_s)
 
     def _on_count(self, msg: Any, now: float) -> None:
         partner = (msg.get_srcSystem(), msg.get_srcComponent())
@@ -283,7 +322,7 @@ class MissionServer:
             self._ack(partner, d.MAV_MISSION_ACCEPTED, mtype)
             return
         # a repeated COUNT from the same partner restarts the transfer (its first request was lost)
-        self._upload = _Upload(partner, mtype, count, int(getattr(msg, "opaque_id", 0)), [], now)
+        self._upload = _Upload(partner, mtype, count, int(getattr(msg, "opaque_id", 0)), [], now, last_received=now)
         self._request(self._upload, now)
 
     def _on_item(self, msg: Any, now: float) -> None:
@@ -293,6 +332,8 @@ class MissionServer:
         if up is None or up.partner != partner:
             done = self._last_done
             # the ground side re-sends the last item when our final ACK was lost: ACK it again
+            if not self.timing.reack_last_item:
+                return
             if done is not None and done[0] == partner and seq == done[2] - 1 and now - done[4] < 10.0:
                 self._ack(partner, done[3], done[1], self.opaque_ids.get(done[1], 0))
             return
@@ -301,8 +342,11 @@ class MissionServer:
         expected = len(up.items)
         if seq != expected:
             if seq < expected:
-                # a duplicate of an item we hold: our request was answered twice, ask for the next again
-                self._request(up, now)
+                # a duplicate of an item we hold: our request for the next one was lost (or answered twice)
+                if self.timing.on_duplicate == "request":
+                    self._request(up, now)
+                elif self.timing.on_duplicate == "nack":
+                    self._ack(partner, d.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)
             return
         if self._nack_probability and self._rng.random() < self._nack_probability:
             # ArduPilot answers an item it cannot take now with an error ACK and keeps the transfer
@@ -311,6 +355,7 @@ class MissionServer:
             return
         up.items.append(MissionItem.from_message(msg))
         up.retries = 0
+        up.last_received = now
         if self._on_item_received is not None:
             self._on_item_received(len(up.items))
             if self._upload is not up:  # a reboot fault ended the transfer

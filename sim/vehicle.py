@@ -23,11 +23,21 @@ import numpy as np
 
 from sim._mavlink import Codec
 from sim._mavlink import dialect as d
-from sim.autopilot import AUTOPILOT_IDS, decode_custom_mode, decode_set_mode, heartbeat_mode
+from sim.autopilot import (
+    AUTOPILOT_IDS,
+    attitude,
+    bytewise_params,
+    decode_custom_mode,
+    decode_param,
+    decode_set_mode,
+    encode_param,
+    heartbeat_mode,
+    throttle_percent,
+)
 from sim.config import FaultConfig, LinkFaults, NavigationConfig, Origin, Rates, VehicleConfig, WindConfig
 from sim.errors import EmulatorStateError
 from sim.flight import Delivery, Flight, FlightEvent, PositionSample
-from sim.mission import MissionItem, MissionServer
+from sim.mission import MISSION_PEERS, MissionItem, MissionServer
 from sim.wind import GustProcess
 
 PEER_TIMEOUT_S = 10.0
@@ -95,8 +105,8 @@ class EmulatedVehicle:
             home_item=self._home_item if config.autopilot == "ardupilot" else None,
             can_clear=lambda: not (config.autopilot == "ardupilot" and self.flight.armed and self.flight.mode == "AUTO"),
             nack_probability=self.faults.nack_probability,
-            rng=np.random.default_rng(mission_seq),
-            on_item_received=self._on_item_received,
+            rng=np.random.default_rng(mission_seq), on_item_received=self._on_item_received,
+            timing=MISSION_PEERS[self.faults.mission_peer],
         )
         self._listen = listen
         self._gcs = gcs
@@ -446,14 +456,20 @@ class EmulatedVehicle:
         )
 
     def _send_sys_status(self) -> None:
-        sensors = d.MAV_SYS_STATUS_SENSOR_3D_GYRO | d.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        sensors = (
+            d.MAV_SYS_STATUS_SENSOR_3D_GYRO | d.MAV_SYS_STATUS_SENSOR_3D_ACCEL | d.MAV_SYS_STATUS_SENSOR_3D_MAG
+            | d.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | d.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+            | d.MAV_SYS_STATUS_AHRS | d.MAV_SYS_STATUS_SENSOR_BATTERY
+        )
         if self.navigation.mode == "gnss":
             sensors |= d.MAV_SYS_STATUS_SENSOR_GPS
+        # No fence is configured: not present, not enabled, but healthy. Ground stations (MAVProxy)
+        # read a missing health bit as a breach ("fence breach" on every connect).
         self._send(
             "sys_status",
             onboard_control_sensors_present=sensors,
             onboard_control_sensors_enabled=sensors,
-            onboard_control_sensors_health=sensors,
+            onboard_control_sensors_health=sensors | d.MAV_SYS_STATUS_GEOFENCE,
             load=100,
             voltage_battery=12600,
             current_battery=-1,
@@ -491,15 +507,17 @@ class EmulatedVehicle:
     def _send_attitude(self) -> None:
         f = self.flight
         yaw_from_north = (math.pi / 2 - f.heading + math.pi) % (2 * math.pi) - math.pi
+        # MAVLink's roll is positive right wing down, a clockwise (rightward) turn; our ω is counter-clockwise
+        roll, pitch = attitude(f.airspeed, -f.turn_rate_rad_s, f.climb_m_s) if f.armed else (0.0, 0.0)
         self._send(
             "attitude",
             time_boot_ms=self._time_boot_ms(),
-            roll=0.0,
-            pitch=0.0,
+            roll=roll,
+            pitch=pitch,
             yaw=yaw_from_north,
             rollspeed=0.0,
             pitchspeed=0.0,
-            yawspeed=0.0,
+            yawspeed=-f.turn_rate_rad_s if f.armed else 0.0,
         )
 
     def _send_vfr_hud(self) -> None:
@@ -511,9 +529,9 @@ class EmulatedVehicle:
             airspeed=f.airspeed if f.armed else 0.0,
             groundspeed=math.hypot(vgx, vgy),
             heading=hdg,
-            throttle=50 if f.armed else 0,
+            throttle=throttle_percent(f.airspeed, (f.vmin, f.vmax), f.accel_m_s2, f.amax) if f.armed else 0,
             alt=self.origin.alt_m + (f.alt if f.armed else 0.0),
-            climb=0.0,
+            climb=f.climb_m_s if f.armed else 0.0,
         )
 
     def _send_gps(self) -> None:
@@ -613,7 +631,11 @@ class EmulatedVehicle:
             | d.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | d.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
             | d.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
-            | d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            | (
+                d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                if bytewise_params(self.config.autopilot)
+                else d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+            )
         )
         self._send(
             "autopilot_version",
@@ -754,20 +776,11 @@ class EmulatedVehicle:
             else:
                 self._ack(msg, cmd, denied, "Speed must be positive")
         elif cmd in (d.MAV_CMD_REQUEST_MESSAGE, d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            wanted = d.MAVLINK_MSG_ID_AUTOPILOT_VERSION if cmd != d.MAV_CMD_REQUEST_MESSAGE else int(p[0])
-            sender = {
-                d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_autopilot_version,
-                d.MAVLINK_MSG_ID_HOME_POSITION: self._send_home,
-                d.MAVLINK_MSG_ID_HEARTBEAT: self._send_heartbeat,
-                d.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current,
-                d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._send_position,
-                d.MAVLINK_MSG_ID_SYS_STATUS: self._send_sys_status,
-            }.get(wanted)
-            if sender is None:
-                self._ack(msg, cmd, denied)
-            else:
-                self._ack(msg, cmd, ok)
-                sender()
+            self._request_message(msg, cmd, p)
+        elif cmd == d.MAV_CMD_GET_HOME_POSITION:
+            # deprecated for REQUEST_MESSAGE(HOME_POSITION), but MAVProxy and older ground stations send it
+            self._ack(msg, cmd, ok)
+            self._send_home()
         elif cmd == d.MAV_CMD_SET_MESSAGE_INTERVAL:
             # streams run at fixed wall-clock rates; accepting keeps clients that ask for rates happy
             self._ack(msg, cmd, ok)
@@ -779,6 +792,22 @@ class EmulatedVehicle:
                 self._ack(msg, cmd, denied, "Reboot refused: armed or not a reboot")
         else:
             self._ack(msg, cmd, d.MAV_RESULT_UNSUPPORTED)
+
+    def _request_message(self, msg: Any, cmd: int, p: list[float]) -> None:
+        wanted = d.MAVLINK_MSG_ID_AUTOPILOT_VERSION if cmd != d.MAV_CMD_REQUEST_MESSAGE else int(p[0])
+        sender = {
+            d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_autopilot_version,
+            d.MAVLINK_MSG_ID_HOME_POSITION: self._send_home,
+            d.MAVLINK_MSG_ID_HEARTBEAT: self._send_heartbeat,
+            d.MAVLINK_MSG_ID_MISSION_CURRENT: self._send_mission_current,
+            d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._send_position,
+            d.MAVLINK_MSG_ID_SYS_STATUS: self._send_sys_status,
+        }.get(wanted)
+        if sender is None:
+            self._ack(msg, cmd, d.MAV_RESULT_DENIED)
+        else:
+            self._ack(msg, cmd, d.MAV_RESULT_ACCEPTED)
+            sender()
 
     # -- parameters -----------------------------------------------------------------------------------
     def _initial_params(self) -> dict[str, tuple[float, int, bool]]:
@@ -801,7 +830,7 @@ class EmulatedVehicle:
         self._send(
             "param_value",
             param_id=name.encode(),
-            param_value=float(value),
+            param_value=encode_param(self.config.autopilot, value, ptype),
             param_type=ptype,
             param_count=len(self._params),
             param_index=index,
@@ -828,7 +857,7 @@ class EmulatedVehicle:
         if name not in self._params:
             return  # the protocol answers an unknown name with silence
         value, ptype, writable = self._params[name]
-        new = float(msg.param_value)
+        new = decode_param(self.config.autopilot, float(msg.param_value), ptype)
         if writable and math.isfinite(new) and new > 0:
             if name == "AIRSPEED_CRUISE":
                 new = min(max(new, self.flight.vmin), self.flight.vmax)

@@ -162,7 +162,11 @@ def _send_and_verify(
         mismatch = first_mismatch(sent, down.items, home_at_seq0=mission.has_home_item)
         if mismatch is None:
             return UploadStatus.VERIFIED, "read back and equal item by item" + (
-                " (the vehicle's final ACK was lost)" if up.ack_lost else ""), None, up, t1
+                f" (the upload ended without the vehicle's ACK: {up.reason})" if up.status != "DONE" else ""), None, up, t1
+        if up.status != "DONE":
+            # the transfer never completed: the vehicle kept another list (its old one, as the protocol wants)
+            status = UploadStatus.REJECTED if up.status == "REJECTED" else UploadStatus.TIMEOUT
+            return status, f"{up.reason}; read back, the vehicle does not hold the new mission ({mismatch})", mismatch, up, t1
         return UploadStatus.MISMATCH, f"read-back differs: {mismatch}", mismatch, up, t1
     status = {"REJECTED": UploadStatus.REJECTED, "TIMEOUT": UploadStatus.TIMEOUT}.get(up.status, UploadStatus.FAILED)
     return status, up.reason, None, up, t1

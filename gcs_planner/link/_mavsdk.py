@@ -6,7 +6,9 @@ sign messages; the caller refuses signing keys before it gets here.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -82,6 +84,29 @@ def _outcome(exc: MissionRawError, what: str) -> TransferOutcome:
     return TransferOutcome(status, reason=f"MAVSDK {what}: {exc.result.name}")
 
 
+def _call_within(start: Callable[[Callable[..., None]], None], cancel: Callable[[], Any], limit_s: float) -> tuple[Any, ...] | None:
+    """Run one of MAVSDK's asynchronous calls and wait at most ``limit_s`` for its callback.
+
+    MAVSDK's blocking calls keep re-trying at their own pace (0.5 s × 5 per message, not settable
+    from Python), so a --timeout could not bound them: still uploading at 165 s with ``--timeout 45``.
+    On time-out the transfer is cancelled and None returned.
+    """
+    done = threading.Event()
+    box: list[tuple[Any, ...]] = []
+
+    def callback(*args: Any) -> None:
+        box.append(args)
+        done.set()
+
+    start(callback)
+    if done.wait(max(0.0, limit_s)):
+        return box[0]
+    with contextlib.suppress(MissionRawError):  # nothing left to cancel
+        cancel()
+    done.wait(2.0)  # let the cancelled call report before its callback object goes away
+    return None
+
+
 @dataclass
 class MavsdkVehicle:
     mission_raw: Any
@@ -92,21 +117,37 @@ class MavsdkVehicle:
     def upload(
         self, items: list[MissionItem], *, timeouts: Timeouts, progress: Callable[[int, int], None] | None = None
     ) -> TransferOutcome:
-        try:
-            self.mission_raw.upload_mission([_to_raw(it) for it in items])
-        except MissionRawError as exc:
-            return _outcome(exc, "upload_mission()")
+        raw = [_to_raw(it) for it in items]
+        got = _call_within(
+            lambda cb: self.mission_raw.upload_mission_async(raw, lambda result, _ud: cb(result)),
+            self.mission_raw.cancel_mission_upload, timeouts.overall_s,
+        )
+        if got is None:
+            # MAVSDK does not say how far it got; a read-back decides what the vehicle holds
+            return TransferOutcome(TransferStatus.TIMEOUT, reason=f"MAVSDK upload_mission() did not finish within "
+                                   f"{timeouts.overall_s:g} s (cancelled)", items_sent=len(items), ack_lost=True)
+        result = got[0]
+        if result != MissionRawResult.SUCCESS:
+            out = _outcome(MissionRawError(result, "upload_mission()"), "upload_mission()")
+            # MAVSDK reports TIMEOUT when the final ACK was lost, though the vehicle may hold the list
+            out.ack_lost = out.status == TransferStatus.TIMEOUT
+            return out
         if progress is not None:
             progress(len(items), len(items))
         return TransferOutcome(TransferStatus.DONE, items_sent=len(items))
 
     def download(self, *, timeouts: Timeouts, progress: Callable[[int, int], None] | None = None) -> TransferOutcome:
-        try:
-            raw = self.mission_raw.download_mission()
-        except MissionRawError as exc:
-            if exc.result == MissionRawResult.NO_MISSION_AVAILABLE:
-                return TransferOutcome(TransferStatus.DONE, items=[])
-            return _outcome(exc, "download_mission()")
+        got = _call_within(
+            lambda cb: self.mission_raw.download_mission_async(lambda result, data, _ud: cb(result, data)),
+            self.mission_raw.cancel_mission_download, timeouts.overall_s,
+        )
+        if got is None:
+            return TransferOutcome(TransferStatus.TIMEOUT, reason=f"MAVSDK download_mission() did not finish within {timeouts.overall_s:g} s (cancelled)")
+        result, raw = got
+        if result == MissionRawResult.NO_MISSION_AVAILABLE:
+            return TransferOutcome(TransferStatus.DONE, items=[])
+        if result != MissionRawResult.SUCCESS:
+            return _outcome(MissionRawError(result, "download_mission()"), "download_mission()")
         items = [_from_raw(r) for r in raw]
         if progress is not None:
             progress(len(items), len(items))

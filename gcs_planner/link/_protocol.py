@@ -3,7 +3,12 @@
 Written against a two-method link (``send(name, **fields)``, ``recv(types, timeout_s)``) so that the
 state machine is plain Python; :class:`~gcs_planner.link._pymavlink.MavLink` is the real one.
 Timeouts are the protocol's: 1500 ms waiting for a vehicle's answer to COUNT / REQUEST_LIST, 250 ms
-while items flow, and at most 5 re-sends of any message before the transfer is abandoned.
+while items flow, and every message that expects an answer is re-sent on timeout. The protocol's
+"at most 5 retries" gives up after 1.5 s without an answer, which at 20-30 % loss each way (a round
+trip then fails 36-51 % of the time) abandons most uploads of a few dozen items although the vehicle
+is still waiting: here a transfer is abandoned only after at least ``retries`` re-sends *and*
+``stall_s`` (8 s: ArduPilot's own upload timeout, longer than PX4's 5 s and the spec's 5 × 1.5 s)
+without progress, or at ``overall_s``.
 """
 
 from __future__ import annotations
@@ -38,8 +43,17 @@ class _Link(Protocol):
 class Timeouts:
     answer_s: float = 1.5  # COUNT, REQUEST_LIST, and the last item (answered by an ACK)
     item_s: float = 0.25  # while items flow
-    retries: int = 5
+    retries: int = 5  # at least this many re-sends of one message before giving up …
+    stall_s: float = 8.0  # … and at least this long without progress
+    # With a re-sent item, also send this many items after it. When the vehicle's request for the
+    # next item was lost, a vehicle that ignores duplicates (as the spec allows) would ask again only
+    # after its own 1-1.5 s timer; the next item in sequence is taken at once (it is the one expected),
+    # and one the vehicle is not ready for is dropped or NACKed as out of sequence, which costs nothing.
+    lookahead: int = 1
     overall_s: float = 60.0  # a hard stop for one transfer, whatever the retries
+
+    def gave_up(self, tries: int, since_progress_s: float) -> bool:
+        return tries >= self.retries and since_progress_s >= self.stall_s
 
 
 class TransferStatus(StrEnum):
@@ -56,7 +70,9 @@ class TransferOutcome:
     retries: int = 0  # re-sends after a timeout
     nacks: int = 0  # error ACKs the vehicle sent but then carried on (ArduPilot does)
     items: list[MissionItem] | None = None  # download only
-    ack_lost: bool = False  # every item went out but the final ACK never came
+    # Every item went out but the final ACK never came, or an error ACK came only after the last
+    # item (a duplicate's answer, or a real refusal): only a read-back can tell what the vehicle holds.
+    ack_lost: bool = False
 
     @property
     def ok(self) -> bool:
@@ -137,15 +153,18 @@ def upload_items(
     highest = -1  # highest seq the vehicle asked for
     pending_nack: str | None = None
     sent_last_item = False
+    last_progress = time.monotonic()
 
     def send_count() -> None:
         peer.send("MISSION_COUNT", count=n, opaque_id=0)
 
     def send_item(seq: int) -> None:
+        nonlocal sent_last_item
         fields = item_fields(items[seq], system_id, component_id)
         fields.pop("target_system"), fields.pop("target_component"), fields.pop("mission_type")
         peer.send("MISSION_ITEM_INT", **fields)
         out.items_sent += 1
+        sent_last_item = sent_last_item or seq == n - 1
 
     send_count()
     while True:
@@ -159,21 +178,27 @@ def upload_items(
         if msg is None:
             if pending_nack is not None:
                 out.status, out.reason = TransferStatus.REJECTED, f"vehicle rejected the upload: {pending_nack}"
+                out.ack_lost = sent_last_item
                 return out
-            if tries >= timeouts.retries:
+            # Waiting for the final ACK, the re-sends alone decide: a vehicle that stored the list may
+            # never repeat a lost ACK, and the read-back then tells what it holds.
+            final = sent_last_item and highest == n - 1
+            if (final and tries >= timeouts.retries) or timeouts.gave_up(tries, time.monotonic() - last_progress):
                 what = "MISSION_COUNT" if last_sent[0] == "COUNT" else f"item {last_sent[1]}"
-                if sent_last_item and highest == n - 1:
+                if sent_last_item:
+                    # the vehicle may have taken the last item (asked for or sent ahead) and its ACK be lost
                     out.ack_lost = True
-                    out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({timeouts.retries} retries)"
+                    out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({tries} re-sends)"
                 else:
-                    out.reason = f"no answer to {what} after {timeouts.retries} retries"
+                    out.reason = f"no answer to {what} after {tries} re-sends and {time.monotonic() - last_progress:.1f} s"
                 break
             tries += 1
             out.retries += 1
             if last_sent[0] == "COUNT":
                 send_count()
             else:
-                send_item(last_sent[1])
+                for seq in range(last_sent[1], min(n, last_sent[1] + 1 + timeouts.lookahead)):
+                    send_item(seq)
             continue
         if msg.type == "MISSION_ACK":
             code = int(msg["type"])
@@ -197,14 +222,14 @@ def upload_items(
         if seq > highest:
             highest = seq
             tries = 0
+            last_progress = time.monotonic()
             if progress is not None:
                 progress(seq, n)
         elif (last_sent[0], last_sent[1]) != ("ITEM", seq):
             tries = 0  # the vehicle went back for a lost item: that is progress too
+            last_progress = time.monotonic()
         send_item(seq)
         last_sent = ("ITEM", seq)
-        if seq == n - 1:
-            sent_last_item = True
     # Tell the vehicle we gave up so it leaves the transfer (and keeps its old mission).
     peer.send("MISSION_ACK", type=MAV_MISSION_OPERATION_CANCELLED, opaque_id=0)
     out.status = TransferStatus.TIMEOUT
@@ -225,27 +250,32 @@ def download_items(
     deadline = time.monotonic() + timeouts.overall_s
 
     count: int | None = None
-    for attempt in range(timeouts.retries + 1):
+    started = time.monotonic()
+    attempt = 0
+    while count is None and time.monotonic() < deadline and not timeouts.gave_up(attempt, time.monotonic() - started):
         if attempt:
             out.retries += 1
+        attempt += 1
         peer.send("MISSION_REQUEST_LIST")
         msg = peer.recv({"MISSION_COUNT"}, min(timeouts.answer_s, max(0.0, deadline - time.monotonic())))
         if msg is not None:
             count = int(msg["count"])
-            break
     if count is None:
-        out.reason = f"no MISSION_COUNT after {timeouts.retries} retries of MISSION_REQUEST_LIST"
+        out.reason = f"no MISSION_COUNT after {max(0, attempt - 1)} re-sends of MISSION_REQUEST_LIST"
         return out
 
     items: list[MissionItem] = []
     for seq in range(count):
         got: MissionItem | None = None
-        for attempt in range(timeouts.retries + 1):
+        asked_since = time.monotonic()
+        attempt = 0
+        while not timeouts.gave_up(attempt, time.monotonic() - asked_since):
             if time.monotonic() >= deadline:
                 out.reason = f"download of {count} items did not finish within {timeouts.overall_s:g} s"
                 return out
             if attempt:
                 out.retries += 1
+            attempt += 1
             peer.send("MISSION_REQUEST_INT", seq=seq)
             out.items_sent += 1
             wait_until = time.monotonic() + timeouts.item_s
@@ -265,7 +295,7 @@ def download_items(
             if got is not None:
                 break
         if got is None:
-            out.reason = f"no answer for item {seq} of {count} after {timeouts.retries} retries"
+            out.reason = f"no answer for item {seq} of {count} after {attempt - 1} re-sends"
             return out
         items.append(got)
         if progress is not None:

@@ -5,7 +5,7 @@ A tracker follows one vehicle through one uploaded mission. It is fed the teleme
 
 - ``release``: the vehicle reported a payload release for the site's release item; the position is
   the last one reported before it, and a miss distance the vehicle itself states in the text (the
-  emulator states its true miss, which dead reckoning cannot see) is kept beside it;
+  emulator, like an autopilot, states the miss it believes; the truth stays in its flight log) is kept beside it;
 - ``reached``: no release report came, but the delivery waypoint was reached; the position is the
   closest approach to the site seen in the stream.
 

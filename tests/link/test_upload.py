@@ -110,7 +110,7 @@ def test_link_cut_mid_transfer_fails_cleanly_and_keeps_the_old_mission(emulator_
             emu.vehicle("uav1").cut_link()
 
     result = upload_mission(connect(emu), new, timeouts=Timeouts(overall_s=20.0), progress=cut)
-    assert result.status == UploadStatus.TIMEOUT and "retries" in result.reason
+    assert result.status == UploadStatus.TIMEOUT and "re-sends" in result.reason
     emu.vehicle("uav1").restore_link()
     assert emu.vehicle("uav1").wait_until(lambda v: not v.state["upload_in_progress"], 5.0)
     assert held(emu) == as_tuples(old)

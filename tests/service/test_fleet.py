@@ -80,9 +80,9 @@ def test_upload_fly_and_measure_deliveries(client, emulator_factory, two_uav_pla
         90,
         "every delivery",
     )
-    # the emulator's own record of each release (true position, true miss) is the ground truth
+    # the vehicle states the miss it believes, as an autopilot does (its flight log keeps the true one too)
     truth = {
-        (vid, round(d["miss_distance_m"], 1)) for vid in ("uav1", "uav2") for d in emu.vehicle(vid).flight_log["deliveries"]
+        (vid, round(d["believed_miss_m"], 1)) for vid in ("uav1", "uav2") for d in emu.vehicle(vid).flight_log["deliveries"]
     }
     per_uav = {vid: [d for d in rows if d["uav_id"] == vid] for vid in ("uav1", "uav2")}
     for vp in two_uav_plan["vehicles"]:
