@@ -13,6 +13,8 @@ import numpy as np
 import numpy.typing as npt
 import pymap3d
 
+__all__ = ["Origin", "geodetic_to_local", "local_to_geodetic"]
+
 Origin = tuple[float, float, float]  # lat_deg, lon_deg, alt_m (the scenario's origin)
 Coordinate = float | npt.NDArray[np.float64]
 

@@ -26,7 +26,7 @@ from gcs_planner.errors import InputError  # noqa: E402
 from gcs_planner.margins import margin  # noqa: E402
 from gcs_planner.model import Disturbance, Problem  # noqa: E402
 from gcs_planner.trajectory.result import RouteResult  # noqa: E402
-from gcs_planner.validation.montecarlo import MonteCarloResult  # noqa: E402
+from gcs_planner.validation.montecarlo import MonteCarloOptions, MonteCarloResult, run_plan  # noqa: E402
 
 if TYPE_CHECKING:
     from gcs_planner.plan import Plan
@@ -236,8 +236,6 @@ def plan_figure(plan: Plan, name: str, *, samples: int = 5_000, seed: int = 0) -
         ``trajectories`` (paths, sites, radii), ``kinematics`` (states against bounds) or
         ``distances`` (Monte Carlo arrival distances of ``samples`` paths from ``seed``).
     """
-    from gcs_planner.validation.montecarlo import MonteCarloOptions, run_plan
-
     if name not in PLAN_FIGURES:
         raise InputError(f"no figure {name!r}; figures: {', '.join(PLAN_FIGURES)}")
     routes = [v.route for v in plan.vehicles]
