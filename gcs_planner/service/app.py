@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
+import anyio
+import anyio.to_thread
 from fastapi import FastAPI, Request, Response
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
@@ -16,7 +19,7 @@ from fastapi.staticfiles import StaticFiles
 
 from gcs_planner.scenario import Scenario
 from gcs_planner.service import logs
-from gcs_planner.service.db import init_db, make_engine, new_id
+from gcs_planner.service.db import DatabaseProbe, init_db, make_engine, new_id
 from gcs_planner.service.errors import error_response, install_error_handlers
 from gcs_planner.service.jobs import JobManager
 from gcs_planner.service.security import Guard
@@ -29,13 +32,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the service. ``settings=None`` reads them from the environment (``GCS_…``)."""
     settings = settings or get_settings()
     logs.configure_logging(settings.log_level, json_lines=settings.log_json)
-    engine = make_engine(settings.database_url)
+    # one connection for every thread that can hold one at once: the request threads, the plan jobs,
+    # the health probe, and a few for the fleet's watchers and the streams' last reads
+    engine = make_engine(
+        settings.database_url,
+        pool_size=settings.worker_threads + settings.max_concurrent_jobs + 6,
+        pool_timeout_s=settings.db_pool_timeout_s,
+    )
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         interrupted = init_db(engine)
         if interrupted:
             logs.warning("plan jobs interrupted by the last stop", count=interrupted)
+        # sync routes run in AnyIO's thread pool: bound it to the threads the pool has connections for
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
+        app.state.db_sessions = anyio.CapacityLimiter(settings.worker_threads)
+        app.state.db_closers = anyio.CapacityLimiter(8)
+        app.state.db_probe = DatabaseProbe(engine)
+        app.state.db_probe.probe()  # the first answer before the first request
+        probe_task = asyncio.create_task(app.state.db_probe.run())
         app.state.jobs = JobManager(engine, settings)
         from gcs_planner.service.fleet import Fleet
 
@@ -44,6 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            probe_task.cancel()
             app.state.fleet.close()
             app.state.jobs.shutdown()
             engine.dispose()

@@ -7,12 +7,17 @@ stages define (scenario, plan, upload results) are stored whole as JSON, so a st
 
 from __future__ import annotations
 
+import asyncio
+import time
 import uuid
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import JSON, Column, event, update
+import anyio
+import anyio.to_thread
+from sqlalchemy import JSON, Column, event, text, update
 from sqlalchemy.engine import Engine
 from sqlmodel import Field, Session, SQLModel, create_engine
 
@@ -126,9 +131,19 @@ class DeliveryRow(SQLModel, table=True):
     created_at: datetime = Field(default_factory=utcnow)
 
 
-def make_engine(url: str) -> Engine:
+def make_engine(url: str, *, pool_size: int = 5, pool_timeout_s: float = 30.0) -> Engine:
+    """The engine for ``url``; ``pool_size`` connections (no overflow), waited for ``pool_timeout_s``.
+
+    The service sizes the pool to every thread that may hold a connection at once (request threads,
+    plan jobs, the health probe), so under any number of concurrent requests none waits for one; an
+    in-memory SQLite database keeps SQLAlchemy's single shared connection.
+    """
     if url.startswith("sqlite"):
-        engine = create_engine(url, connect_args={"check_same_thread": False})
+        in_memory = url in ("sqlite://", "sqlite:///:memory:")
+        pool_kw: dict[str, Any] = {} if in_memory else {
+            "pool_size": pool_size, "max_overflow": 0, "pool_timeout": pool_timeout_s,
+        }
+        engine = create_engine(url, connect_args={"check_same_thread": False}, **pool_kw)
 
         @event.listens_for(engine, "connect")
         def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
@@ -140,7 +155,9 @@ def make_engine(url: str) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True)
+    return create_engine(
+        url, pool_pre_ping=True, pool_size=pool_size, max_overflow=0, pool_timeout=pool_timeout_s
+    )
 
 
 def init_db(engine: Engine) -> int:
@@ -158,3 +175,48 @@ def init_db(engine: Engine) -> int:
         db.commit()
         return int(res.rowcount or 0)  # type: ignore[attr-defined]
 
+
+
+@dataclass
+class DatabaseProbe:
+    """The database's health, probed in the background so ``/api/health`` never waits in a queue.
+
+    A health check that waits behind the requests it is meant to vouch for times out exactly when the
+    service is busy, and an orchestrator then restarts a service that was working. Here a task runs
+    ``SELECT 1`` every ``interval_s`` on a thread of its own (not the request pool's), and the health
+    route only reads the last answer: healthy while the last probe succeeded within ``stale_s``.
+    """
+
+    engine: Engine
+    interval_s: float = 1.0
+    stale_s: float = 5.0
+    last_ok: float | None = None
+    last_ms: float | None = None
+    last_error: str | None = None
+
+    def probe(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            with self.engine.connect() as conn:
+                conn.execute(text("SELECT 1"))
+        except Exception as exc:  # any failure is the answer, not a crash of the probe
+            self.last_error = f"{type(exc).__name__}: {exc}"[:300]
+            return
+        self.last_ms = 1000 * (time.perf_counter() - t0)
+        self.last_ok = time.monotonic()
+        self.last_error = None
+
+    async def run(self) -> None:
+        limiter = anyio.CapacityLimiter(1)
+        while True:
+            await anyio.to_thread.run_sync(self.probe, limiter=limiter, abandon_on_cancel=True)
+            await asyncio.sleep(self.interval_s)
+
+    def state(self) -> tuple[bool, str]:
+        """(healthy, why): the last probe's verdict in words."""
+        if self.last_ok is None:
+            return False, self.last_error or "the database has not answered yet"
+        age = time.monotonic() - self.last_ok
+        if self.last_error is not None or age > self.stale_s:
+            return False, f"the database last answered {age:.1f} s ago" + (f" ({self.last_error})" if self.last_error else "")
+        return True, f"the database answered in {self.last_ms:.1f} ms, {age:.1f} s ago"

@@ -7,6 +7,8 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as SATimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gcs_planner.errors import (
@@ -73,6 +75,18 @@ def error_response(exc: BaseException, request_path: str) -> JSONResponse:
         if isinstance(exc, kind):
             extra = getattr(exc, "response_extra", None) or {}
             return JSONResponse(_body(name, str(exc), request_path, **extra), status_code=status)
+    if isinstance(exc, SATimeoutError):
+        # every pooled connection stayed busy for the pool timeout: a busy service, not a bug
+        return JSONResponse(
+            _body("busy", "the service is busy (no database connection came free in time); retry shortly", request_path),
+            status_code=503, headers={"Retry-After": "2"},
+        )
+    if isinstance(exc, OperationalError):
+        logs.log.error("database error on %s", request_path, exc_info=exc)
+        return JSONResponse(
+            _body("database_unavailable", f"the database failed: {str(exc.orig)[:200]}; retry shortly", request_path),
+            status_code=503, headers={"Retry-After": "5"},
+        )
     logs.log.error("unexpected error on %s", request_path, exc_info=exc)
     ids = logs.current_ids()
     return JSONResponse(

@@ -3,6 +3,11 @@
 Live progress is kept in memory (and written to the database at most once a second, and on every
 state change), so ``GET`` and the event stream see the best makespan while the search runs, and a
 restarted service still knows how far a job had got before it was interrupted.
+
+The database may fail under a job (busy, locked, gone). A progress write that fails is skipped; a
+state change is retried for ``job_db_retry_s`` and then the job fails with the error as its reason.
+Its final state is kept in memory (``GET`` shows it) and written as soon as the database takes it
+again, so a job never stays ``running`` with nothing behind it.
 """
 
 from __future__ import annotations
@@ -14,6 +19,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sqlalchemy.engine import Engine
+from sqlalchemy.exc import SQLAlchemyError
+from tenacity import Retrying, retry_if_exception_type, stop_after_delay, wait_exponential
 
 from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
 from gcs_planner.service import logs
@@ -34,8 +41,17 @@ class LiveJob:
     best_makespan_s: float | None = None
     exact_solves: int = 0
     message: str = ""
+    error: str | None = None
     version: int = 0
     changed: threading.Condition = field(default_factory=threading.Condition)
+    claimed: bool = False  # by its thread (to run it) or by a cancel (to end it unrun); once
+
+    def claim(self) -> bool:
+        with self.changed:
+            if self.claimed:
+                return False
+            self.claimed = True
+            return True
 
     def snapshot(self) -> dict[str, Any]:
         return {
@@ -44,6 +60,7 @@ class LiveJob:
             "best_makespan_s": self.best_makespan_s,
             "exact_solves": self.exact_solves,
             "message": self.message,
+            "error": self.error,
         }
 
     def bump(self) -> None:
@@ -77,6 +94,10 @@ class JobManager:
         self._live: dict[str, LiveJob] = {}
         self._lock = threading.Lock()
         self._closed = False
+        self._unrecorded: dict[str, dict[str, Any]] = {}  # job id -> final fields the database refused
+        self._stop = threading.Event()
+        self._recorder = threading.Thread(target=self._record_loop, name="plan-job-recorder", daemon=True)
+        self._recorder.start()
 
     def live(self, job_id: str) -> LiveJob | None:
         with self._lock:
@@ -100,8 +121,11 @@ class JobManager:
                     raise NotFoundError(f"no plan job {job_id!r}")
                 raise ConflictError(f"plan job {job_id} is {row.state}; only queued or running jobs can be cancelled")
         live.cancel.set()
-        live.message = "cancelling"
-        live.bump()
+        if live.claim():  # not started: it ends now; its thread, when it gets a slot, finds it taken
+            self._finish(live, JobState.CANCELLED, "cancelled before it started")
+        else:
+            live.message = "cancelling"
+            live.bump()
         logs.info("cancel requested", job_id=job_id)
 
     def shutdown(self, wait_s: float = 5.0) -> None:
@@ -119,41 +143,103 @@ class JobManager:
         # Jobs still running after the wait stay `running` in the database; the next start marks them
         # interrupted (init_db), exactly as after a crash.
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self._stop.set()
+        self._record_pending()
 
     # -- the job thread ------------------------------------------------------------------------
 
-    def _write(self, live: LiveJob, **fields: Any) -> None:
+    def _retrying(self) -> Retrying:
+        return Retrying(
+            stop=stop_after_delay(self._settings.job_db_retry_s),
+            wait=wait_exponential(multiplier=0.1, max=2.0),
+            retry=retry_if_exception_type(SQLAlchemyError),
+            reraise=True,
+        )
+
+    def _write_row(self, job_id: str, fields: dict[str, Any]) -> None:
         with Session(self._engine) as s:
-            row = s.get(PlanJobRow, live.id)
+            row = s.get(PlanJobRow, job_id)
             if row is None:
                 return
-            for k, v in {**live.snapshot(), **fields}.items():
+            for k, v in fields.items():
                 setattr(row, k, v)
             s.add(row)
             s.commit()
 
+    def _write(self, live: LiveJob, **fields: Any) -> None:
+        """A state change of the job, retried; raises the database's error once the retries are spent."""
+        for attempt in self._retrying():
+            with attempt:
+                self._write_row(live.id, {**live.snapshot(), **fields})
+
+    def _write_progress(self, live: LiveJob) -> None:
+        try:  # progress only: a failed write is skipped, the next one carries it
+            self._write_row(live.id, live.snapshot())
+        except SQLAlchemyError as exc:
+            logs.warning("plan job progress not written", error=_db_reason(exc))
+
     def _finish(self, live: LiveJob, state: JobState, message: str, **fields: Any) -> None:
         # The database first: a reader that sees the live state finished must find the final row.
-        self._write(live, state=state.value, message=message, finished_at=utcnow(), **fields)
+        final = {**live.snapshot(), "state": state.value, "message": message, "finished_at": utcnow(), **fields}
+        try:
+            self._write(live, **final)
+        except SQLAlchemyError as exc:
+            reason = f"the job's final state ({state.value}) could not be stored: {_db_reason(exc)}"
+            logs.error("plan job state not stored", error=reason)
+            state, message = JobState.FAILED, "failed: database error"
+            final.update(state=state.value, message=message, error=reason, plan_id=None)
+            with self._lock:
+                self._unrecorded[live.id] = final
         live.state, live.message = state, message
+        live.error = final.get("error")
         live.bump()
+
+    def _record_pending(self) -> None:
+        with self._lock:
+            pending = dict(self._unrecorded)
+        for job_id, fields in pending.items():
+            try:
+                self._write_row(job_id, fields)
+            except SQLAlchemyError:
+                continue
+            with self._lock:
+                self._unrecorded.pop(job_id, None)
+            logs.info("plan job final state stored late", job_id=job_id, state=fields["state"])
+
+    def _record_loop(self) -> None:
+        while not self._stop.wait(2.0):
+            self._record_pending()
 
     def _run(self, live: LiveJob) -> None:
         with logs.log_ids(job_id=live.id):
             try:
                 self._run_inner(live)
+            except SQLAlchemyError as exc:
+                logs.warning("plan job failed on the database", error=_db_reason(exc))
+                self._finish(live, JobState.FAILED, "failed: database error", error=f"database error: {_db_reason(exc)}")
             except Exception as exc:  # a job thread must always leave its job in a final state
                 logs.log.exception("plan job crashed")
                 self._finish(live, JobState.FAILED, "internal error", error=f"internal error: {type(exc).__name__}: {exc}")
 
-    def _run_inner(self, live: LiveJob) -> None:
+    def _read_job(self, job_id: str) -> tuple[PlanJobRow | None, dict[str, Any] | None]:
         with Session(self._engine) as s:
-            job = s.get(PlanJobRow, live.id)
+            job = s.get(PlanJobRow, job_id)
             if job is None:
-                return
+                return None, None
             scenario_row = s.get(ScenarioRow, job.scenario_id)
-            options = dict(job.options)
-            body = dict(scenario_row.body) if scenario_row else None
+            s.expunge(job)
+            return job, (dict(scenario_row.body) if scenario_row else None)
+
+    def _run_inner(self, live: LiveJob) -> None:
+        if not live.claim():  # cancelled while it waited for a slot
+            return
+        job: PlanJobRow | None = None
+        for attempt in self._retrying():
+            with attempt:
+                job, body = self._read_job(live.id)
+        if job is None:
+            return
+        options = dict(job.options)
         if live.cancel.is_set():
             if self._closed:
                 self._finish(live, JobState.INTERRUPTED, "stopped by service shutdown")
@@ -178,7 +264,7 @@ class JobManager:
             now = time.monotonic()
             if now - last_write[0] >= _DB_WRITE_INTERVAL_S:
                 last_write[0] = now
-                self._write(live)
+                self._write_progress(live)
 
         try:
             from gcs_planner.assignment import plan_problem
@@ -196,17 +282,6 @@ class JobManager:
             self._finish(live, JobState.FAILED, "failed", error=str(exc))
             return
 
-        with Session(self._engine) as s:
-            row = PlanRow(
-                job_id=live.id,
-                scenario_id=job.scenario_id,
-                status=plan.status.value,
-                makespan_s=plan.makespan_s if plan.ok else None,
-                body=plan.to_dict(),
-            )
-            s.add(row)
-            s.commit()
-            plan_id = row.id
         if plan.ok:
             live.best_makespan_s = plan.makespan_s
         if live.cancel.is_set():
@@ -216,6 +291,35 @@ class JobManager:
             state = JobState.SUCCEEDED
             message = f"{plan.status.value}: {plan.reason}" if plan.reason else plan.status.value
             live.progress = 1.0
+        try:
+            plan_id = None
+            for attempt in self._retrying():
+                with attempt:
+                    plan_id = self._store_plan(live, job.scenario_id, plan)
+        except SQLAlchemyError as exc:
+            reason = f"the plan ({plan.status.value}) could not be stored: {_db_reason(exc)}"
+            logs.warning("plan job failed on the database", error=reason)
+            self._finish(live, JobState.FAILED, "failed: database error", error=reason)
+            return
         with logs.log_ids(plan_id=plan_id):
             logs.info("plan job finished", state=state.value, status=plan.status.value, makespan_s=plan.makespan_s)
         self._finish(live, state, message, plan_id=plan_id)
+
+    def _store_plan(self, live: LiveJob, scenario_id: str, plan: Any) -> str:
+        with Session(self._engine) as s:
+            row = PlanRow(
+                job_id=live.id,
+                scenario_id=scenario_id,
+                status=plan.status.value,
+                makespan_s=plan.makespan_s if plan.ok else None,
+                body=plan.to_dict(),
+            )
+            s.add(row)
+            s.commit()
+            return row.id
+
+
+def _db_reason(exc: SQLAlchemyError) -> str:
+    """The database's own sentence, without SQLAlchemy's statement dump and link."""
+    orig = getattr(exc, "orig", None)
+    return f"{type(exc).__name__}: {orig if orig is not None else str(exc).splitlines()[0]}"[:300]

@@ -50,6 +50,17 @@ class Settings(BaseSettings):
     )
     planner_budget_s: float = Field(default=60.0, gt=0, description="default search budget of a plan job")
     max_concurrent_jobs: int = Field(default=2, ge=1, description="plan jobs running at once; more wait queued")
+    worker_threads: int = Field(
+        default=32, ge=4, le=256,
+        description="threads answering requests that touch the database; the pool holds one connection for each",
+    )
+    db_pool_timeout_s: float = Field(
+        default=10.0, gt=0, le=120, description="wait for a free database connection before answering 503 (busy)"
+    )
+    job_db_retry_s: float = Field(
+        default=20.0, ge=0, le=600,
+        description="how long a plan job retries a failed database write before it fails with the error",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65535)
     log_level: str = "INFO"

@@ -81,7 +81,7 @@ def settings(database_url: str) -> Settings:
     # in-thread lower-level solves: a process pool per test would cost more than it saves on two cores
     return Settings(
         database_url=database_url, api_keys=(API_KEY,), read_keys=(READ_KEY,), log_json=True, planner_budget_s=30.0,
-        executor="inline",
+        executor="inline", job_db_retry_s=1.0,
     )
 
 

@@ -29,7 +29,8 @@ def test_every_read_and_stream_needs_a_key(service: LiveService) -> None:
                 assert r.status_code == 401, (path, r.text)
                 assert r.json()["error"] == "unauthorized"
         health = anon.get("/api/health")  # what a load balancer polls: no key, and nothing stored in it
-        assert health.status_code == 200 and health.json() == {"status": "ok", "reads": "key"}
+        assert health.status_code == 200
+        assert health.json()["status"] == "ok" and health.json()["reads"] == "key"
         assert anon.get("/").status_code == 200 and anon.get("/openapi.json").status_code == 200
 
 

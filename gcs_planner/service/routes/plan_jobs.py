@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated, Any
 
+import anyio.to_thread
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 from sqlmodel import col, select
@@ -107,18 +108,22 @@ def rerun_plan_job(job_id: str, db: SessionDep, jobs: JobsDep) -> JobOut:
 
 
 @router.get("/plan-jobs/{job_id}/events", responses=EVENT_STREAM)
-async def plan_job_events(job_id: str, request: Request, db: SessionDep, jobs: JobsDep) -> StreamingResponse:
-    """Server-sent events: ``progress`` whenever the job's state changes, then one ``done``."""
-    row = get_job_row(db, job_id)
+async def plan_job_events(job_id: str, request: Request, jobs: JobsDep) -> StreamingResponse:
+    """Server-sent events: ``progress`` whenever the job's state changes, then one ``done``.
+
+    The stream holds no database connection: it reads the row once before it starts and once at the
+    end, each in a short session, and follows the job in memory between them.
+    """
     engine = request.app.state.engine
 
     def current() -> dict[str, Any]:
         with Session(engine) as s:
             return job_out(get_job_row(s, job_id), jobs).model_dump(mode="json")
 
+    first = await anyio.to_thread.run_sync(current)
+
     async def stream() -> Any:
         seen = -1
-        first = job_out(row, jobs).model_dump(mode="json")
         yield sse("progress", first)
         while True:
             if await request.is_disconnected():
@@ -126,11 +131,11 @@ async def plan_job_events(job_id: str, request: Request, db: SessionDep, jobs: J
             live = jobs.live(job_id)
             if live is None or live.state.finished:
                 # the thread's final DB write happens before its last bump, so the row is final here
-                yield sse("done", await asyncio.to_thread(current))
+                yield sse("done", await anyio.to_thread.run_sync(current))
                 return
             if live.version != seen:
                 seen = live.version
                 yield sse("progress", {**first, **live.snapshot()})
             await asyncio.sleep(0.2)
 
-    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-store"})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated, Any
 
+import anyio.to_thread
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from sqlmodel import col, select
@@ -12,7 +13,7 @@ from sqlmodel import col, select
 from gcs_planner.errors import InputError
 from gcs_planner.service import logs
 from gcs_planner.service.crud import get_vehicle_row
-from gcs_planner.service.db import DeliveryRow, VehicleRow
+from gcs_planner.service.db import DeliveryRow, Session, VehicleRow
 from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep
 from gcs_planner.service.fleet import Fleet, resolve_signing_key
 from gcs_planner.service.http import ERRORS, EVENT_STREAM, sse
@@ -77,15 +78,24 @@ def delete_vehicle(vehicle_id: str, db: SessionDep, fleet: FleetDep) -> Response
 
 @router.get("/vehicles/{vehicle_id}/telemetry", responses=EVENT_STREAM)
 async def vehicle_telemetry(
-    vehicle_id: str, request: Request, db: SessionDep, fleet: FleetDep,
+    vehicle_id: str, request: Request, fleet: FleetDep,
     rate_hz: Annotated[float, Query(gt=0, le=20)] = 4.0,
 ) -> StreamingResponse:
     """Server-sent events: ``state`` (heartbeat, mode, position, local x/y once a plan is on it)
-    at ``rate_hz``, and ``delivery`` whenever a delivery is measured."""
-    row = get_vehicle_row(db, vehicle_id)
+    at ``rate_hz``, and ``delivery`` whenever a delivery is measured.
+
+    The stream holds no database connection: the vehicle and its stored deliveries are read once,
+    in a short session, before it starts; later deliveries come from the vehicle's watcher.
+    """
+
+    def read() -> tuple[str, list[dict[str, Any]]]:
+        with Session(request.app.state.engine) as db:
+            row = get_vehicle_row(db, vehicle_id)
+            stored = db.exec(select(DeliveryRow).where(DeliveryRow.vehicle_id == row.id)).all()
+            return row.id, [d.model_dump(mode="json") for d in stored]
+
+    vid, backlog = await anyio.to_thread.run_sync(read)
     sent: dict[str, str] = {}
-    stored = db.exec(select(DeliveryRow).where(DeliveryRow.vehicle_id == row.id)).all()
-    backlog = [d.model_dump(mode="json") for d in stored]
 
     async def stream() -> Any:
         period = 1.0 / rate_hz
@@ -93,12 +103,12 @@ async def vehicle_telemetry(
             sent[d["id"]] = d["source"]
             yield sse("delivery", d)
         while not await request.is_disconnected():
-            yield sse("state", fleet.link_state(row.id))
-            w = fleet.watcher(row.id)
+            yield sse("state", fleet.link_state(vid))
+            w = fleet.watcher(vid)
             for d in list(w.deliveries) if w else []:
                 if sent.get(d["id"]) != d["source"]:
                     sent[d["id"]] = d["source"]
                     yield sse("delivery", d)
             await asyncio.sleep(period)
 
-    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-store"})
