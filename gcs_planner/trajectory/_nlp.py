@@ -28,13 +28,12 @@ NX = 4  # x, y, v, θ
 NU = 2  # a, ω
 
 
-@dataclass(frozen=True)
-class Structure:
-    segments: int  # sites + 1 (the return leg)
+class SegmentGrid:
+    """K steps in each of ``segments`` segments (the sites, then the return leg): what every
+    transcription's structure shares. Subclasses are frozen dataclasses that declare the fields."""
+
+    segments: int
     k: int
-    terminal: str  # "position" | "state"
-    substeps: int
-    solver_options: tuple[tuple[str, Any], ...]
 
     @property
     def sites(self) -> int:
@@ -43,6 +42,17 @@ class Structure:
     @property
     def intervals(self) -> int:
         return self.segments * self.k
+
+
+@dataclass(frozen=True)
+class Structure(SegmentGrid):
+    """The unicycle NLP's shape: one compiled solver per distinct value (the cache key)."""
+
+    segments: int  # sites + 1 (the return leg)
+    k: int
+    terminal: str  # "position" | "state"
+    substeps: int
+    solver_options: tuple[tuple[str, Any], ...]
 
     @property
     def n_w(self) -> int:

@@ -53,20 +53,14 @@ NU = 2  # ax, ay
 
 
 @dataclass(frozen=True)
-class FlatStructure:
+class FlatStructure(_nlp.SegmentGrid):
+    """The flat NLP's shape: one compiled solver per distinct value (the cache key)."""
+
     segments: int  # sites + 1 (the return leg)
     k: int
     terminal: str  # "position" | "state"
     symmetric_accel: bool  # the paper's squared form; the signed pair otherwise
     solver_options: tuple[tuple[str, Any], ...]
-
-    @property
-    def sites(self) -> int:
-        return self.segments - 1
-
-    @property
-    def intervals(self) -> int:
-        return self.segments * self.k
 
     @property
     def layout(self) -> _nlp.Layout:

@@ -604,20 +604,7 @@ def monte_carlo(
 ) -> dict[str, Any]:
     """The Monte Carlo report of a plan: ``overall_success_rate``, ``sites``, ``vehicles``, … (JSON-ready).
 
-    Parameters
-    ----------
-    plan : Plan
-        A plan with at least one flyable route.
-    options : MonteCarloOptions
-        Paths, wind family, seed, replay mode, a replacement wind.
-    rng : numpy.random.Generator, optional
-        Default: ``numpy.random.default_rng(options.seed)``; every result is reproducible from it.
-    progress : callable, optional
-        ``progress(fraction, message)`` as paths are flown (the CLI draws a bar from it).
-
-    Returns
-    -------
-    dict
-        ``run_plan(...).report()``: success rates (fractions), distance statistics (m), the options.
+    The parameters are :func:`run_plan`'s; this is ``run_plan(...).report()``: success rates
+    (fractions), distance statistics (m) and the options used.
     """
     return run_plan(plan, options, rng=rng, progress=progress).report()
