@@ -16,8 +16,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from gcs_planner.assignment import PlannerOptions, plan_problem
 from gcs_planner.errors import InputError, LinkError, UploadError
+from gcs_planner.link import UploadTarget, VehicleMonitor, upload_plan
+from gcs_planner.mission import build_mission
+from gcs_planner.model import problem_from_scenario
 from gcs_planner.plan import Plan
+from gcs_planner.scenario import load_scenario
+from sim import Emulator, setup_from_scenario
 
 Say = Callable[[str], None]
 
@@ -60,10 +66,6 @@ class FlightRecord:
 
 
 def plan_for_demo(options: DemoOptions, *, deterministic: bool, say: Say) -> Plan:
-    from gcs_planner.assignment import PlannerOptions, plan_problem
-    from gcs_planner.model import problem_from_scenario
-    from gcs_planner.scenario import load_scenario
-
     sc = load_scenario(options.template)
     problem = problem_from_scenario(sc)
     kind = "deterministic (no margins)" if deterministic else f"robust (δ = {problem.delta:g})"
@@ -88,10 +90,6 @@ def fly(
     ``via(emulator)``, when given, uploads and starts the missions instead (the demo's service does it
     over its REST API, so that its page follows the flight).
     """
-    from gcs_planner.link import UploadTarget, VehicleMonitor, upload_plan
-    from gcs_planner.mission import build_mission
-    from sim import Emulator, setup_from_scenario
-
     seed = options.seed + 1000 * flight
     setup = setup_from_scenario(plan.scenario)
     # what the vehicles will fly, for counting deliveries; the uploads build each for its own autopilot
@@ -217,7 +215,7 @@ class DemoService:
         import uvicorn
         from pydantic import SecretStr
 
-        from gcs_planner.service import Settings, create_app
+        from gcs_planner.service import Settings, create_app  # FastAPI only when the page is asked for
 
         self.key = secrets.token_urlsafe(18)
         if database_url is None:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 from gcs_planner.errors import InputError, SolverError
 from gcs_planner.model import Problem
-from gcs_planner.trajectory import RouteResult, TrajectoryOptions
+from gcs_planner.trajectory import RouteResult, TrajectoryOptions, plan_route
 
 ExecutorSpec = str | Executor | None
 
@@ -37,14 +37,13 @@ class Cancelled(Exception):
 
 def solve_route(problem: Problem, vehicle_id: str, sequence: tuple[str, ...], options: TrajectoryOptions) -> RouteResult:
     """The unit of work sent to a worker (module level, so it pickles by reference)."""
-    from gcs_planner.trajectory import plan_route
-
     return plan_route(problem, vehicle_id, sequence, options)
 
 
 def _warm_worker() -> None:
-    # Import the lower level (CasADi) once per worker, before the first task arrives.
-    import gcs_planner.trajectory  # noqa: F401
+    # Unpickling this initializer imports this module, hence the lower level (CasADi), once per
+    # worker before the first task arrives; the body has nothing left to do.
+    return None
 
 
 def default_workers() -> int:
