@@ -7,7 +7,11 @@
 3. Local search on coarse solves: every relocate / swap / 2-opt / or-opt neighbour is ranked by the
    surrogate calibrated to the coarse times seen so far; the best ``batch_size`` unseen ones are
    solved in parallel; the best improvement is taken. A round whose ``patience`` batches bring no
-   improvement ends the search (converged), as does the budget.
+   improvement ends the descent at a local optimum.
+3b. Iterated local search: the local optimum is perturbed (destroy a few related sites around the
+   makespan UAV's route, repair by regret insertion on the corrected surrogate) and descended
+   again; ``kicks`` perturbations in a row without improvement end the search ("stalled"), as does
+   the budget ("budget").
 4. The best few solutions are solved at the default K; the plan is the best admissible one there.
 
 Small instances (few enough orders to enumerate) are solved exhaustively at the default K instead,
@@ -45,19 +49,22 @@ from gcs_planner.assignment.search import (
 class BilevelSettings:
     batch_size: int = 8  # candidate solutions solved per batch (fixed, so results do not depend on workers)
     patience: int = 2  # batches without improvement that end a round
-    restarts: int = 6  # random starts for the surrogate seeding
+    restarts: int = 3  # random starts for the surrogate seeding (destroy-and-repair does the rest)
     pool: int = 6  # seeds solved at the coarse K
     final_candidates: int = 3  # solutions re-solved at the default K
     exhaustive_limit: int = 400  # enumerate when there are at most this many (assignment, order) solutions
+    kicks: int = 4  # destroy-and-repair perturbations in a row without improvement that end the search
 
 
 @dataclass
 class SearchOutcome:
     best: Evaluated | None
-    stop_reason: str
+    stop_reason: str  # exhaustive | stalled | budget | fixed | converged (baselines) | cancelled
     rounds: int = 0
     candidates: list[Evaluated] = field(default_factory=list)  # every default-K evaluation, for diagnosis
     exhaustive: bool = False
+    kicks: int = 0  # perturbations of the iterated local search
+    detail: str = ""  # why the search stopped, in a sentence
 
 
 def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator) -> SearchOutcome:
@@ -72,15 +79,68 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     ctx.report(f"solving {len(seeds)} seeds at K = {coarse.k}")
     evaluated = ctx.evaluate(seeds, coarse)
     seen: dict[Routes, Evaluated] = {e.routes: e for e in evaluated}
-    incumbent = _best(evaluated)
-    stop = "converged"
+    best = _best(evaluated)
     rounds = 0
-    while incumbent is not None:
+    stop = "no admissible seed"
+    if best is not None:
+        best, stop, rounds = _descend(ctx, settings, nb, best, seen)
+    kicks = idle = 0
+    # Iterated local search: a local optimum of the coarse descent is destroyed (a few related sites
+    # taken out) and repaired (regret insertion and a descent on the surrogate corrected by every
+    # solve so far), then descended again; the search ends when that many kicks in a row bring
+    # nothing, or on the budget.
+    while best is not None and stop == "local optimum" and idle < settings.kicks:
         if ctx.out_of_budget:
             stop = "budget"
             break
+        kicks += 1
+        start = _perturb(ctx, best.routes, rng, nb)
+        if start not in seen:
+            seen.update({e.routes: e for e in ctx.evaluate([start], coarse)})
+        ev = seen[start]
+        found, stop, r = _descend(ctx, settings, nb, ev, seen) if ev.ok else (ev, "local optimum", 0)
+        rounds += r
+        if found.ok and key_better(found.key, best.key):
+            best, idle = found, 0
+        else:
+            idle += 1
+        ctx.report(f"perturbation {kicks}: best K = {coarse.k} makespan {ctx.best_coarse:.2f} s")
+    if stop == "local optimum":
+        stop = "stalled"
+    finals = sorted((e for e in seen.values() if e.ok), key=lambda e: (e.key, e.routes))
+    outcome = SearchOutcome(None, stop, rounds, kicks=kicks)
+    outcome.detail = _stop_detail(stop, settings, kicks)
+    _finalise(ctx, finals, settings, outcome)
+    return outcome
+
+
+def _stop_detail(stop: str, settings: BilevelSettings, kicks: int) -> str:
+    if stop == "stalled":
+        return (
+            f"the best coarse solution survived {settings.kicks} destroy-and-repair perturbations in a row "
+            f"({kicks} in all), each followed by a local search"
+        )
+    if stop == "budget":
+        return f"the time budget ran out after {kicks} perturbation(s); a larger budget may still improve"
+    return stop
+
+
+def _descend(
+    ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood, incumbent: Evaluated, seen: dict[Routes, Evaluated]
+) -> tuple[Evaluated, str, int]:
+    """Coarse-K local search from ``incumbent``: (local optimum, "local optimum" | "budget", rounds).
+
+    Neighbours are ranked by the surrogate calibrated to the coarse solves so far; the best
+    ``batch_size`` unseen ones are solved; the best improvement is taken; ``patience`` batches
+    without one end the descent.
+    """
+    inst = ctx.inst
+    coarse = ctx.coarse_options
+    rounds = 0
+    while True:
+        if ctx.out_of_budget:
+            return incumbent, "budget", rounds
         rounds += 1
-        improved = False
         cost = ctx.calibrated(coarse)
         ranked: list[tuple[tuple[float, float, float], Routes]] = []
         for move in dict.fromkeys(nb.moves(incumbent.routes)):
@@ -88,6 +148,7 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
                 continue
             ranked.append((solution_key(inst, move, cost), move))
         ranked.sort(key=lambda e: (e[0], e[1]))
+        improved = False
         for b in range(settings.patience):
             batch = [r for _, r in ranked[b * settings.batch_size : (b + 1) * settings.batch_size]]
             if not batch or ctx.out_of_budget:
@@ -101,12 +162,34 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
                 improved = True
                 break
         if not improved:
-            stop = "budget" if ctx.out_of_budget else "converged"
-            break
-    finals = sorted((e for e in seen.values() if e.ok), key=lambda e: (e.key, e.routes))
-    outcome = SearchOutcome(None, stop, rounds)
-    _finalise(ctx, finals, settings, outcome)
-    return outcome
+            return incumbent, ("budget" if ctx.out_of_budget else "local optimum"), rounds
+
+
+def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: Neighbourhood) -> Routes:
+    """Destroy and repair: take out a few related sites, re-insert them, descend on the surrogate.
+
+    The sites taken out are a random one of the makespan UAV's route and its nearest neighbours
+    (so the repair can re-cut the boundary between UAVs there); the repair inserts them by regret
+    on the surrogate calibrated to the coarse solves, where a route solved already costs its solved
+    time (the surrogate corrected by exact solves), then a descent on that cost.
+    """
+    inst = ctx.inst
+    cost = ctx.calibrated(ctx.coarse_options)
+    free = set(inst.free_sites)
+    times = [cost(m, r) for m, r in enumerate(routes)]
+    critical = max(inst.free_vehicles, key=lambda m: (times[m], -m))
+    pool = [s for s in routes[critical] if s in free] or sorted(free)
+    if not pool:
+        return routes
+    centre = pool[int(rng.integers(len(pool)))]
+    k = int(rng.integers(2, max(3, min(len(free) // 3, 12)) + 1))
+    xy = {s: np.array(inst.problem.site(s).xy_m) for s in free}
+    near = sorted(free, key=lambda s: (float(np.hypot(*(xy[s] - xy[centre]))), s))[:k]
+    removed = set(near)
+    partial = tuple(r if inst.fixed[m] is not None else tuple(s for s in r if s not in removed) for m, r in enumerate(routes))
+    order = [near[int(i)] for i in rng.permutation(len(near))]
+    repaired = regret_insertion(inst, cost, order, partial=partial)
+    return local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.deadline).routes
 
 
 def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSettings, outcome: SearchOutcome) -> None:

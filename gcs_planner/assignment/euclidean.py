@@ -76,10 +76,10 @@ def euclidean_assignment(
         if best is None or key_better(res.key, best_key):
             best, best_key = res.routes, res.key
     assert best is not None
-    return tuple(r if inst.fixed[m] is not None else _orient(inst, m, r) for m, r in enumerate(best))
+    return tuple(r if inst.fixed[m] is not None else orient_tour(inst, m, r) for m, r in enumerate(best))
 
 
-def _orient(inst: Instance, m: int, seq: tuple[str, ...]) -> tuple[str, ...]:
+def orient_tour(inst: Instance, m: int, seq: tuple[str, ...]) -> tuple[str, ...]:
     """Fly the tour in the direction whose first leg turns least from the start heading.
 
     Straight-line length cannot tell a tour from its reverse; the decoupled method still knows which

@@ -23,6 +23,8 @@ from gcs_planner.assignment.context import Evaluated, ProgressEvent, SearchConte
 from gcs_planner.assignment.euclidean import euclidean_assignment
 from gcs_planner.assignment.executor import Cancelled, ExecutorSpec, RouteEvaluator, open_executor
 from gcs_planner.assignment.ga import GASettings, genetic
+from gcs_planner.assignment.idle import settle_idle
+from gcs_planner.assignment.ortools_routing import ortools_routes
 from gcs_planner.assignment.surrogate import RouteEstimator
 from gcs_planner.errors import InputError
 from gcs_planner.model import Problem, scenario_dict_from_problem
@@ -30,8 +32,10 @@ from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
 from gcs_planner.scenario import Scenario
 from gcs_planner.trajectory import RouteResult, RouteStatus, TrajectoryOptions, check_route
 
-Method = Literal["bilevel", "euclidean", "ga"]
-METHODS: tuple[str, ...] = ("bilevel", "euclidean", "ga")
+Method = Literal["bilevel", "euclidean", "ga", "ortools"]
+METHODS: tuple[str, ...] = ("bilevel", "euclidean", "ga", "ortools")
+# The ortools baseline's routing gets this share of the budget; the lower level flies its routes after.
+ORTOOLS_ROUTING_SHARE = 0.6
 
 
 @dataclass(frozen=True)
@@ -144,23 +148,30 @@ def plan_problem(
         rng = np.random.default_rng(options.seed)
         try:
             outcome = _run(ctx, options, rng)
+            if outcome.best is not None and not outcome.exhaustive and outcome.stop_reason != "fixed":
+                outcome.best, search["idle"] = settle_idle(ctx, outcome.best, repair=options.method == "bilevel")
         except Cancelled:
             best = _best_so_far(ctx)
             if best is None:
                 return finish(PlanStatus.INFEASIBLE, "cancelled before an admissible plan was found", None, "cancelled", ctx)
             return finish(PlanStatus.FEASIBLE, "cancelled; best plan found so far", best, "cancelled", ctx)
     search["rounds"] = outcome.rounds
+    search["perturbations"] = outcome.kicks
+    search["stop_detail"] = outcome.detail or outcome.stop_reason
     if outcome.best is not None:
-        status = PlanStatus.OPTIMAL if outcome.exhaustive else PlanStatus.FEASIBLE
-        if outcome.stop_reason == "fixed":
-            reason = "every UAV's sequence is fixed: the plan flies them as given, nothing was searched"
-        elif outcome.exhaustive:
-            reason = "best over every assignment and order (exhaustive)"
-        else:
-            reason = f"best found by {options.method} ({outcome.stop_reason})"
+        status, reason = _success(outcome, options.method)
         return finish(status, reason, outcome.best, outcome.stop_reason, ctx)
     status, reason = diagnose(inst, ctx, outcome)
     return finish(status, reason, None, outcome.stop_reason, ctx)
+
+
+def _success(outcome: SearchOutcome, method: str) -> tuple[PlanStatus, str]:
+    if outcome.stop_reason == "fixed":
+        return PlanStatus.FEASIBLE, "every UAV's sequence is fixed: the plan flies them as given, nothing was searched"
+    if outcome.exhaustive:
+        return PlanStatus.OPTIMAL, "best over every assignment and order (exhaustive)"
+    why = f"{outcome.stop_reason}: {outcome.detail}" if outcome.detail else outcome.stop_reason
+    return PlanStatus.FEASIBLE, f"best found by {method} ({why})"
 
 
 def _run(ctx: SearchContext, options: PlannerOptions, rng: np.random.Generator) -> SearchOutcome:
@@ -173,11 +184,23 @@ def _run(ctx: SearchContext, options: PlannerOptions, rng: np.random.Generator) 
         return bilevel(ctx, options.bilevel, rng)
     if options.method == "ga":
         return genetic(ctx, options.ga, rng)
+    if options.method == "ortools":
+        return _ortools(ctx)
     ctx.report("Euclidean min-max assignment")
     routes = euclidean_assignment(ctx.inst, rng, deadline=ctx.deadline)
     stop = "budget" if ctx.out_of_budget else "converged"
     [ev] = ctx.evaluate([routes], ctx.final_options)
     return SearchOutcome(ev if ev.ok else None, stop, 1, [ev])
+
+
+def _ortools(ctx: SearchContext) -> SearchOutcome:
+    limit_s = max(1.0, ORTOOLS_ROUTING_SHARE * (ctx.deadline - time.perf_counter()))
+    ctx.report(f"OR-Tools routing on straight-line times ({limit_s:.1f} s)")
+    routes, note = ortools_routes(ctx.inst, limit_s)
+    if routes is None:
+        return SearchOutcome(None, "infeasible", 0, [], detail=note)
+    [ev] = ctx.evaluate([routes], ctx.final_options)
+    return SearchOutcome(ev if ev.ok else None, "budget", 1, [ev], detail=note + ", then our lower level on its routes")
 
 
 def _best_so_far(ctx: SearchContext) -> Evaluated | None:

@@ -299,14 +299,23 @@ def demand_seed(inst: Instance) -> Routes | None:
     return tuple(r if inst.fixed[m] is not None else nearest_neighbour_order(inst, m, r) for m, r in enumerate(owner))
 
 
-def regret_insertion(inst: Instance, cost: RouteCost, order: list[str] | None = None) -> Routes:
+def regret_insertion(
+    inst: Instance, cost: RouteCost, order: list[str] | None = None, *, partial: Routes | None = None
+) -> Routes:
     """Insert sites one by one, the one with the largest regret first, each at its best place.
 
     The place is judged by the solution's (makespan, Σ t) after insertion, so the construction
-    balances the UAVs; regret = cost of the second-best UAV minus the best one's.
+    balances the UAVs; regret = cost of the second-best UAV minus the best one's. ``partial``
+    (routes holding some of the sites) is completed with the sites it lacks (the repair step of
+    destroy-and-repair); without it the construction starts from the fixed routes alone.
     """
-    routes: list[tuple[str, ...]] = [r if r is not None else () for r in inst.fixed]
-    left = list(order if order is not None else inst.free_sites)
+    if partial is not None:
+        routes: list[tuple[str, ...]] = list(partial)
+        placed = {s for r in partial for s in r}
+        left = [s for s in (order if order is not None else inst.free_sites) if s not in placed]
+    else:
+        routes = [r if r is not None else () for r in inst.fixed]
+        left = list(order if order is not None else inst.free_sites)
     count: dict[tuple[int, str], int] = {}
     for m, r in enumerate(routes):
         for s in r:

@@ -38,7 +38,7 @@ def plan(
     scenario: Annotated[str, typer.Argument(help="scenario file (YAML/JSON) or template name")],
     deterministic: Annotated[bool, typer.Option("--deterministic", help="plan with γ = 0 (no margins)")] = False,
     refine: Annotated[bool, typer.Option("--refine", help="damped time–margin iteration (§4.3) on every route")] = False,
-    method: Annotated[str, typer.Option("--method", help="bilevel | euclidean | ga")] = "bilevel",
+    method: Annotated[str, typer.Option("--method", help="bilevel | euclidean | ga | ortools (OR-Tools routing on straight-line times, flown by our lower level)")] = "bilevel",
     budget_s: Annotated[float, typer.Option("--budget", help="search time budget, s")] = 300.0,
     executor: Annotated[
         str | None, typer.Option("--executor", help="local | inline | dask://HOST:PORT (default: inline up to 12 sites, else local)")

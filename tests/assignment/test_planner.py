@@ -127,7 +127,7 @@ def test_heuristic_search_converges_and_reports_its_work():
     plan = plan_problem(pb, PlannerOptions(executor="inline", deterministic=True, bilevel=HEURISTIC), scenario=sc, progress=events.append)
     assert plan.status == PlanStatus.FEASIBLE
     s = plan.search
-    assert s["stop_reason"] == "converged" and s["exact_solves"] >= 2 and s["coarse_solves"] > s["exact_solves"]
+    assert s["stop_reason"] == "stalled" and "perturbations" in s["stop_detail"] and s["exact_solves"] >= 2 and s["coarse_solves"] > s["exact_solves"]
     assert s["surrogate_evaluations"] > 0 and s["history"]
     assert events and events[-1].fraction == 1.0
 
@@ -185,3 +185,33 @@ def test_bad_options_are_input_errors(two_rows):
         plan_problem(pb, PlannerOptions(executor="dask://nohost"))
     with pytest.raises(InputError, match="unknown executor"):
         plan_problem(pb, PlannerOptions(executor="gpu"))
+
+
+def test_an_idle_uav_is_justified_by_the_constraint_that_keeps_it_idle():
+    d = scenario_dict(
+        [("1", 800.0, 0.0), ("2", 1400.0, 300.0), ("3", 900.0, -500.0)],
+        [vehicle("carrier", 1, 0, 0), vehicle("tanker", 2, 0, 300.0, capacity={"water": 2})],
+    )
+    d["demand_types"] = ["relief", "water"]
+    sc, pb = build(d)
+    options = PlannerOptions(executor="inline", deterministic=True, bilevel=BilevelSettings(exhaustive_limit=0, restarts=1, kicks=1))
+    plan = plan_problem(pb, options, scenario=sc)
+    assert plan.ok and plan.vehicle("tanker").sequence == ()
+    why = plan.search["idle"]["tanker"]
+    assert "needs 'relief', which tanker cannot carry" in why and "carrier flies the makespan" in why
+
+
+def test_ortools_baseline_plans_within_capability_and_capacity_and_honours_the_budget():
+    d = scenario_dict(
+        [("1", 800.0, 0.0), ("2", 1400.0, 300.0), ("3", 900.0, -500.0), ("4", 300.0, 900.0)],
+        [vehicle("carrier", 1, 0, 0, capacity={"relief": 2}), vehicle("tanker", 2, 0, 300.0, capacity={"relief": 2, "water": 1})],
+    )
+    d["demand_types"] = ["relief", "water"]
+    d["sites"][3]["type"] = "water"
+    sc, pb = build(d)
+    plan = plan_problem(pb, PlannerOptions(executor="inline", deterministic=True, method="ortools", budget_s=2.0), scenario=sc)
+    assert plan.ok, plan.reason
+    assert "4" in plan.vehicle("tanker").sequence  # only the tanker carries water
+    assert len(plan.vehicle("carrier").sequence) <= 2 and len(plan.vehicle("tanker").sequence) <= 3
+    assert not assignment_problems(build_instance(pb), tuple(v.sequence for v in plan.vehicles))
+    assert plan.search["stop_reason"] == "budget" and "guided local search for 1.2 s" in plan.search["stop_detail"]
