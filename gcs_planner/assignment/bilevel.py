@@ -47,6 +47,8 @@ from gcs_planner.assignment.search import (
 
 @dataclass(frozen=True)
 class BilevelSettings:
+    """Knobs of the bi-level search (surrogate seeding, coarse-K local search, default-K re-solve)."""
+
     batch_size: int = 8  # candidate solutions solved per batch (fixed, so results do not depend on workers)
     patience: int = 2  # batches without improvement that end a round
     restarts: int = 3  # random starts for the surrogate seeding (destroy-and-repair does the rest)

@@ -65,7 +65,25 @@ class Instance:
 
 
 def build_instance(problem: Problem, fixed_sequences: Mapping[str, Sequence[str]] | None = None) -> Instance:
-    """Flatten ``problem``; ``fixed_sequences`` pins UAVs' whole routes (bad ids or conflicts: InputError)."""
+    """Flatten ``problem`` into the arrays the searches use.
+
+    Parameters
+    ----------
+    problem : Problem
+        Sites, fleet, capacities, success rates and V_min.
+    fixed_sequences : mapping of str to sequence of str, optional
+        UAV id → its whole route, pinned (the search places only the other sites).
+
+    Returns
+    -------
+    Instance
+
+    Raises
+    ------
+    InputError
+        An unknown UAV or site, a site pinned twice, a pinned site the UAV cannot serve, or pinned
+        sites beyond its capacity.
+    """
     vids = tuple(v.id for v in problem.vehicles)
     sids = tuple(s.id for s in problem.sites)
     fixed: list[tuple[str, ...] | None] = [None] * len(vids)
@@ -113,7 +131,20 @@ def demand(inst: Instance, routes: Routes) -> float:
 
 
 def assignment_problems(inst: Instance, routes: Routes) -> list[str]:
-    """Every violated upper-level constraint except endurance, each as a sentence; [] = admissible."""
+    """Every violated upper-level constraint except endurance, each as a sentence; [] = admissible.
+
+    Parameters
+    ----------
+    inst : Instance
+        The flattened problem (:func:`build_instance`).
+    routes : tuple of tuple of str
+        Site ids per UAV, in the instance's UAV order.
+
+    Returns
+    -------
+    list of str
+        Each site served exactly once, capability and capacity per demand type, V_min (eq. 12–16).
+    """
     out: list[str] = []
     if len(routes) != inst.n_vehicles:
         return [f"expected one route per UAV ({inst.n_vehicles}), got {len(routes)}"]
@@ -189,6 +220,16 @@ class DemandBound:
 
 def demand_bound(inst: Instance) -> DemandBound:
     """Max Σ λ V over assignments meeting capability, capacity and the fixed routes.
+
+    Parameters
+    ----------
+    inst : Instance
+        The flattened problem.
+
+    Returns
+    -------
+    DemandBound
+        The best reachable demand, an owner per site reaching it, and why V_min cannot be met (if so).
 
     Demand types partition the sites and capacities are per type, so the problem splits into one
     rectangular assignment per type: sites × capacity slots (one slot per unit of capacity).

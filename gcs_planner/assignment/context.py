@@ -17,6 +17,8 @@ from gcs_planner.trajectory import RouteResult, TrajectoryOptions
 
 @dataclass(frozen=True)
 class ProgressEvent:
+    """What a search reports as it goes: progress (0–1), the best makespan (s), solves so far."""
+
     fraction: float  # 0..1, of the time budget or of the work known
     best_makespan_s: float | None  # best admissible makespan so far (default-K or coarse, see message)
     exact_solves: int  # lower-level solves at the default K so far

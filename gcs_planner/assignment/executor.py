@@ -54,7 +54,12 @@ def default_workers() -> int:
 
 
 def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
-    """The process-wide pool of ``workers`` processes (created on first use, shut down at exit)."""
+    """The process-wide pool of ``workers`` processes (created on first use, shut down at exit).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Pool size; None: the cores this process may use."""
     n = workers or default_workers()
     with _POOLS_LOCK:
         pool = _POOLS.get(n)
@@ -119,8 +124,21 @@ def open_executor(
 ) -> Iterator[Executor | None]:
     """Resolve ``spec`` to an executor for the duration of one search (None = run inline).
 
-    ``spec`` None picks: inline for at most :data:`INLINE_SITES` ``free_sites`` while the pool is not
-    running yet, the local pool otherwise; ``"local"`` always means the pool.
+    Parameters
+    ----------
+    spec : str, Executor or None
+        ``"inline"``, ``"local"`` (the process pool), ``"dask://HOST:PORT"``, an Executor, or None:
+        inline for at most :data:`INLINE_SITES` ``free_sites`` while the pool is not running yet,
+        the local pool otherwise.
+    workers : int, optional
+        Size of the local pool.
+    free_sites : int, optional
+        Sites the search places (for the None choice).
+
+    Yields
+    ------
+    Executor or None
+        None means: solve in this thread.
     """
     if isinstance(spec, Executor):
         yield spec

@@ -23,6 +23,8 @@ from gcs_planner.assignment.search import Neighbourhood, key_better
 
 @dataclass(frozen=True)
 class GASettings:
+    """Knobs of the paper's improved genetic algorithm (population, generations, rates, local search)."""
+
     population: int = 30
     generations: int = 60
     elite: int = 4  # size of each archive (feasible, infeasible)

@@ -95,8 +95,29 @@ def plan_problem(
 ) -> Plan:
     """Assign every site to one UAV and order each UAV's sites to minimise the makespan.
 
-    Bad options or fixed sequences raise :class:`InputError`; an infeasible scenario, a search that
-    found nothing admissible, or a cancelled search are statuses of the returned :class:`Plan`.
+    Parameters
+    ----------
+    problem : Problem
+        Sites, fleet, wind, δ, V_min.
+    options : PlannerOptions
+        Method (bilevel, euclidean, ga), budget (s), executor, fixed sequences, seed, route options.
+    scenario : Scenario, optional
+        Kept in the plan file; default: written from ``problem``.
+    progress : callable, optional
+        Called with a :class:`ProgressEvent` as the search goes.
+    cancel : threading.Event, optional
+        Set it to stop the search (the plan says it was cancelled).
+
+    Returns
+    -------
+    Plan
+        An infeasible scenario, a search that found nothing admissible, or a cancelled search are
+        statuses of the plan, with the reason.
+
+    Raises
+    ------
+    InputError
+        Bad options or fixed sequences.
     """
     if options.method not in METHODS:
         raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")

@@ -38,7 +38,19 @@ def dubins_length(
 ) -> np.ndarray:
     """Shortest bounded-curvature path length between headed points (arrays broadcast together).
 
-    Headings are from east, counter-clockwise (radians); ``radius_m`` is the minimum turn radius.
+    Parameters
+    ----------
+    x0, y0, h0 : ndarray
+        Start positions (m, local east/north) and headings (rad from east, counter-clockwise).
+    x1, y1, h1 : ndarray
+        End positions (m) and headings (rad).
+    radius_m : ndarray
+        Minimum turn radius (m).
+
+    Returns
+    -------
+    ndarray
+        Dubins path length (m), broadcast shape of the inputs.
     """
     dx = np.asarray(x1, dtype=float) - x0
     dy = np.asarray(y1, dtype=float) - y0
