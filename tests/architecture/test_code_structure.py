@@ -153,13 +153,23 @@ def test_no_import_circle_among_gcs_planner_modules():
         )
 
 
-# Functions over the line limit that their owners are splitting; remove an entry when it is short.
+# Functions over the line limit (docstrings aside) that their owners are splitting; remove an
+# entry when it is short.
 _LONG_KNOWN = {
     "gcs_planner/service/app.py:create_app",
     "gcs_planner/link/_protocol.py:upload_items",
     "gcs_planner/wind/estimate.py:estimate_wind",
 }
 MAX_FUNCTION_LINES = 80
+
+
+def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from the ``def`` to the end, less the docstring (documentation is not length)."""
+    total = (node.end_lineno or node.lineno) - node.lineno + 1
+    first = node.body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+        total -= (first.end_lineno or first.lineno) - first.lineno + 1
+    return total
 
 
 def test_no_function_is_longer_than_80_lines():
@@ -169,7 +179,7 @@ def test_no_function_is_longer_than_80_lines():
             rel = path.relative_to(ROOT.parent).as_posix()
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
                 if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                    lines = (node.end_lineno or node.lineno) - node.lineno + 1
+                    lines = _code_lines(node)
                     if lines > MAX_FUNCTION_LINES and f"{rel}:{node.name}" not in _LONG_KNOWN:
                         long.append(f"{rel}:{node.lineno} {node.name} ({lines} lines)")
     assert not long, "split these functions (one job each):\n" + "\n".join(long)
