@@ -67,6 +67,9 @@ class Completion(StrEnum):
     RADIUS = "radius"  # inside the acceptance radius
     RADIUS_OR_FINISH_LINE = "radius_or_finish_line"  # ArduPlane: or past the line through it, square to the leg
     RADIUS_OR_TURN_DISTANCE = "radius_or_turn_distance"  # PX4 FW: inside max(param2, L1 turn distance)
+    # The project's generic vehicle (its emulator): inside param2 or past the finish line, and a waypoint
+    # whose circle holds the previous waypoint completes level with that one (no turn back for it).
+    RADIUS_OR_ABEAM_PREVIOUS = "radius_or_abeam_previous"
 
 
 class MissionReplace(StrEnum):
@@ -203,6 +206,19 @@ class AutopilotProfile:
     mission_replace: MissionReplace = MissionReplace.UNSPECIFIED
 
     @property
+    def approach_inset_m(self) -> float:
+        """How far inside the delivery circle the approach point before a delivery must lie.
+
+        Under ArduPlane's rule the delivery waypoint completes only inside param2 (or at the finish
+        line through the site, abeam it): the vehicle must be inside the circle when the approach
+        point completes, or it turns for the site at its turn radius (hundreds of metres) and
+        releases far away. 10 m covers the tracking error under the templates' gusts (8 m left 3 of
+        100 releases far out, docs/emulator.md); the generic rule completes level with the approach
+        point and needs only the chord tolerance's few metres.
+        """
+        return 4.0 if self.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS else 10.0
+
+    @property
     def first_mission_seq(self) -> int:
         return 1 if self.home_at_seq0 else 0
 
@@ -252,11 +268,11 @@ PROFILES: dict[str, AutopilotProfile] = {
         ),
         AutopilotProfile(
             "generic", "generic autopilot", "generic", "plane", MAV_AUTOPILOT_GENERIC, False,
-            Param2Rule.HONOURED, Completion.RADIUS, SPEED_TYPE_AIRSPEED, _GENERIC_MODES,
+            Param2Rule.HONOURED, Completion.RADIUS_OR_ABEAM_PREVIOUS, SPEED_TYPE_AIRSPEED, _GENERIC_MODES,
         ),
         AutopilotProfile(
             "generic-copter", "generic autopilot (copter)", "generic", "copter", MAV_AUTOPILOT_GENERIC, False,
-            Param2Rule.HONOURED, Completion.RADIUS, SPEED_TYPE_GROUNDSPEED, _GENERIC_MODES,
+            Param2Rule.HONOURED, Completion.RADIUS_OR_ABEAM_PREVIOUS, SPEED_TYPE_GROUNDSPEED, _GENERIC_MODES,
         ),
     )
 }

@@ -359,7 +359,11 @@ class Flight:
                 continue
             if tgt.command != d.MAV_CMD_NAV_WAYPOINT or tgt.xy_m is None:
                 break
-            if self._completes_on_arrival(pts[-1], tgt):
+            # A coming waypoint that will complete on arrival does not shape the path; the current
+            # one, not reached yet, does on ArduPilot and PX4: they track the leg towards it (L1 on
+            # prev_WP → next_WP), so a vehicle that came out of the approach point wide turns in.
+            generic_skip = self.cfg.autopilot == "generic" and tgt.seq == self.current_seq
+            if (tgt.seq != self.current_seq or generic_skip) and self._completes_on_arrival(pts[-1], tgt):
                 continue
             length += math.hypot(tgt.xy_m[0] - pts[-1][0], tgt.xy_m[1] - pts[-1][1])
             pts.append(tgt.xy_m)
@@ -452,25 +456,14 @@ class Flight:
         dest = tgt.xy_m if tgt.xy_m is not None else (self.home_xy_m if tgt.command == d.MAV_CMD_NAV_RETURN_TO_LAUNCH else None)
         if tgt.command == d.MAV_CMD_NAV_WAYPOINT:
             assert dest is not None
-            on_arrival = self._completes_on_arrival(self.leg_from, tgt)
-            if on_arrival:
-                # Its circle holds the point where the last leg ended, but that waypoint completed a
-                # few metres short (inside its own radius): the finish line is then the one through
-                # that point, square to the last leg, so the vehicle never turns back for it.
-                dx, dy = self.bx - self.leg_from[0], self.by - self.leg_from[1]
-                passed = math.hypot(self.bx - dest[0], self.by - dest[1]) <= tgt.radius_m or (
-                    dx * self._leg_dir[0] + dy * self._leg_dir[1] >= 0.0
-                )
-            else:
-                passed = self._passed(self.leg_from, dest, tgt.radius_m)
-            if passed:
+            if self._waypoint_reached(tgt, dest):
                 self._reach(tgt)
-                if not on_arrival:
+                if self.cfg.autopilot != "generic" or not self._completes_on_arrival(self.leg_from, tgt):
                     lx, ly = dest[0] - self.leg_from[0], dest[1] - self.leg_from[1]
                     norm = math.hypot(lx, ly)
                     if norm > 1e-6:
                         self._leg_dir = (lx / norm, ly / norm)
-                    self.leg_from = dest
+                    self.leg_from = dest  # the next leg runs from this waypoint (ArduPlane's prev_WP_loc)
                 self._advance()
         elif tgt.command in LOITER_COMMANDS or tgt.command == d.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             center = dest if dest is not None else (self.bx, self.by)
@@ -491,6 +484,34 @@ class Flight:
             # take-off (we are airborne already) and NAV commands we do not fly complete at once
             self._reach(tgt)
             self._advance()
+
+    def l1_distance_m(self) -> float:
+        """The L1 look-ahead at the current ground speed: ζ·P·V/π (the distance PX4 switches at)."""
+        vgx, vgy = self.believed_ground_velocity
+        return self.cfg.l1_damping * self.cfg.l1_period_s * max(math.hypot(vgx, vgy), 0.1) / math.pi
+
+    def _waypoint_reached(self, tgt: _Target, dest: tuple[float, float]) -> bool:
+        """Each flavour's own rule for a NAV_WAYPOINT.
+
+        ArduPlane (commands_logic.cpp ``verify_nav_wp``): within param2 (param2 = 0: its turn distance
+        from WP_RADIUS, here the L1 distance), or past the finish line through the waypoint, square to
+        the leg. PX4 fixed-wing (navigator ``get_acceptance_radius``): within param2 raised to the
+        position controller's switch distance, the L1 distance; no finish line. Generic: within
+        param2 or past the finish line.
+        """
+        dist = math.hypot(self.bx - dest[0], self.by - dest[1])
+        if self.cfg.autopilot == "generic" and self._completes_on_arrival(self.leg_from, tgt):
+            # The generic vehicle's own rule: its circle holds the previous waypoint, which completed
+            # a few metres short; the finish line is then the one through that point, square to the
+            # leg that led there, so the vehicle never turns back for it.
+            dx, dy = self.bx - self.leg_from[0], self.by - self.leg_from[1]
+            return dist <= tgt.radius_m or dx * self._leg_dir[0] + dy * self._leg_dir[1] >= 0.0
+        if self.cfg.autopilot == "px4":
+            return dist <= max(tgt.radius_m, self.l1_distance_m())
+        radius = tgt.radius_m
+        if radius <= 0 and self.cfg.autopilot == "ardupilot":
+            radius = self.l1_distance_m()
+        return self._passed(self.leg_from, dest, radius)
 
     def _passed(self, a: tuple[float, float], b: tuple[float, float], radius_m: float) -> bool:
         dx, dy = self.bx - b[0], self.by - b[1]

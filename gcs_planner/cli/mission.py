@@ -144,7 +144,10 @@ def upload(
     to: Annotated[list[str], typer.Option("--to", help="udpout:HOST:PORT, udpin:…, tcp:…, serial:DEV:BAUD, or ID=CONNECTION per UAV")],
     vehicle: Annotated[str | None, typer.Option("--vehicle", help="UAV id")] = None,
     all_: Annotated[bool, typer.Option("--all", help="every UAV; with one --to, UAV i is on port + i")] = False,
-    backend: Annotated[str, typer.Option("--backend", help="pymavlink or mavsdk")] = "pymavlink",
+    backend: Annotated[
+        str,
+        typer.Option("--backend", help="pymavlink, or mavsdk (not for lossy links: MAVSDK's fixed 0.5 s × 5 retries verify no upload at 20 % loss)"),
+    ] = "pymavlink",
     signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file", help="MAVLink 2 signing key (32 bytes or 64 hex digits)")] = None,
     timeout: Annotated[float, typer.Option("--timeout", help="seconds per transfer; also caps the wait for a heartbeat (10 s)")] = 60.0,
     as_json: Annotated[bool, typer.Option("--json")] = False,

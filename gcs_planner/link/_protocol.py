@@ -14,7 +14,7 @@ without progress, or at ``overall_s``.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Protocol
@@ -132,6 +132,34 @@ class _Peer:
         self.link.send(name, target_system=self.system_id, target_component=self.component_id, mission_type=0, **fields)
 
 
+class _Sender:
+    """The upload's outgoing side: COUNT, items (the next ones along with a re-sent one), and whether
+    the last item has gone out."""
+
+    def __init__(self, peer: _Peer, items: Sequence[MissionItem], out: TransferOutcome, system_id: int, component_id: int, lookahead: int):
+        self.peer, self.items, self.out = peer, items, out
+        self.ids = (system_id, component_id)
+        self.lookahead = lookahead
+        self.sent_last = False
+
+    def count(self) -> None:
+        self.peer.send("MISSION_COUNT", count=len(self.items), opaque_id=0)
+
+    def item(self, seq: int) -> None:
+        fields = item_fields(self.items[seq], *self.ids)
+        fields.pop("target_system"), fields.pop("target_component"), fields.pop("mission_type")
+        self.peer.send("MISSION_ITEM_INT", **fields)
+        self.out.items_sent += 1
+        self.sent_last = self.sent_last or seq == len(self.items) - 1
+
+    def resend(self, what: tuple[str, int]) -> None:
+        if what[0] == "COUNT":
+            self.count()
+            return
+        for seq in range(what[1], min(len(self.items), what[1] + 1 + self.lookahead)):
+            self.item(seq)
+
+
 def upload_items(
     link: _Link,
     system_id: int,
@@ -152,21 +180,9 @@ def upload_items(
     tries = 0  # re-sends of last_sent
     highest = -1  # highest seq the vehicle asked for
     pending_nack: str | None = None
-    sent_last_item = False
     last_progress = time.monotonic()
-
-    def send_count() -> None:
-        peer.send("MISSION_COUNT", count=n, opaque_id=0)
-
-    def send_item(seq: int) -> None:
-        nonlocal sent_last_item
-        fields = item_fields(items[seq], system_id, component_id)
-        fields.pop("target_system"), fields.pop("target_component"), fields.pop("mission_type")
-        peer.send("MISSION_ITEM_INT", **fields)
-        out.items_sent += 1
-        sent_last_item = sent_last_item or seq == n - 1
-
-    send_count()
+    tx = _Sender(peer, items, out, system_id, component_id, timeouts.lookahead)
+    tx.count()
     while True:
         now = time.monotonic()
         if now >= deadline:
@@ -178,14 +194,14 @@ def upload_items(
         if msg is None:
             if pending_nack is not None:
                 out.status, out.reason = TransferStatus.REJECTED, f"vehicle rejected the upload: {pending_nack}"
-                out.ack_lost = sent_last_item
+                out.ack_lost = tx.sent_last
                 return out
             # Waiting for the final ACK, the re-sends alone decide: a vehicle that stored the list may
             # never repeat a lost ACK, and the read-back then tells what it holds.
-            final = sent_last_item and highest == n - 1
+            final = tx.sent_last and highest == n - 1
             if (final and tries >= timeouts.retries) or timeouts.gave_up(tries, time.monotonic() - last_progress):
                 what = "MISSION_COUNT" if last_sent[0] == "COUNT" else f"item {last_sent[1]}"
-                if sent_last_item:
+                if tx.sent_last:
                     # the vehicle may have taken the last item (asked for or sent ahead) and its ACK be lost
                     out.ack_lost = True
                     out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({tries} re-sends)"
@@ -194,16 +210,12 @@ def upload_items(
                 break
             tries += 1
             out.retries += 1
-            if last_sent[0] == "COUNT":
-                send_count()
-            else:
-                for seq in range(last_sent[1], min(n, last_sent[1] + 1 + timeouts.lookahead)):
-                    send_item(seq)
+            tx.resend(last_sent)
             continue
         if msg.type == "MISSION_ACK":
             code = int(msg["type"])
             if code == MAV_MISSION_ACCEPTED:
-                if sent_last_item or n == 0:
+                if tx.sent_last or n == 0:
                     out.status = TransferStatus.DONE
                     return out
                 continue  # a stale ACK of an earlier transfer, delayed on the way
@@ -228,7 +240,7 @@ def upload_items(
         elif (last_sent[0], last_sent[1]) != ("ITEM", seq):
             tries = 0  # the vehicle went back for a lost item: that is progress too
             last_progress = time.monotonic()
-        send_item(seq)
+        tx.item(seq)
         last_sent = ("ITEM", seq)
     # Tell the vehicle we gave up so it leaves the transfer (and keeps its old mission).
     peer.send("MISSION_ACK", type=MAV_MISSION_OPERATION_CANCELLED, opaque_id=0)

@@ -17,6 +17,7 @@ from gcs_planner.autopilots import (
     FAMILIES,
     SPEED_TYPE_GROUNDSPEED,
     AutopilotProfile,
+    Completion,
     Param2Rule,
     VehicleKind,
     profile_for,
@@ -41,6 +42,7 @@ from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import Arrival, RouteResult
 
 Release = Literal["gripper", "servo"]
+APPROACH_RADIUS_M = 1.0  # acceptance radius of the approach points around a delivery
 MissionEnd = Literal["loiter", "rtl"]
 
 @dataclass(frozen=True)
@@ -62,9 +64,9 @@ class MissionOptions:
     # the release happens where the plan arrives (the planned path only touches the ε − γ circle) and
     # the next leg starts on the planned path, not at the site.
     mark_arrivals: bool = True
-    # How far inside the ε − γ circle the approach point is moved: more than the few metres the
-    # vehicle tracks the chords by, so the delivery waypoint completes as the approach point does.
-    arrival_inset_m: float = 4.0
+    # How far inside the ε − γ circle the approach point is moved; None: what the autopilot's
+    # waypoint-completion rule needs (AutopilotProfile.approach_inset_m: 4 m generic, 10 m others).
+    arrival_inset_m: float | None = None
     release: Release = "gripper"
     gripper_instance: int = 1
     servo_number: int = 9
@@ -88,7 +90,7 @@ class MissionOptions:
                 problems.append(f"{name} must be a positive number, got {value!r}")
         if not (0 < self.heading_change_deg <= 180):
             problems.append(f"heading_change_deg must be in (0, 180], got {self.heading_change_deg!r}")
-        if not (math.isfinite(self.arrival_inset_m) and self.arrival_inset_m >= 0):
+        if self.arrival_inset_m is not None and not (math.isfinite(self.arrival_inset_m) and self.arrival_inset_m >= 0):
             problems.append(f"arrival_inset_m must be >= 0, got {self.arrival_inset_m!r}")
         if not (math.isfinite(self.speed_change_m_s) and self.speed_change_m_s >= 0):
             problems.append(f"speed_change_m_s must be >= 0, got {self.speed_change_m_s!r}")
@@ -417,15 +419,21 @@ def _delivery(b: _Build, arrival: Arrival, hi: int) -> None:
     radius, note = _radius_for_autopilot(arrival.radius_m, b.profile, b.options)
     course = _course_deg(b.track.x_m, b.track.y_m, hi)
     yaw = course if b.options.yaw_at_deliveries else math.nan
-    arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, b.options.arrival_inset_m)
+    inset = b.profile.approach_inset_m if b.options.arrival_inset_m is None else b.options.arrival_inset_m
+    arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, inset)
     mark = b.options.mark_arrivals and math.dist(arrive_xy, site.xy_m) >= 1.0
+    # Under a radius-or-finish-line rule the approach point completes at its finish line (abeam
+    # it), not metres early inside a pass radius: the vehicle is then inside the delivery circle and
+    # the delivery waypoint completes at once, inside param2, where the plan arrives.
+    abeam = b.profile.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS
+    mark_radius_m = b.options.pass_radius_m if abeam else min(b.options.pass_radius_m, APPROACH_RADIUS_M)
     if mark:
-        b.nav(arrive_xy, b.options.pass_radius_m)
+        b.nav(arrive_xy, mark_radius_m)
     seq = b.nav(site.xy_m, radius, yaw)
     item = b.out.items[-1]
     rseq = _release(b)
     if mark:
-        b.nav(arrive_xy, b.options.pass_radius_m)
+        b.nav(arrive_xy, mark_radius_m)
     b.deliveries.append(
         DeliveryNote(
             site=site.id, seq=seq, release_seq=rseq, lat_deg=item.lat_deg, lon_deg=item.lon_deg, radius_m=item.param2,

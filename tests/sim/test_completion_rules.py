@@ -1,0 +1,97 @@
+"""Each flavour completes a waypoint by its own autopilot's rule (sim.flight.Flight, no sockets).
+
+ArduPlane: inside param2 or past the finish line through the waypoint; PX4 fixed-wing: inside
+param2 raised to the L1 switch distance; the generic vehicle: inside param2 or past the finish line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from sim_missions import ORIGIN, wp
+
+from sim import NavigationConfig, Origin, VehicleConfig
+from sim.flight import Flight
+from sim.mission import MissionItem
+
+UAV = VehicleConfig("uav1", 1, start_speed_m_s=20.0, airspeed_m_s=(10.0, 30.0), turn_rate_rad_s=(-0.3, 0.3), start_heading_rad=0.0)
+
+
+def _fly(autopilot: str, items: list[dict], seconds: float = 120.0) -> Flight:
+    cfg = dataclasses.replace(UAV, autopilot=autopilot)
+    f = Flight(cfg, Origin(*ORIGIN), NavigationConfig("gnss"), (0.0, 0.0), np.random.default_rng(0))
+    f.load_mission([MissionItem(**it) for it in items])
+    f.arm()
+    f.set_mode("AUTO")
+    for _ in range(int(seconds / 0.05)):
+        f.step(0.05, 0.0, 0.0)
+        if f.mission_complete:
+            break
+    return f
+
+
+def _home_first(autopilot: str, items: list[dict]) -> list[dict]:
+    if autopilot != "ardupilot":
+        return items
+    return [wp(0, 0.0, 0.0, radius_m=0.0), *({**it, "seq": it["seq"] + 1} for it in items)]
+
+
+@pytest.mark.parametrize("autopilot", ["generic", "ardupilot", "px4"])
+def test_a_waypoint_ahead_completes_where_the_flavour_says(autopilot):
+    # straight ahead 1 km, acceptance radius 5 m, then a far one to keep flying
+    items = _home_first(autopilot, [wp(0, 1000.0, 0.0, radius_m=5.0), wp(1, 3000.0, 0.0, radius_m=5.0)])
+    f = _fly(autopilot, items, seconds=60.0)
+    first = 1 if autopilot == "ardupilot" else 0
+    [(seq, _t, dist)] = [r for r in f.log.reached if r[0] == first]
+    l1_m = f.cfg.l1_damping * f.cfg.l1_period_s * 20.0 / np.pi
+    if autopilot == "px4":
+        # PX4 raises param2 to its switch distance: it turns for the next waypoint L1 before this one
+        assert dist == pytest.approx(l1_m, rel=0.1)
+    else:
+        assert dist <= 5.0 + 1.0
+
+
+@pytest.mark.parametrize("autopilot", ["generic", "ardupilot"])
+def test_a_waypoint_passed_wide_completes_at_its_finish_line(autopilot):
+    # the second leg turns back sharply: the vehicle overshoots waypoint 1 sideways by its turn radius
+    items = _home_first(autopilot, [wp(0, 400.0, 0.0, radius_m=5.0), wp(1, 400.0, 30.0, radius_m=2.0), wp(2, -2000.0, 30.0)])
+    f = _fly(autopilot, items, seconds=90.0)
+    first = 1 if autopilot == "ardupilot" else 0
+    reached = {seq: dist for seq, _t, dist in f.log.reached}
+    assert first + 1 in reached  # completed although never within its 2 m: the finish line
+    assert reached[first + 1] > 2.0
+
+
+def test_a_mission_built_for_arduplane_releases_inside_param2_under_its_rule():
+    """The builder's approach point sits far enough inside each delivery circle that ArduPlane's
+    rule (inside param2 or past the site's finish line) completes the delivery at once."""
+    from gcs_planner.autopilots import profile_for
+    from gcs_planner.mission import build_mission
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
+    from gcs_planner.scenario import load_scenario
+    from gcs_planner.trajectory import plan_route
+    from sim import setup_from_scenario
+
+    sc = load_scenario("paper-single-uav-5-sites")
+    route = plan_route(problem_from_scenario(sc), "uav1", ("1", "2", "3", "4", "5"))
+    plan = Plan(PlanStatus.FEASIBLE, "", route.total_time_s, 5.0, 0.0, (VehiclePlan("uav1", 1, route),), sc.model_dump(mode="json"))
+    mission = build_mission(plan, "uav1", profile=profile_for("ardupilot", "plane"))
+    setup = setup_from_scenario(plan.scenario)
+    cfg = dataclasses.replace(setup.vehicles[0], autopilot="ardupilot")
+    f = Flight(cfg, setup.origin, NavigationConfig("gnss"), setup.wind.mean_m_s, np.random.default_rng(0))
+    f.load_mission([MissionItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
+                                it.param4, it.x, it.y, it.z, it.mission_type) for it in mission.items])
+    f.arm()
+    f.set_mode("AUTO")
+    mu = setup.wind.mean_m_s
+    for _ in range(int(2 * route.total_time_s / 0.05)):
+        f.step(0.05, mu[0], mu[1])
+        if f.mission_complete:
+            break
+    assert len(f.log.deliveries) == 5
+    assert all(d.miss_distance_m <= d.acceptance_radius_m for d in f.log.deliveries), [
+        (round(d.miss_distance_m, 1), d.acceptance_radius_m) for d in f.log.deliveries
+    ]
