@@ -16,6 +16,7 @@ import multiprocessing
 import os
 import tempfile
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
@@ -35,15 +36,55 @@ class Cancelled(Exception):
     """Raised inside the search when the caller's cancel event is set (never leaves plan_problem)."""
 
 
+class BudgetOverrun(Cancelled):
+    """Raised inside the search when a solve is still running at the hard deadline: it is abandoned."""
+
+
 def solve_route(problem: Problem, vehicle_id: str, sequence: tuple[str, ...], options: TrajectoryOptions) -> RouteResult:
     """The unit of work sent to a worker (module level, so it pickles by reference)."""
     return plan_route(problem, vehicle_id, sequence, options)
 
 
-def _warm_worker() -> None:
+def _warm_worker(owner_pid: int | None = None) -> None:
     # Unpickling this initializer imports this module, hence the lower level (CasADi), once per
-    # worker before the first task arrives; the body has nothing left to do.
-    return None
+    # worker before the first task arrives; what is left is to watch the pool's owner.
+    if owner_pid is not None:
+        _die_with(owner_pid)
+
+
+def _die_with(owner_pid: int) -> None:
+    """End this worker as soon as ``owner_pid`` (the process whose pool it serves) has ended.
+
+    A worker blocks in the pool's queue or inside a solve and never notices its owner killed with
+    SIGKILL: it lived on under PID 1 with its memory, and kept the forkserver and the resource tracker
+    alive with it (each worker holds the forkserver's liveness pipe, so the forkserver waits for them).
+    A daemon thread waits on a pidfd of the owner (Linux ≥ 5.3), or polls it where there is none.
+    """
+    import select
+
+    def watch() -> None:
+        try:
+            fd = os.pidfd_open(owner_pid)
+        except (AttributeError, OSError):
+            fd = None
+        if fd is not None:
+            select.select([fd], [], [])
+        else:
+            while True:
+                try:
+                    os.kill(owner_pid, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:  # pragma: no cover - a reused pid of another user
+                    break
+                time.sleep(1.0)
+        os._exit(1)
+
+    try:
+        os.kill(owner_pid, 0)
+    except ProcessLookupError:
+        os._exit(1)
+    threading.Thread(target=watch, name="owner-watch", daemon=True).start()
 
 
 def default_workers() -> int:
@@ -65,7 +106,7 @@ def local_pool(workers: int | None = None) -> ProcessPoolExecutor:
         pool = _POOLS.get(n)
         if pool is None:
             ctx = _worker_context()
-            pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_worker)
+            pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_worker, initargs=(os.getpid(),))
             _POOLS[n] = pool
         return pool
 
@@ -102,12 +143,40 @@ def pool_running(workers: int | None = None) -> bool:
 INLINE_SITES = 12
 
 
+def new_local_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes of the caller's own (not the process-wide one), which the
+    caller may stop with :func:`stop_pool` without touching anyone else's solves."""
+    return ProcessPoolExecutor(
+        max_workers=workers or default_workers(), mp_context=_worker_context(), initializer=_warm_worker,
+        initargs=(os.getpid(),),
+    )
+
+
+def stop_pool(pool: ProcessPoolExecutor, *, grace_s: float = 2.0) -> None:
+    """Stop ``pool`` now: drop what waits, terminate the workers and reap them.
+
+    A running solve cannot be interrupted from outside its process, so cancelling its future leaves it
+    computing; only ending the worker frees the core and the memory.
+    """
+    # ProcessPoolExecutor has no public way to end its workers before Python 3.14 (terminate_workers)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(grace_s)
+        if p.is_alive():
+            p.kill()
+            p.join(grace_s)
+
+
 @atexit.register
 def _shutdown_pools() -> None:
     with _POOLS_LOCK:
-        for pool in _POOLS.values():
-            pool.shutdown(wait=False, cancel_futures=True)
+        pools = list(_POOLS.values())
         _POOLS.clear()
+    for pool in pools:
+        stop_pool(pool)
 
 
 def dask_address(spec: str) -> str:
@@ -183,10 +252,18 @@ class EvaluationStats:
 class RouteEvaluator:
     """Solves (UAV, sequence, options) requests on an executor, each one once (cache)."""
 
-    def __init__(self, problem: Problem, executor: Executor | None, cancel: threading.Event | None = None):
+    def __init__(
+        self,
+        problem: Problem,
+        executor: Executor | None,
+        cancel: threading.Event | None = None,
+        *,
+        hard_deadline: float | None = None,
+    ):
         self.problem = problem
         self.executor = executor
         self.cancel = cancel
+        self.hard_deadline = hard_deadline  # time.perf_counter() value past which no solve is waited for
         self.cache: dict[RouteKey, RouteResult] = {}
         self.stats = EvaluationStats({})
 
@@ -196,6 +273,8 @@ class RouteEvaluator:
     def _check_cancel(self) -> None:
         if self.cancel is not None and self.cancel.is_set():
             raise Cancelled
+        if self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
+            raise BudgetOverrun
 
     def evaluate(self, keys: Sequence[RouteKey]) -> list[RouteResult]:
         """Results in the order of ``keys``; unknown ones are solved in parallel."""

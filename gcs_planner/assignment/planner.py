@@ -21,7 +21,13 @@ from gcs_planner.assignment.constraints import (
 )
 from gcs_planner.assignment.context import Evaluated, ProgressEvent, SearchContext, coarse_options_for
 from gcs_planner.assignment.euclidean import euclidean_assignment
-from gcs_planner.assignment.executor import Cancelled, ExecutorSpec, RouteEvaluator, open_executor
+from gcs_planner.assignment.executor import (
+    BudgetOverrun,
+    Cancelled,
+    ExecutorSpec,
+    RouteEvaluator,
+    open_executor,
+)
 from gcs_planner.assignment.ga import GASettings, genetic
 from gcs_planner.assignment.idle import settle_idle
 from gcs_planner.assignment.ortools_routing import ortools_routes
@@ -45,13 +51,16 @@ class PlannerOptions:
     ``executor``: None (inline for up to 12 free sites while the process pool is not running, else
     the pool), "local" (process pool sized to the cores), "inline", "dask://HOST:PORT", or a
     concurrent.futures.Executor. ``fixed_sequences`` pins UAVs' whole routes {uav: (sites…)}.
-    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs.
+    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs. A solve
+    still running ``overrun_s`` past the budget (default: max(10 s, budget_s / 2)) is abandoned, and
+    the plan is the best found so far, stopped on its budget, whatever the input.
     """
 
     method: Method = "bilevel"
     deterministic: bool = False
     refine: bool = False
     budget_s: float = 300.0
+    overrun_s: float | None = None
     executor: ExecutorSpec = None
     workers: int | None = None  # size of the local pool (None: the cores available)
     fixed_sequences: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
@@ -155,7 +164,8 @@ def plan_problem(
         return finish(PlanStatus.INFEASIBLE, "; ".join(bound.problems), None, "infeasible", None)
 
     with open_executor(options.executor, workers=options.workers, free_sites=len(inst.free_sites)) as executor:
-        evaluator = RouteEvaluator(problem, executor, cancel)
+        overrun_s = options.overrun_s if options.overrun_s is not None else max(10.0, options.budget_s / 2)
+        evaluator = RouteEvaluator(problem, executor, cancel, hard_deadline=started + options.budget_s + overrun_s)
         ctx = SearchContext(
             inst=inst,
             evaluator=evaluator,
@@ -171,11 +181,15 @@ def plan_problem(
             outcome = _run(ctx, options, rng)
             if outcome.best is not None and not outcome.exhaustive and outcome.stop_reason != "fixed":
                 outcome.best, search["idle"] = settle_idle(ctx, outcome.best, repair=options.method == "bilevel")
-        except Cancelled:
+        except Cancelled as exc:
             best = _best_so_far(ctx)
+            if isinstance(exc, BudgetOverrun):
+                why, stop = f"a solve overran the time budget by {overrun_s:g} s and was abandoned", "budget"
+            else:
+                why, stop = "cancelled", "cancelled"
             if best is None:
-                return finish(PlanStatus.INFEASIBLE, "cancelled before an admissible plan was found", None, "cancelled", ctx)
-            return finish(PlanStatus.FEASIBLE, "cancelled; best plan found so far", best, "cancelled", ctx)
+                return finish(PlanStatus.INFEASIBLE, f"{why} before an admissible plan was found", None, stop, ctx)
+            return finish(PlanStatus.FEASIBLE, f"{why}; best plan found so far", best, stop, ctx)
     search["rounds"] = outcome.rounds
     search["perturbations"] = outcome.kicks
     search["stop_detail"] = outcome.detail or outcome.stop_reason

@@ -90,7 +90,9 @@ def serve(
         sock = listening_socket(settings.host, settings.port)
     port_bound = sock.getsockname()[1]
     say(escape(f"operator page: http://{settings.host}:{port_bound}/   API docs: /docs"))
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), log_level="warning"))
+    # open event streams never end by themselves: without a bound, a SIGTERM would wait for every
+    # browser tab to close before the jobs (and their solver workers) are stopped
+    server = uvicorn.Server(uvicorn.Config(create_app(settings), log_level="warning", timeout_graceful_shutdown=3))
     try:
         server.run(sockets=[sock])
     finally:

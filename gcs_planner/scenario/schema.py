@@ -19,8 +19,30 @@ from gcs_planner.autopilots import AutopilotFamily
 from gcs_planner.scenario.presets import preset_data
 from gcs_planner.scenario.rules import cross_field_problems
 
+# Physical bounds: far beyond any relief UAV, near enough that every number stays meaningful. A site
+# at x = 1e308 m passes "finite" and then makes the lower level build and solve a problem of absurd
+# scale (minutes and gigabytes for a 5 s budget); a bound on the field refuses it, naming the field.
+MAX_OFFSET_M = 500_000.0  # sites and start positions within 500 km of the origin
+MAX_AIRSPEED_M_S = 150.0
+MAX_ACCEL_M_S2 = 50.0  # about 5 g
+MAX_TURN_RATE_RAD_S = 5.0
+MAX_HEADING_RAD = 4 * math.pi
+MAX_WIND_M_S = 80.0  # mean and support of the disturbance, per axis
+MAX_WIND_INTENSITY_M2_S = 10_000.0  # entries of Σc (and of the mean's uncertainty, m²/s²)
+MAX_CORRELATION_TIME_S = 3_600.0
+MAX_SITE_VALUE = 1e9
+MAX_RADIUS_M = 50_000.0
+MAX_DURATION_S = 7 * 86_400.0
+MAX_ALTITUDE_M = 20_000.0
+MAX_CAPACITY = 10_000
+MAX_SITES = 2_000
+MAX_FLEET = 200
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Offset = Annotated[float, Field(ge=-MAX_OFFSET_M, le=MAX_OFFSET_M, allow_inf_nan=False)]
+WindComponent = Annotated[float, Field(ge=-MAX_WIND_M_S, le=MAX_WIND_M_S, allow_inf_nan=False)]
+Intensity = Annotated[float, Field(ge=-MAX_WIND_INTENSITY_M2_S, le=MAX_WIND_INTENSITY_M2_S, allow_inf_nan=False)]
 Identifier = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 
 
@@ -61,23 +83,29 @@ class Interval(StrictModel):
     def contains(self, value: float) -> bool:
         return self.min <= value <= self.max
 
+    def within(self, limit: float, unit: str) -> Interval:
+        """Itself, if inside [-limit, limit]; else a ValueError saying so (for a field validator)."""
+        if self.min < -limit or self.max > limit:
+            raise ValueError(f"[{self.min:g}, {self.max:g}] {unit} lies outside the physical bound ±{limit:g} {unit}")
+        return self
+
 
 class Origin(StrictModel):
     """Geodetic origin of the local east/north frame (WGS-84; altitude above mean sea level)."""
 
     lat_deg: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
     lon_deg: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
-    alt_m: Finite = 0.0
+    alt_m: Annotated[float, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M, allow_inf_nan=False)] = 0.0
 
 
 class SiteSpec(StrictModel):
     """A relief site: position in the local frame (m), demand type and value V_n."""
 
     id: Identifier
-    x_m: Finite = Field(description="east of the origin, metres")
-    y_m: Finite = Field(description="north of the origin, metres")
+    x_m: Offset = Field(description="east of the origin, metres (within 500 km)")
+    y_m: Offset = Field(description="north of the origin, metres (within 500 km)")
     type: Identifier = Field(description="demand type, one of the scenario's demand_types")
-    value: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
+    value: Annotated[float, Field(ge=0, le=MAX_SITE_VALUE, allow_inf_nan=False)] = Field(
         1.0, description="urgency / demand value V_n"
     )
 
@@ -90,20 +118,25 @@ class SupportBox(StrictModel):
     x: Interval
     y: Interval
 
+    @field_validator("x", "y")
+    @classmethod
+    def _physical(cls, value: Interval) -> Interval:
+        return value.within(MAX_WIND_M_S, "m/s")
+
 
 class DisturbanceSpec(StrictModel):
     """Wind disturbance ξ: mean, white-noise intensity Σc, support box Λ (paper eq. 19–21)."""
 
-    mean_m_s: tuple[Finite, Finite] = (0.0, 0.0)
-    covariance_m2_s: tuple[tuple[Finite, Finite], tuple[Finite, Finite]] = Field(
+    mean_m_s: tuple[WindComponent, WindComponent] = (0.0, 0.0)
+    covariance_m2_s: tuple[tuple[Intensity, Intensity], tuple[Intensity, Intensity]] = Field(
         description="continuous-time intensity Σc: Cov of the deviation after T seconds is T·Σc (m²)"
     )
     support_m_s: SupportBox
-    correlation_time_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
+    correlation_time_s: Annotated[float, Field(ge=0, le=MAX_CORRELATION_TIME_S, allow_inf_nan=False)] = Field(
         0.0,
         description="gust correlation time τ: the `correlated` margin, emulation and correlated Monte Carlo (0 = white)",
     )
-    mean_uncertainty_m2_s2: tuple[tuple[Finite, Finite], tuple[Finite, Finite]] = Field(
+    mean_uncertainty_m2_s2: tuple[tuple[Intensity, Intensity], tuple[Intensity, Intensity]] = Field(
         ((0.0, 0.0), (0.0, 0.0)),
         description="bound M on (μ_true − mean)(μ_true − mean)ᵀ (m²/s²) when the mean is an estimate; "
         "the `correlated` margin adds T²·M",
@@ -152,10 +185,14 @@ def disturbance_preset(name: str) -> DisturbanceSpec:
 
 
 class StartState(StrictModel):
-    x_m: Finite = 0.0
-    y_m: Finite = 0.0
-    speed_m_s: Positive = Field(description="airspeed at the start")
-    heading_rad: Finite = Field(0.0, description="from east, counter-clockwise (paper convention)")
+    x_m: Offset = 0.0
+    y_m: Offset = 0.0
+    speed_m_s: Annotated[float, Field(gt=0, le=MAX_AIRSPEED_M_S, allow_inf_nan=False)] = Field(
+        description="airspeed at the start"
+    )
+    heading_rad: Annotated[float, Field(ge=-MAX_HEADING_RAD, le=MAX_HEADING_RAD, allow_inf_nan=False)] = Field(
+        0.0, description="from east, counter-clockwise (paper convention)"
+    )
 
 
 class VehicleSpec(StrictModel):
@@ -167,21 +204,38 @@ class VehicleSpec(StrictModel):
     airspeed_m_s: Interval
     tangential_accel_m_s2: Interval
     turn_rate_rad_s: Interval
-    capacity: dict[Identifier, Annotated[int, Field(ge=0)]] = Field(
+    capacity: dict[Identifier, Annotated[int, Field(ge=0, le=MAX_CAPACITY)]] = Field(
         description="how many sites of each demand type this UAV can serve (0 = cannot serve)"
     )
-    max_duration_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = Field(
+    max_duration_s: Annotated[float, Field(gt=0, le=MAX_DURATION_S, allow_inf_nan=False)] | None = Field(
         None, description="endurance t_max; none = unlimited"
     )
     success_rate: dict[Identifier, Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]] = Field(
         default_factory=dict, description="per-site service success rate λ_mn; sites not listed use the default"
     )
     success_rate_default: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 1.0
-    cruise_alt_m: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 100.0
-    delivery_radius_m: Positive | None = Field(None, description="overrides the scenario's ε for this UAV")
+    cruise_alt_m: Annotated[float, Field(gt=0, le=MAX_ALTITUDE_M, allow_inf_nan=False)] = 100.0
+    delivery_radius_m: Annotated[float, Field(gt=0, le=MAX_RADIUS_M, allow_inf_nan=False)] | None = Field(
+        None, description="overrides the scenario's ε for this UAV"
+    )
     autopilot: AutopilotFamily = "generic"
 
     _id = field_validator("id", mode="before")(_coerce_id)
+
+    @field_validator("airspeed_m_s")
+    @classmethod
+    def _airspeed_physical(cls, value: Interval) -> Interval:
+        return value.within(MAX_AIRSPEED_M_S, "m/s")
+
+    @field_validator("tangential_accel_m_s2")
+    @classmethod
+    def _accel_physical(cls, value: Interval) -> Interval:
+        return value.within(MAX_ACCEL_M_S2, "m/s²")
+
+    @field_validator("turn_rate_rad_s")
+    @classmethod
+    def _turn_rate_physical(cls, value: Interval) -> Interval:
+        return value.within(MAX_TURN_RATE_RAD_S, "rad/s")
 
     @field_validator("success_rate", mode="before")
     @classmethod
@@ -216,7 +270,7 @@ class VehicleSpec(StrictModel):
 class MinDemand(StrictModel):
     """Minimum demand fulfilment V_min: an absolute value or a fraction of ΣV."""
 
-    value: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    value: Annotated[float, Field(ge=0, le=MAX_SITES * MAX_SITE_VALUE, allow_inf_nan=False)] | None = None
     fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="after")
@@ -230,20 +284,22 @@ class Scenario(StrictModel):
     """A complete planning problem."""
 
     name: Identifier
-    description: str = ""
+    description: str = Field("", max_length=4000)
     origin: Origin
-    delivery_radius_m: Positive = Field(description="ε: a delivery lands within this distance of the site")
+    delivery_radius_m: Annotated[float, Field(gt=0, le=MAX_RADIUS_M, allow_inf_nan=False)] = Field(
+        description="ε: a delivery lands within this distance of the site"
+    )
     violation_probability: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = Field(
         0.1, description="δ: allowed probability of missing a site, for every wind distribution in the set"
     )
     min_demand: MinDemand | None = None
-    demand_types: list[Identifier] = Field(min_length=1)
-    sites: list[SiteSpec] = Field(min_length=1)
+    demand_types: list[Identifier] = Field(min_length=1, max_length=100)
+    sites: list[SiteSpec] = Field(min_length=1, max_length=MAX_SITES)
     disturbance: DisturbanceSpec | None = Field(None, description="none = calm (deterministic planning)")
     terminal: Literal["position", "state"] = Field(
         "position", description="return to the start position, or to the whole start state (also its velocity)"
     )
-    fleet: list[VehicleSpec] = Field(min_length=1)
+    fleet: list[VehicleSpec] = Field(min_length=1, max_length=MAX_FLEET)
 
     @model_validator(mode="before")
     @classmethod

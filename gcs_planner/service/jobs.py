@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -69,7 +71,9 @@ class LiveJob:
             self.changed.notify_all()
 
 
-def planner_options(options: dict[str, Any], settings: Settings) -> Any:
+def planner_options(options: dict[str, Any], settings: Settings, *, executor: Any = None) -> Any:
+    """The planner's options for a job: its stored ``options`` over the service's ``settings``;
+    ``executor`` (an Executor the job owns) replaces the settings' executor."""
     from gcs_planner.assignment import PlannerOptions
 
     kw: dict[str, Any] = {
@@ -78,7 +82,7 @@ def planner_options(options: dict[str, Any], settings: Settings) -> Any:
         "refine": bool(options.get("refine", False)),
         "budget_s": float(options.get("budget_s") or settings.planner_budget_s),
         "seed": int(options.get("seed", 0)),
-        "executor": settings.executor,
+        "executor": executor if executor is not None else settings.executor,
     }
     seqs = options.get("sequences") or {}
     if seqs:
@@ -94,6 +98,7 @@ class JobManager:
         self._live: dict[str, LiveJob] = {}
         self._lock = threading.Lock()
         self._closed = False
+        self._pools: dict[str, Any] = {}  # job id -> the job's own solver pool, while it runs
         self._unrecorded: dict[str, dict[str, Any]] = {}  # job id -> final fields the database refused
         self._stop = threading.Event()
         self._recorder = threading.Thread(target=self._record_loop, name="plan-job-recorder", daemon=True)
@@ -140,8 +145,13 @@ class JobManager:
             with live.changed:
                 while not live.state.finished and time.monotonic() < deadline:
                     live.changed.wait(0.1)
-        # Jobs still running after the wait stay `running` in the database; the next start marks them
-        # interrupted (init_db), exactly as after a crash.
+        # Whatever still runs a solve now loses its workers: a solve cannot be interrupted otherwise,
+        # and the process must not leave them computing after it is gone. Jobs still running after the
+        # wait stay `running` in the database; the next start marks them interrupted (init_db).
+        with self._lock:
+            pools = list(self._pools.values())
+        for pool in pools:
+            _stop_pool(pool)
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._stop.set()
         self._record_pending()
@@ -275,8 +285,9 @@ class JobManager:
                 raise NotFoundError(f"the job's scenario {job.scenario_id!r} is gone")
             scenario = parse_scenario(body, source=f"scenario {job.scenario_id}")
             problem = problem_from_scenario(scenario)
-            opts = planner_options(options, self._settings)
-            plan = plan_problem(problem, opts, scenario=scenario, progress=on_progress, cancel=live.cancel)
+            with self._solver_pool(live.id) as pool:
+                opts = planner_options(options, self._settings, executor=pool)
+                plan = plan_problem(problem, opts, scenario=scenario, progress=on_progress, cancel=live.cancel)
         except GcsPlannerError as exc:
             logs.warning("plan job failed", error=str(exc))
             self._finish(live, JobState.FAILED, "failed", error=str(exc))
@@ -305,6 +316,25 @@ class JobManager:
             logs.info("plan job finished", state=state.value, status=plan.status.value, makespan_s=plan.makespan_s)
         self._finish(live, state, message, plan_id=plan_id)
 
+    @contextmanager
+    def _solver_pool(self, job_id: str) -> Iterator[Any]:
+        """The job's own process pool (None where the settings name another executor), stopped with
+        its workers when the job ends: a cancelled or abandoned solve must not keep computing."""
+        if self._settings.executor not in (None, "local"):
+            yield None
+            return
+        from gcs_planner.assignment.executor import new_local_pool
+
+        pool = new_local_pool()
+        with self._lock:
+            self._pools[job_id] = pool
+        try:
+            yield pool
+        finally:
+            with self._lock:
+                self._pools.pop(job_id, None)
+            _stop_pool(pool)
+
     def _store_plan(self, live: LiveJob, scenario_id: str, plan: Any) -> str:
         with Session(self._engine) as s:
             row = PlanRow(
@@ -317,6 +347,12 @@ class JobManager:
             s.add(row)
             s.commit()
             return row.id
+
+
+def _stop_pool(pool: Any) -> None:
+    from gcs_planner.assignment.executor import stop_pool
+
+    stop_pool(pool)
 
 
 def _db_reason(exc: SQLAlchemyError) -> str:
