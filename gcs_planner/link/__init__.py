@@ -17,11 +17,19 @@ from gcs_planner.link._api import (
     vehicle_profile,
 )
 from gcs_planner.link._connection import Connection, parse_connection, read_signing_key
-from gcs_planner.link._monitor import CommandResult, VehicleEvent, VehicleMonitor, VehicleState
+from gcs_planner.link._monitor import (
+    VEHICLE_COMMANDS,
+    CommandResult,
+    VehicleEvent,
+    VehicleMonitor,
+    VehicleState,
+    run_vehicle_command,
+)
 from gcs_planner.link._protocol import Timeouts
 
 __all__ = [
     "BACKENDS",
+    "VEHICLE_COMMANDS",
     "CommandResult",
     "VehicleEvent",
     "VehicleMonitor",
@@ -37,6 +45,7 @@ __all__ = [
     "vehicle_profile",
     "parse_connection",
     "read_signing_key",
+    "run_vehicle_command",
     "upload_mission",
     "vehicle_autopilot",
 ]

@@ -13,11 +13,14 @@ import time
 from dataclasses import dataclass, replace
 
 from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
-from gcs_planner.errors import LinkError, LinkTimeout
+from gcs_planner.errors import InputError, LinkError, LinkTimeout
 from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._pymavlink import Heartbeat, MavLink, Message
 
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
 MAV_CMD_MISSION_START = 300
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -265,3 +268,43 @@ class VehicleMonitor:
     def start_mission(self, first_seq: int | None = None) -> CommandResult:
         first = self.profile.first_mission_seq if first_seq is None else first_seq
         return self._require(self.command_long(MAV_CMD_MISSION_START, float(first), 0.0), "MISSION_START")
+
+    def fly_mission(self) -> CommandResult:
+        """Fly the uploaded mission from its first item: AUTO, then MISSION_START (arm first)."""
+        self.set_mode_auto()
+        return self.start_mission()
+
+    def set_current(self, seq: int) -> CommandResult:
+        """Make mission item ``seq`` the current one (MAV_CMD_DO_SET_MISSION_CURRENT)."""
+        if seq < 0:
+            raise InputError(f"mission item must be >= 0, got {seq}")
+        return self._require(self.command_long(MAV_CMD_DO_SET_MISSION_CURRENT, float(seq)), f"to make item {seq} current")
+
+    def return_to_launch(self) -> CommandResult:
+        """Fly home (MAV_CMD_NAV_RETURN_TO_LAUNCH, which every flavour takes, whatever its mode numbers)."""
+        return self._require(self.command_long(MAV_CMD_NAV_RETURN_TO_LAUNCH), "RTL")
+
+    def abort(self) -> CommandResult:
+        """Stop the mission and hold where the vehicle is: LOITER by the profile's mode when it has
+        one, else MAV_CMD_NAV_LOITER_UNLIM here. A fixed-wing cannot stop; it circles."""
+        if "LOITER" in self.profile.modes.custom:
+            return self.set_mode("LOITER")
+        return self._require(self.command_long(MAV_CMD_NAV_LOITER_UNLIM), "to loiter")
+
+
+VEHICLE_COMMANDS = ("arm", "disarm", "start", "set-current", "rtl", "abort")
+
+
+def run_vehicle_command(monitor: VehicleMonitor, command: str, seq: int | None = None) -> CommandResult:
+    """One operator command on a connected monitor; InputError names a bad command or a missing seq."""
+    if command == "set-current":
+        if seq is None:
+            raise InputError("set-current needs the mission item (seq)")
+        return monitor.set_current(seq)
+    actions = {
+        "arm": monitor.arm, "disarm": monitor.disarm, "start": monitor.fly_mission,
+        "rtl": monitor.return_to_launch, "abort": monitor.abort,
+    }
+    if command not in actions:
+        raise InputError(f"command must be one of {', '.join(VEHICLE_COMMANDS)}, got {command!r}")
+    return actions[command]()

@@ -72,3 +72,26 @@ def test_export_builds_for_the_autopilot_asked(tmp_path):
     assert "finish line" in res.output  # ArduPlane's warning
     bad = runner.invoke(app, ["export", str(plan_file), "--vehicle", "uav1", "--autopilot", "apm"])
     assert bad.exit_code == 2 and "--autopilot" in bad.output
+
+
+def test_vehicle_commands_on_the_cli(emulator_factory, connect):
+    from typer.testing import CliRunner
+
+    emu = emulator_factory([vehicle_config("px4")], speedup=20.0)
+    from link_helpers import mission_for
+
+    from gcs_planner.link import upload_mission
+
+    assert upload_mission(connect(emu), mission_for("px4", spacing_m=800.0)).verified
+    runner = CliRunner()
+    v = emu.vehicle("uav1")
+    for args in (["arm"], ["start"], ["set-current", "--seq", "2"], ["rtl"], ["abort"]):
+        res = runner.invoke(app, ["vehicle", *args, "--to", connect(emu), "--json"])
+        assert res.exit_code == 0, res.output
+        assert '"accepted": true' in res.stdout and '"profile": "px4-fixed-wing"' in res.stdout
+    assert v.flight.mode == "LOITER" and v.flight.armed
+    bad = runner.invoke(app, ["vehicle", "set-current", "--to", connect(emu)])
+    assert bad.exit_code == 2 and "--seq" in bad.output
+    assert runner.invoke(app, ["vehicle", "launch", "--to", connect(emu)]).exit_code == 2
+    silent = runner.invoke(app, ["vehicle", "arm", "--to", f"udpout:127.0.0.1:{_free_udp_port()}", "--timeout", "1"])
+    assert silent.exit_code == 1 and "heartbeat" in silent.output

@@ -16,6 +16,7 @@ from gcs_planner.service.routes import (
     scenarios,
     templates,
     uploads,
+    vehicle_commands,
     vehicles,
 )
 
@@ -27,6 +28,7 @@ api_router.include_router(plan_jobs.router)
 api_router.include_router(plans.router)
 api_router.include_router(missions.router)
 api_router.include_router(vehicles.router)
+api_router.include_router(vehicle_commands.router)
 api_router.include_router(uploads.router)
 
 __all__ = ["api_router"]
