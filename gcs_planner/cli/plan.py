@@ -120,5 +120,7 @@ def _print_plan(result: Plan, scenario_name: str, out: str | None) -> None:
         f"{s.get('exact_solves', 0)} exact solves, {s.get('coarse_solves', 0)} coarse, "
         f"stop: {s.get('stop_reason')}, {s.get('wall_time_s', 0.0):.1f} s"
     )
+    for vid, why in (s.get("idle") or {}).items():
+        say(escape(f"{vid}: {why}"))
     if out is not None:
         say(escape(f"plan written to {out}"))
