@@ -1,6 +1,15 @@
 """Upper-level benchmark: the bi-level planner against the paper's baselines, measured in one run.
 
     python bench/assignment.py [--repeats 3] [--large] [--dask]
+    python bench/assignment.py --vs-ortools 12,48,96      # ours vs OR-Tools at equal wall time
+    python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
+    python bench/assignment.py --dask-deployment 96       # dask scheduler + 1 vs 2 dask worker processes
+
+``--vs-ortools`` plans each case with the bi-level search (its default budget), then gives the
+OR-Tools pipeline (``--method ortools``) that wall time as its budget, and prints both makespans and
+their ratio. 12 = the paper's robust 12-site template, 48 = relief-8-uav-48-sites, any other N a
+generated instance of N sites and N/6 UAVs (bench/instances.py, seed 1). ``--scaling NxM,…``
+plans generated instances and plots wall time and solves against N (and M).
 
 Prints, per scenario: wall time to the final plan and its makespan (medians over the repeats), the
 Euclidean baseline, the GA given the same wall-clock budget as the bi-level search took, the paper's
@@ -13,8 +22,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
@@ -80,8 +91,19 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--large", action="store_true", help="also plan relief-8-uav-48-sites")
     ap.add_argument("--dask", action="store_true", help="Dask LocalCluster speed-up, 1 vs 2 workers")
+    ap.add_argument("--vs-ortools", metavar="CASES", help="e.g. 12,48,96: ours vs OR-Tools at equal wall time")
+    ap.add_argument("--scaling", metavar="CASES", help="e.g. 24x4,48x8,96x16: cost against N and M")
+    ap.add_argument("--plot", help="with --scaling: write the figure here")
+    ap.add_argument("--dask-deployment", metavar="CASE", help="e.g. 96: dask scheduler + 1 vs 2 dask worker processes")
     args = ap.parse_args()
     console = Console(width=220)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
+    if args.vs_ortools:
+        return vs_ortools(console, args.vs_ortools.split(","))
+    if args.scaling:
+        return scaling(console, args.scaling.split(","), args.plot)
+    if args.dask_deployment:
+        return dask_deployment(console, args.dask_deployment)
     # Warm the pool once so no row pays the workers' start-up (each row still builds its own NLPs
     # only if the structure is new to a worker).
     local_pool()
@@ -134,6 +156,107 @@ def _dask_speedup(console: Console, repeats: int) -> None:
         f"Dask LocalCluster, {sc.name}: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s "
         f"(median of {repeats}); speed-up {walls[1] / walls[2]:.2f}×"
     )
+
+
+def _case(label: str):
+    """A scenario for a case label: a template's size, or a generated instance of N sites and N/6 UAVs."""
+    if label == "12":
+        return _scenario("paper-two-uav-12-sites")
+    if label == "48":
+        return _scenario("relief-8-uav-48-sites")
+    n, _, m = label.partition("x")
+    from instances import generate
+
+    return parse_scenario(generate(int(n), int(m) if m else max(2, int(n) // 6), 1))
+
+
+def vs_ortools(console: Console, labels: list[str]) -> None:
+    table = Table("case", "sites / UAVs", "bilevel wall s", "bilevel makespan s", "stop", "ortools wall s", "ortools makespan s", "ortools / bilevel")
+    for label in labels:
+        sc = _case(label)
+        ours_wall, [ours] = _run(sc, PlannerOptions(), 1)
+        theirs_wall, [theirs] = _run(sc, PlannerOptions(method="ortools", budget_s=max(ours_wall, 2.0)), 1)
+        ratio = theirs.makespan_s / ours.makespan_s if ours.ok and theirs.ok else float("nan")
+        table.add_row(
+            sc.name, f"{len(sc.sites)} / {len(sc.fleet)}", f"{ours_wall:.1f}", f"{ours.makespan_s:.2f}", str(ours.search.get("stop_reason")),
+            f"{theirs_wall:.1f}", f"{theirs.makespan_s:.2f}", f"{ratio:.3f}",
+        )
+        console.print(f"{sc.name}: ours {ours.makespan_s:.2f} s in {ours_wall:.1f} s; OR-Tools {theirs.makespan_s:.2f} s in {theirs_wall:.1f} s; ratio {ratio:.3f}")
+    console.print(table)
+
+
+def scaling(console: Console, labels: list[str], plot: str | None) -> None:
+    rows = []
+    table = Table("sites", "UAVs", "wall s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
+    for label in labels:
+        sc = _case(label)
+        wall, [plan] = _run(sc, PlannerOptions(), 1)
+        s = plan.search
+        rows.append((len(sc.sites), len(sc.fleet), wall, s["coarse_solves"], s["exact_solves"]))
+        table.add_row(str(len(sc.sites)), str(len(sc.fleet)), f"{wall:.1f}", f"{plan.makespan_s:.2f}", str(s["coarse_solves"]), str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]))
+        console.print(f"{label}: {wall:.1f} s, makespan {plan.makespan_s:.2f} s")
+    console.print(table)
+    if plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        n = [r[0] for r in rows]
+        ax.plot(n, [r[2] for r in rows], "o-", label="wall time s")
+        ax.plot(n, [r[3] + r[4] for r in rows], "s--", label="lower-level solves")
+        for r in rows:
+            ax.annotate(f"M = {r[1]}", (r[0], r[2]), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        ax.set_xlabel("sites N (UAVs M = N/6)")
+        ax.set_yscale("log")
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        ax.set_title("bi-level search cost against N and M (2 cores, shared)")
+        fig.tight_layout()
+        fig.savefig(plot, dpi=120)
+        console.print(f"plot written to {plot}")
+
+
+def dask_deployment(console: Console, label: str) -> None:
+    """``dask scheduler`` and 1 or 2 ``dask worker`` processes (one thread each) on this machine."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import tempfile
+
+    from distributed import Client
+
+    sc = _case(label)
+    walls: dict[int, float] = {}
+    root = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": root}
+    for n in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            sched_file = os.path.join(tmp, "scheduler.json")
+            procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+                                       "--no-dashboard", "--scheduler-file", sched_file], env=env, start_new_session=True,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+            try:
+                while not os.path.exists(sched_file):
+                    time.sleep(0.1)
+                address = json.loads(Path(sched_file).read_text())["address"]
+                procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--host", "127.0.0.1",
+                                            "--nthreads", "1", "--no-nanny", "--no-dashboard"], env=env, start_new_session=True,
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]
+                with Client(address) as client:
+                    client.wait_for_workers(n, timeout=120)
+                spec = "dask://" + address.removeprefix("tcp://")
+                walls[n], [plan] = _run(sc, PlannerOptions(executor=spec), 1)
+                console.print(f"{n} worker(s): {walls[n]:.1f} s, makespan {plan.makespan_s:.2f} s")
+            finally:
+                for p in procs:
+                    os.killpg(p.pid, signal.SIGTERM)
+                for p in procs:
+                    p.wait(timeout=30)
+    console.print(f"Dask deployment, {sc.name}: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s; speed-up {walls[1] / walls[2]:.2f}×")
 
 
 if __name__ == "__main__":
