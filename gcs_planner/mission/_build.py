@@ -201,7 +201,18 @@ class Mission:
 
 
 def heading_from_north_deg(heading_from_east_rad: float) -> float:
-    """The paper's heading (from east, counter-clockwise, rad) as MAVLink's (from north, clockwise, °)."""
+    """The paper's heading (from east, counter-clockwise, rad) as MAVLink's (from north, clockwise, °).
+
+    Parameters
+    ----------
+    heading_from_east_rad : float
+        Heading in radians, counter-clockwise from east.
+
+    Returns
+    -------
+    float
+        Degrees clockwise from north, in [0, 360).
+    """
     return (90.0 - math.degrees(heading_from_east_rad)) % 360.0
 
 
@@ -572,6 +583,18 @@ def check_mission(plan: Plan, mission: Mission) -> list[str]:
 
     Each delivery waypoint must lie within the plan's ε − γ_i of the nominal arrival point (so a
     vehicle flying the nominal path reaches its acceptance circle), and its radius must not exceed it.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan the mission was built from.
+    mission : Mission
+        One UAV's mission (:func:`build_mission`).
+
+    Returns
+    -------
+    list of str
+        One sentence per problem (site, distance m, radius m); [] when sound.
     """
     problem = plan.problem()
     route = plan.vehicle(mission.vehicle_id).route

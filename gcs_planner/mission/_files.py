@@ -60,7 +60,19 @@ def _item_to_qgc(item: MissionItem, jump_id: int) -> dict[str, Any]:
 
 
 def to_qgc_plan(mission: Mission) -> dict[str, Any]:
-    """The mission as a QGroundControl ``.plan`` document (``json.dumps`` it to write the file)."""
+    """The mission as a QGroundControl ``.plan`` document (``json.dumps`` it to write the file).
+
+    Parameters
+    ----------
+    mission : Mission
+        One UAV's mission; a home item at seq 0 (ArduPilot) becomes the plan's home, not an item.
+
+    Returns
+    -------
+    dict
+        The ``.plan`` JSON: ``mission.items`` as SimpleItems (lat/lon deg, altitude m in the item's frame),
+        ``plannedHomePosition``, cruise speed (m/s), and our delivery notes under ``gcsPlanner``.
+    """
     items = mission.items[1:] if mission.has_home_item else mission.items
     return {
         "fileType": "Plan",
@@ -91,7 +103,22 @@ def to_qgc_plan(mission: Mission) -> dict[str, Any]:
 
 
 def from_qgc_plan(doc: dict[str, Any] | str) -> Mission:
-    """Read a QGroundControl ``.plan`` (its text or parsed JSON)."""
+    """Read a QGroundControl ``.plan`` (its text or parsed JSON).
+
+    Parameters
+    ----------
+    doc : dict or str
+        The parsed document or its JSON text.
+
+    Returns
+    -------
+    Mission
+
+    Raises
+    ------
+    InputError
+        Not JSON, not a ``Plan`` file, or an item that is not a MAVLink mission item.
+    """
     if isinstance(doc, str):
         try:
             doc = json.loads(doc)
@@ -174,6 +201,16 @@ def to_wpl(mission: Mission) -> str:
     For a profile that keeps home at seq 0 (ArduPilot) the first item is that home; for the others a
     home line (the planned start, absolute altitude) is written before the items, which follow from
     seq 1 — QGroundControl reads line 0 as home and would otherwise drop the first item.
+
+    Parameters
+    ----------
+    mission : Mission
+        One UAV's mission.
+
+    Returns
+    -------
+    str
+        The file's text (lat/lon in degrees, altitudes in metres per item frame).
     """
     items = list(mission.items)
     if mission.profile.wpl_home_line == "added":
@@ -250,6 +287,24 @@ def from_wpl(
     home at seq 0 it stays the mission's seq 0; for the others it is taken as home and the items that
     follow are renumbered from 0. A file without a home line (written before every file had one) is
     read as it stands.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    vehicle_id, system_id : str, int
+        Whose mission it is (the file does not say).
+    autopilot, vehicle_kind : str
+        The flavour it was written for (its profile decides where home is).
+
+    Returns
+    -------
+    Mission
+
+    Raises
+    ------
+    InputError
+        Not a ``QGC WPL 110`` file, a malformed line, or a home line with no items after it.
     """
     profile = profile_for(autopilot or "generic", vehicle_kind)
     items = _parse_wpl_items(text)

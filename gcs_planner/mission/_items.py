@@ -169,6 +169,18 @@ def first_mismatch(
     compared (the vehicle owns it); x, y, z are compared for every item (param5..7 of a DO command).
     With ``home_at_seq0`` (the profile's) the position of seq 0 is not compared: ArduPilot replaces it
     with the vehicle's own home.
+
+    Parameters
+    ----------
+    sent, received : sequence of MissionItem
+        What was uploaded and what the vehicle returned.
+    home_at_seq0 : bool
+        The autopilot keeps its own home at seq 0.
+
+    Returns
+    -------
+    str or None
+        The first difference (item count, seq, field and both values), or None.
     """
     if len(sent) != len(received):
         return f"item count: sent {len(sent)}, vehicle holds {len(received)}"
