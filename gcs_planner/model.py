@@ -128,6 +128,23 @@ class Vehicle:
     cruise_alt_m: float = 100.0
     delivery_radius_m: float = 50.0
     autopilot: Autopilot = "generic"
+    # (x_m, y_m, speed_m_s, heading_rad) the route ends at; None: the start state. A replan in flight
+    # starts where the UAV is and still ends at its launch point.
+    home: tuple[float, float, float, float] | None = None
+    # how long the navigation error has been growing at the start (dead reckoning since the last fix)
+    deviation_time_s: float = 0.0
+
+    @property
+    def return_xy_m(self) -> tuple[float, float]:
+        return self.start_xy_m if self.home is None else (self.home[0], self.home[1])
+
+    @property
+    def return_speed_m_s(self) -> float:
+        return self.start_speed_m_s if self.home is None else self.home[2]
+
+    @property
+    def return_heading_rad(self) -> float:
+        return self.start_heading_rad if self.home is None else self.home[3]
 
     @property
     def start_velocity_m_s(self) -> tuple[float, float]:
@@ -231,6 +248,8 @@ def problem_from_scenario(sc: Scenario) -> Problem:
             cruise_alt_m=v.cruise_alt_m,
             delivery_radius_m=v.delivery_radius_m if v.delivery_radius_m is not None else sc.delivery_radius_m,
             autopilot=v.autopilot,
+            home=None if v.home is None else (v.home.x_m, v.home.y_m, v.home.speed_m_s, v.home.heading_rad),
+            deviation_time_s=v.start.deviation_time_s,
         )
         for v in sc.fleet
     )
@@ -275,7 +294,11 @@ def scenario_dict_from_problem(problem: Problem) -> dict[str, Any]:
                     "y_m": v.start_xy_m[1],
                     "speed_m_s": v.start_speed_m_s,
                     "heading_rad": v.start_heading_rad,
+                    "deviation_time_s": v.deviation_time_s,
                 },
+                "home": None
+                if v.home is None
+                else {"x_m": v.home[0], "y_m": v.home[1], "speed_m_s": v.home[2], "heading_rad": v.home[3]},
                 "airspeed_m_s": list(v.speed_bounds_m_s),
                 "tangential_accel_m_s2": list(v.accel_bounds_m_s2),
                 "turn_rate_rad_s": list(v.turn_rate_bounds_rad_s),

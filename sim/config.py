@@ -222,6 +222,8 @@ class FaultConfig:
     ``reboot_duration_s``: silent time of a reboot (wall clock).
     ``mission_peer``: how the vehicle times its side of an upload (``fast``, ``spec``, ``ardupilot``,
     ``px4``; see :mod:`sim.mission`), so a client can be tried against the timings real autopilots use.
+    ``refuse_in_flight``: answer a mission upload begun while flying AUTO with MISSION_ACK(DENIED) and
+    keep the old mission (a vehicle configured to lock its mission in flight).
     """
 
     to_vehicle: tuple[LinkFaults, ...] = ()
@@ -231,6 +233,7 @@ class FaultConfig:
     reboot_keeps_mission: bool = True
     reboot_duration_s: float = 1.0
     mission_peer: str = "fast"
+    refuse_in_flight: bool = False
 
     def __post_init__(self) -> None:
         from sim.mission import MISSION_PEERS
@@ -256,8 +259,12 @@ class FaultConfig:
     @property
     def is_clean(self) -> bool:
         return (
-            not self.to_vehicle and not self.from_vehicle and not self.nack_probability
-            and self.reboot_after_items is None and self.mission_peer == "fast"
+            not self.to_vehicle
+            and not self.from_vehicle
+            and not self.nack_probability
+            and self.reboot_after_items is None
+            and self.mission_peer == "fast"
+            and not self.refuse_in_flight
         )
 
 
@@ -298,7 +305,7 @@ def parse_fault_spec(text: str) -> FaultConfig:
 
     ``up:drop=0.05,dup=0.02,delay=0.05,jitter=0.1,types=MISSION_ITEM_INT+MISSION_COUNT`` (``up`` = to
     the vehicle, ``down`` = from it, ``both``), ``nack=0.1``, ``reboot-after=3``, ``reboot=keep|lose``,
-    ``peer=fast|spec|ardupilot|px4`` (the vehicle's mission-protocol timing).
+    ``peer=fast|spec|ardupilot|px4`` (the vehicle's mission-protocol timing), ``refuse-in-flight``.
     """
     to_v: list[LinkFaults] = []
     from_v: list[LinkFaults] = []
@@ -332,7 +339,9 @@ def parse_fault_spec(text: str) -> FaultConfig:
             continue
         key, eq, value = clause.partition("=")
         try:
-            if key == "nack":
+            if key == "refuse-in-flight" and not eq:
+                top["refuse_in_flight"] = True
+            elif key == "nack":
                 top["nack_probability"] = float(value)
             elif key == "reboot-after":
                 top["reboot_after_items"] = int(value)
@@ -343,7 +352,7 @@ def parse_fault_spec(text: str) -> FaultConfig:
             else:
                 raise EmulatorConfigError(
                     f"unknown fault clause {clause!r}; use up:/down:/both: rules, nack=P, reboot-after=N, "
-                    "reboot=keep|lose, peer=fast|spec|ardupilot|px4"
+                    "reboot=keep|lose, peer=fast|spec|ardupilot|px4, refuse-in-flight"
                 )
         except ValueError:
             raise EmulatorConfigError(f"fault clause {clause!r}: {value!r} is not a number") from None

@@ -143,6 +143,8 @@ class Flight:
         self.wind_x = self.mu_x
         self.wind_y = self.mu_y
         self._jump_counts: dict[int, int] = {}
+        # ArduPilot's cached NAV command: the old mission's target, flown after an in-flight replace
+        self._cached: _Target | None = None
         self._path_key: tuple[int, tuple[float, float]] | None = None
         self._path: list[tuple[float, float]] = []
         self._leg_dir = (math.cos(vehicle.start_heading_rad), math.sin(vehicle.start_heading_rad))
@@ -181,6 +183,42 @@ class Flight:
         return (self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m)
 
     def load_mission(self, items: list[MissionItem]) -> None:
+        self._load_targets(items)
+        self.set_current(self.cfg.first_mission_seq if len(self.targets) > self.cfg.first_mission_seq else 0)
+
+    def replace_mission_in_flight(self, items: list[MissionItem]) -> str:
+        """A new mission stored while flying AUTO, taken up the way each autopilot does; says how.
+
+        ArduPilot (AP_Mission, MissionItemProtocol_Waypoints): the items are rewritten in place and the
+        index of the running NAV command is kept, but the command itself stays cached: the vehicle
+        flies on to the old target and then goes on at the next index of the *new* mission (past its
+        end: mission complete). MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT restart it at once.
+        PX4 (mavlink_mission.cpp, MissionBase::updateMavlinkMission): the item uploaded with current = 1
+        becomes current at once; with none marked, the old index is kept, clamped to the new mission.
+        generic: starts the new mission from its first item.
+        """
+        old_seq, old_target = self.current_seq, self._current_target()
+        self._load_targets(items)
+        n = len(self.targets)
+        if not n:
+            return "mission cleared"
+        if self.cfg.autopilot == "ardupilot":
+            self.current_seq = old_seq
+            self._cached = old_target
+            self._path_key = None
+            return f"index {old_seq} kept, its old target flown until reached (ArduPilot)"
+        if self.cfg.autopilot == "px4":
+            marked = [t.seq for t in self.targets if t.item.current]
+            seq = marked[0] if marked else min(max(old_seq, 0), n - 1)
+            self.set_current(seq)
+            self._run_do_items()
+            how = "the item marked current" if marked else "the old index, clamped"
+            return f"current {seq}: {how} (PX4)"
+        self.set_current(self.cfg.first_mission_seq if n > self.cfg.first_mission_seq else 0)
+        self._run_do_items()
+        return f"restarted at item {self.current_seq} (generic)"
+
+    def _load_targets(self, items: list[MissionItem]) -> None:
         targets = []
         for it in items:
             xy = self.to_local(it) if it.command in (d.MAV_CMD_NAV_WAYPOINT, *LOITER_COMMANDS, d.MAV_CMD_NAV_LAND) else None
@@ -195,12 +233,13 @@ class Flight:
         self.targets = targets
         self._path_key = None
         self._jump_counts = {}
+        self._cached = None
         self.mission_complete = False
-        self.set_current(self.cfg.first_mission_seq if len(targets) > self.cfg.first_mission_seq else 0)
 
     def set_current(self, seq: int) -> bool:
         if self.targets and not 0 <= seq < len(self.targets):
             return False
+        self._cached = None
         if self.cfg.autopilot == "ardupilot" and seq == 0 and len(self.targets) > 1:
             seq = 1  # seq 0 is home, never flown
         self.current_seq = seq
@@ -354,7 +393,10 @@ class Flight:
             return self._path
         pts = [self.leg_from]
         length, horizon = 0.0, 4.0 * self.cfg.l1_damping * self.cfg.l1_period_s * self.vmax / math.pi
-        for tgt in self.targets[self.current_seq :]:
+        coming = self.targets[self.current_seq :]
+        if self._cached is not None:
+            coming = [self._cached, *self.targets[self.current_seq + 1 :]]
+        for tgt in coming:
             if tgt.command >= 176:
                 continue
             if tgt.command != d.MAV_CMD_NAV_WAYPOINT or tgt.xy_m is None:
@@ -436,6 +478,8 @@ class Flight:
 
     # -- mission progress -------------------------------------------------------------------------
     def _current_target(self) -> _Target | None:
+        if self._cached is not None:
+            return self._cached
         if 0 <= self.current_seq < len(self.targets):
             return self.targets[self.current_seq]
         return None
@@ -527,6 +571,7 @@ class Flight:
         self._on_reached(tgt.seq)
 
     def _advance(self) -> None:
+        self._cached = None
         self.current_seq += 1
         self._run_do_items()
         if self.current_seq >= len(self.targets):

@@ -197,6 +197,7 @@ class MissionServer:
         on_replaced: Callable[[int], None],
         home_item: Callable[[], MissionItem] | None = None,
         can_clear: Callable[[], bool] = lambda: True,
+        can_upload: Callable[[], bool] = lambda: True,
         nack_probability: float = 0.0,
         rng: np.random.Generator | None = None,
         on_item_received: Callable[[int], None] | None = None,
@@ -207,6 +208,7 @@ class MissionServer:
         self._on_replaced = on_replaced
         self._home_item = home_item
         self._can_clear = can_clear
+        self._can_upload = can_upload
         self._nack_probability = nack_probability
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._on_item_received = on_item_received
@@ -307,6 +309,11 @@ class MissionServer:
             self._ack(partner, d.MAV_MISSION_UNSUPPORTED, mtype)
             return
         if self._upload is not None and self._upload.partner != partner:
+            self._ack(partner, d.MAV_MISSION_DENIED, mtype)
+            return
+        if mtype == d.MAV_MISSION_TYPE_MISSION and not self._can_upload():
+            self._upload = None
+            self.uploads_failed += 1
             self._ack(partner, d.MAV_MISSION_DENIED, mtype)
             return
         count = int(msg.count)

@@ -104,6 +104,7 @@ class EmulatedVehicle:
             on_replaced=self._on_mission_replaced,
             home_item=self._home_item if config.autopilot == "ardupilot" else None,
             can_clear=lambda: not (config.autopilot == "ardupilot" and self.flight.armed and self.flight.mode == "AUTO"),
+            can_upload=lambda: not (self.faults.refuse_in_flight and self.flight.armed and self.flight.mode == "AUTO"),
             nack_probability=self.faults.nack_probability,
             rng=np.random.default_rng(mission_seq), on_item_received=self._on_item_received,
             timing=MISSION_PEERS[self.faults.mission_peer],
@@ -606,6 +607,9 @@ class EmulatedVehicle:
         self._send_mission_current()
 
     def _announce_reached(self, seq: int) -> None:
+        # the position with it, as a real autopilot's position stream would have it at that moment
+        # (at a speed-up the periodic stream is seconds of flight apart)
+        self._send_position()
         self._send("mission_item_reached", seq=seq)
 
     def _send_home(self) -> None:
@@ -672,8 +676,14 @@ class EmulatedVehicle:
     # -- mission hooks -------------------------------------------------------------------------------
     def _on_mission_replaced(self, mission_type: int) -> None:
         if mission_type == d.MAV_MISSION_TYPE_MISSION:
-            self.flight.load_mission(self.missions.items(mission_type))
-            self.flight.event("mission_replaced", f"mission of {self._mission_total()} items stored")
+            f = self.flight
+            if f.armed and f.mode == "AUTO" and not f.mission_complete:
+                how = f.replace_mission_in_flight(self.missions.items(mission_type))
+                f.event("mission_replaced", f"mission of {self._mission_total()} items stored in flight: {how}")
+                self._send_mission_current()
+            else:
+                f.load_mission(self.missions.items(mission_type))
+                f.event("mission_replaced", f"mission of {self._mission_total()} items stored")
 
     def _on_item_received(self, n_items: int) -> None:
         k = self.faults.reboot_after_items

@@ -43,7 +43,10 @@ class VehicleState:
     lon_deg: float = math.nan
     relative_alt_m: float = math.nan
     ground_speed_m_s: float = math.nan
+    velocity_north_m_s: float = math.nan
+    velocity_east_m_s: float = math.nan
     heading_from_north_deg: float = math.nan
+    time_boot_s: float = math.nan  # the vehicle's clock at the last position (runs at its own rate)
     mission_current: int = -1
     last_reached: int = -1
     heartbeat_age_s: float = math.inf
@@ -56,6 +59,10 @@ class VehicleEvent:
     seq: int | None = None
     text: str = ""
     severity: int | None = None
+    # where the vehicle last reported itself when the event came (an item's completion position)
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    time_boot_s: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -193,12 +200,19 @@ class VehicleMonitor:
                     lon_deg=msg["lon"] / 1e7,
                     relative_alt_m=msg["relative_alt"] / 1000.0,
                     ground_speed_m_s=math.hypot(vx, vy),
+                    velocity_north_m_s=vx,
+                    velocity_east_m_s=vy,
                     heading_from_north_deg=msg["hdg"] / 100.0 if msg["hdg"] != 65535 else math.nan,
+                    time_boot_s=msg["time_boot_ms"] / 1000.0,
                 )
         elif t == "MISSION_ITEM_REACHED":
             with self._lock:
                 self._state = replace(self._state, last_reached=int(msg["seq"]))
-            self.events.put(VehicleEvent("reached", time.time(), seq=int(msg["seq"])))
+                st = self._state
+            self.events.put(
+                VehicleEvent("reached", time.time(), seq=int(msg["seq"]), lat_deg=st.lat_deg, lon_deg=st.lon_deg,
+                             time_boot_s=st.time_boot_s)
+            )
         elif t == "MISSION_CURRENT":
             seq = int(msg["seq"])
             with self._lock:

@@ -380,7 +380,7 @@ def _track(problem: Problem, vehicle: Vehicle, route: RouteResult, profile: Auto
             f"{vehicle.id}: the plan carries no trajectory, so the mission flies straight legs between the "
             "sites at the start airspeed; the planned path and speeds are not reproduced"
         )
-        pts = [vehicle.start_xy_m, *(problem.site(s).xy_m for s in route.sequence), vehicle.start_xy_m]
+        pts = [vehicle.start_xy_m, *(problem.site(s).xy_m for s in route.sequence), vehicle.return_xy_m]
         tx = np.array([p[0] for p in pts], float)
         ty = np.array([p[1] for p in pts], float)
         tt = np.concatenate([[0.0], [a.time_s for a in route.arrivals], [route.total_time_s]])
@@ -476,7 +476,7 @@ def _path(b: _Build) -> None:
             elif k < len(b.route.arrivals):
                 _delivery(b, b.route.arrivals[k], hi)
             else:
-                b.nav(b.vehicle.start_xy_m, b.options.pass_radius_m)  # back at the start
+                b.nav(b.vehicle.return_xy_m, b.options.pass_radius_m)  # back home
             lo = idx
 
 
@@ -506,7 +506,7 @@ def _end(b: _Build) -> None:
     radius, note = loiter_radius_for(b.vehicle, speed, b.options.loiter_radius_m)
     if note:
         b.warnings.append(note)
-    lat, lon = _geodetic(b.problem, np.array([b.vehicle.start_xy_m], float))
+    lat, lon = _geodetic(b.problem, np.array([b.vehicle.return_xy_m], float))
     b.out.add(
         frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_LOITER_UNLIM, param3=radius, param4=math.nan,
         x=deg_to_e7(float(lat[0])), y=deg_to_e7(float(lon[0])), z=b.vehicle.cruise_alt_m,
@@ -553,7 +553,8 @@ def build_mission(
     warning = profile.param2_warning(vehicle_id)
     warnings = [warning] if warning else []
     track = _track(problem, vehicle, route, profile, warnings)
-    home_lat, home_lon = _geodetic(problem, np.array([vehicle.start_xy_m], float))
+    # home: where the UAV launched, also for a mission built in flight from its current state on
+    home_lat, home_lon = _geodetic(problem, np.array([vehicle.return_xy_m], float))
     home = (float(home_lat[0]), float(home_lon[0]), float(problem.origin[2]))
 
     b = _Build(problem, vehicle, route, profile, options, track, _Items(first_seq=0), warnings)

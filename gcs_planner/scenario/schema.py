@@ -193,6 +193,24 @@ class StartState(StrictModel):
     heading_rad: Annotated[float, Field(ge=-MAX_HEADING_RAD, le=MAX_HEADING_RAD, allow_inf_nan=False)] = Field(
         0.0, description="from east, counter-clockwise (paper convention)"
     )
+    deviation_time_s: Annotated[float, Field(ge=0, le=MAX_DURATION_S, allow_inf_nan=False)] = Field(
+        0.0,
+        description=(
+            "time the navigation error has already been accumulating at the start (dead reckoning since the "
+            "last position fix, for a start in flight); the margins count on from it"
+        ),
+    )
+
+
+class HomeState(StrictModel):
+    x_m: Offset = 0.0
+    y_m: Offset = 0.0
+    speed_m_s: Annotated[float, Field(gt=0, le=MAX_AIRSPEED_M_S, allow_inf_nan=False)] = Field(
+        description="airspeed at home (the end state under terminal 'state')"
+    )
+    heading_rad: Annotated[float, Field(ge=-MAX_HEADING_RAD, le=MAX_HEADING_RAD, allow_inf_nan=False)] = Field(
+        0.0, description="from east, counter-clockwise (paper convention)"
+    )
 
 
 class VehicleSpec(StrictModel):
@@ -201,6 +219,9 @@ class VehicleSpec(StrictModel):
     id: Identifier
     system_id: Annotated[int, Field(ge=1, le=255)] = Field(description="MAVLink system id")
     start: StartState
+    home: HomeState | None = Field(
+        None, description="where the route ends when the start is a state in flight (a replan); none = the start"
+    )
     airspeed_m_s: Interval
     tangential_accel_m_s2: Interval
     turn_rate_rad_s: Interval
@@ -262,6 +283,11 @@ class VehicleSpec(StrictModel):
         if not self.airspeed_m_s.contains(self.start.speed_m_s):
             raise ValueError(
                 f"start.speed_m_s {self.start.speed_m_s:g} is outside airspeed_m_s "
+                f"[{self.airspeed_m_s.min:g}, {self.airspeed_m_s.max:g}]"
+            )
+        if self.home is not None and not self.airspeed_m_s.contains(self.home.speed_m_s):
+            raise ValueError(
+                f"home.speed_m_s {self.home.speed_m_s:g} is outside airspeed_m_s "
                 f"[{self.airspeed_m_s.min:g}, {self.airspeed_m_s.max:g}]"
             )
         return self

@@ -250,17 +250,19 @@ def _terminal_findings(
     problem: Problem, veh: Vehicle, flown: _Flown, rel_tol: float, pos_tol_m: float
 ) -> list[str]:
     findings = []
-    x0, y0 = veh.start_xy_m
+    xe, ye = veh.return_xy_m
     speed, heading = flown.speed_m_s, flown.heading_rad
-    end_off = math.hypot(flown.x_m[-1] - x0, flown.y_m[-1] - y0)
+    end_off = math.hypot(flown.x_m[-1] - xe, flown.y_m[-1] - ye)
     if end_off > pos_tol_m:
-        findings.append(f"ends {end_off:.2f} m from the start position (terminal condition)")
+        where = "start" if veh.home is None else "home"
+        findings.append(f"ends {end_off:.2f} m from the {where} position (terminal condition)")
     if problem.terminal == "state":
-        if abs(speed[-1] - veh.start_speed_m_s) > rel_tol * max(veh.start_speed_m_s, 1.0):
-            findings.append(f"ends at {speed[-1]:.3f} m/s, the start state has {veh.start_speed_m_s} m/s")
-        if abs(math.remainder(heading[-1] - veh.start_heading_rad, 2 * math.pi)) > rel_tol:
+        v_end, th_end = veh.return_speed_m_s, veh.return_heading_rad
+        if abs(speed[-1] - v_end) > rel_tol * max(v_end, 1.0):
+            findings.append(f"ends at {speed[-1]:.3f} m/s, the {'start' if veh.home is None else 'home'} state has {v_end} m/s")
+        if abs(math.remainder(heading[-1] - th_end, 2 * math.pi)) > rel_tol:
             findings.append(
                 f"ends heading {math.remainder(heading[-1], 2 * math.pi):.4f} rad, "
-                f"the start state has {veh.start_heading_rad:.4f} rad"
+                f"the {'start' if veh.home is None else 'home'} state has {th_end:.4f} rad"
             )
     return findings

@@ -60,7 +60,9 @@ def margins_at(route: RouteSpec, times_s: np.ndarray) -> np.ndarray:
     opts = route.options
     kwargs = dict(opts.margin_options)
     disturbance, delta = route.problem.disturbance, route.problem.delta
-    return np.array([margin(float(T), delta, disturbance, opts.margin_method, **kwargs) for T in times_s])
+    # A start in flight under dead reckoning carries the error grown since the last fix.
+    t0 = route.vehicle.deviation_time_s
+    return np.array([margin(float(T) + t0, delta, disturbance, opts.margin_method, **kwargs) for T in times_s])
 
 
 def solve_route(tr: Transcription, log: StageLog) -> Solved | StageFailure:

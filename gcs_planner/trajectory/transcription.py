@@ -50,21 +50,22 @@ class RouteSpec:
         return self.problem.disturbance.mu
 
     # Where the route ends (the return leg's target and, for terminal "state", the end state): one
-    # place, so every transcription and guess agrees; today the vehicle's start state.
+    # place, so every transcription and guess agrees; the vehicle's home (its start state unless the
+    # route starts in flight, as a replan's does).
     @property
     def return_xy_m(self) -> tuple[float, float]:
         """The position (local east/north m) the route returns to."""
-        return self.vehicle.start_xy_m
+        return self.vehicle.return_xy_m
 
     @property
     def return_speed_m_s(self) -> float:
         """The airspeed (m/s) a terminal-"state" route ends at."""
-        return self.vehicle.start_speed_m_s
+        return self.vehicle.return_speed_m_s
 
     @property
     def return_heading_rad(self) -> float:
         """The heading (rad from east, counter-clockwise) a terminal-"state" route ends at."""
-        return self.vehicle.start_heading_rad
+        return self.vehicle.return_heading_rad
 
     def with_k(self, k: int) -> RouteSpec:
         """The same route on K = ``k`` steps per segment (a coarse solve's grid)."""
