@@ -228,6 +228,8 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
         euclidean_assignment(inst, rng, restarts=restarts, deadline=ctx.deadline),
         regret_insertion(inst, ctx.surrogate),
     ]
+    if ctx.warm is not None:
+        starts.insert(0, ctx.warm)
     owners = demand_seed(inst)
     if owners is not None:
         starts.append(owners)

@@ -57,6 +57,7 @@ class SearchContext:
     coarse_history: list[tuple[float, float]] = field(default_factory=list)
     best_exact: float = math.inf
     best_coarse: float = math.inf
+    warm: tuple[tuple[str, ...], ...] | None = None  # routes to start the search from (a replan's)
 
     @property
     def out_of_budget(self) -> bool:

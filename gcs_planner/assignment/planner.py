@@ -54,6 +54,11 @@ class PlannerOptions:
     ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs. A solve
     still running ``overrun_s`` past the budget (default: max(10 s, budget_s / 2)) is abandoned, and
     the plan is the best found so far, stopped on its budget, whatever the input.
+
+
+    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs.
+    ``warm_start`` {uav: (sites…)}: routes to start the search from (what is left of a plan being
+    replanned); sites it names that the problem lacks are dropped, sites it misses are inserted.
     """
 
     method: Method = "bilevel"
@@ -64,6 +69,7 @@ class PlannerOptions:
     executor: ExecutorSpec = None
     workers: int | None = None  # size of the local pool (None: the cores available)
     fixed_sequences: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    warm_start: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     seed: int = 0
     trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
     coarse_k: int = 6  # steps per segment of the screening solves
@@ -86,6 +92,7 @@ class PlannerOptions:
             "budget_s": self.budget_s,
             "executor": ex if ex is None or isinstance(ex, str) else type(ex).__name__,
             "fixed_sequences": {k: list(v) for k, v in self.fixed_sequences.items()},
+            "warm_start": {k: list(v) for k, v in self.warm_start.items()},
             "seed": self.seed,
             "coarse_k": self.coarse_k,
             "trajectory": self.route_options().to_dict(),
@@ -175,6 +182,7 @@ def plan_problem(
             deadline=started + options.budget_s,
             started=started,
             progress=progress,
+            warm=warm_routes(inst, options.warm_start),
         )
         rng = np.random.default_rng(options.seed)
         try:
@@ -207,6 +215,37 @@ def _success(outcome: SearchOutcome, method: str) -> tuple[PlanStatus, str]:
         return PlanStatus.OPTIMAL, "best over every assignment and order (exhaustive)"
     why = f"{outcome.stop_reason}: {outcome.detail}" if outcome.detail else outcome.stop_reason
     return PlanStatus.FEASIBLE, f"best found by {method} ({why})"
+
+
+def warm_routes(inst: Instance, warm: Mapping[str, tuple[str, ...]]) -> tuple[tuple[str, ...], ...] | None:
+    """``warm`` as routes of ``inst``: unknown sites dropped, the rest each inserted where it adds least.
+
+    None when ``warm`` is empty or names no UAV of the instance. Fixed routes stay as they are.
+    """
+    if not warm or not any(vid in warm for vid in inst.vehicle_ids):
+        return None
+    free = set(inst.free_sites)
+    routes = [
+        list(fixed) if (fixed := inst.fixed[m]) is not None else [s for s in warm.get(vid, ()) if s in free]
+        for m, vid in enumerate(inst.vehicle_ids)
+    ]
+    placed = {s for m, r in enumerate(routes) if inst.fixed[m] is None for s in r}
+    xy = {s.id: np.array(s.xy_m, dtype=float) for s in inst.problem.sites}
+    for sid in (s for s in inst.free_sites if s not in placed):
+        best: tuple[float, int, int] | None = None
+        for m in inst.free_vehicles:
+            if not inst.can_serve(m, sid):
+                continue
+            veh = inst.problem.vehicles[m]
+            pts = [np.array(veh.start_xy_m, float), *(xy[s] for s in routes[m]), np.array(veh.return_xy_m, float)]
+            for i in range(len(pts) - 1):
+                added = float(np.hypot(*(pts[i] - xy[sid])) + np.hypot(*(xy[sid] - pts[i + 1])) - np.hypot(*(pts[i] - pts[i + 1])))
+                if best is None or added < best[0]:
+                    best = (added, m, i)
+        if best is None:
+            return None  # a site no free UAV can serve: the search reports why
+        routes[best[1]].insert(best[2], sid)
+    return tuple(tuple(r) for r in routes)
 
 
 def _run(ctx: SearchContext, options: PlannerOptions, rng: np.random.Generator) -> SearchOutcome:

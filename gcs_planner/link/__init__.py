@@ -40,6 +40,7 @@ __all__ = [
     "UploadStatus",
     "UploadTarget",
     "download_mission",
+    "mode_name",
     "read_mission",
     "upload_plan",
     "vehicle_profile",

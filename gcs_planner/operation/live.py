@@ -1,0 +1,662 @@
+"""A live operation: fly a plan, watch every vehicle, and replan and re-upload when reality departs.
+
+One thread owns the operation: every ``poll_s`` it reads each vehicle's telemetry (one
+:class:`~gcs_planner.link.VehicleMonitor` per vehicle), records deliveries, detects triggers, and
+when any is pending replans and replaces the affected vehicles' missions in flight. Operator calls
+(:meth:`Operation.add_site`, :meth:`cancel_site`, …) are queued to that thread, so the state has
+one writer. Every event goes to the log (:attr:`Operation.events`) and to ``on_event``.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import pymap3d
+
+from gcs_planner.errors import GcsPlannerError, InputError, LinkError
+from gcs_planner.link import VehicleEvent, VehicleMonitor, mode_name, upload_mission
+from gcs_planner.mission import Mission, MissionOptions, build_mission
+from gcs_planner.mission._items import CMD_NAV_WAYPOINT
+from gcs_planner.model import Disturbance, Problem, Site
+from gcs_planner.operation.events import EventKind, OperationEvent
+from gcs_planner.operation.replan import (
+    Navigation,
+    ReplanOptions,
+    ReplanStatus,
+    ResidualInput,
+    UavStart,
+    deviation_time_s,
+    replan,
+    with_disturbance,
+    with_sites,
+)
+from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
+from gcs_planner.operation.triggers import (
+    Trigger,
+    TriggerKind,
+    WindEstimate,
+    uav_lost_reason,
+    wind_outside_reason,
+)
+from gcs_planner.plan import Plan
+
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
+
+
+@dataclass(frozen=True)
+class VehicleLink:
+    """Where one UAV of the plan is reached."""
+
+    uav_id: str
+    connection: str
+    system_id: int
+    signing_key: bytes | None = None
+
+
+@dataclass(frozen=True)
+class OperationOptions:
+    """How an operation watches and replans.
+
+    ``lost_after_s``: heartbeat silence (wall clock) after which a UAV is lost. ``lead_s``: the wall
+    time a replan is expected to take from trigger to new missions in effect; the new routes start
+    where each UAV will be by then (scaled by the vehicle clock's rate, and learnt from the replans
+    done). ``navigation``: "gnss" restarts the margins at each new start, "dead-reckoning" carries
+    the time flown since the last fix (see docs/operations.md).
+    """
+
+    lost_after_s: float = 5.0
+    navigation: Navigation = "gnss"
+    replan: ReplanOptions = field(default_factory=ReplanOptions)
+    lead_s: float = 2.0
+    backend: str = "pymavlink"
+    upload_timeout_s: float = 20.0
+    heartbeat_timeout_s: float = 10.0
+    poll_s: float = 0.05
+    wind_estimate: WindEstimate | None = None
+    wind_check_s: float = 5.0
+    mission: MissionOptions | None = None
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("lost_after_s", "lead_s", "upload_timeout_s", "heartbeat_timeout_s", "poll_s", "wind_check_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                problems.append(f"{name} must be a positive number of seconds, got {v!r}")
+        if self.navigation not in ("gnss", "dead-reckoning"):
+            problems.append(f"navigation must be gnss or dead-reckoning, got {self.navigation!r}")
+        if not self.replan.budget_s > 0:
+            problems.append(f"replan.budget_s must be positive, got {self.replan.budget_s!r}")
+        if problems:
+            raise InputError("operation options: " + "; ".join(problems))
+
+
+@dataclass
+class _Uav:
+    """The live parts of one UAV: its link, its missions in time order, its route."""
+
+    link: VehicleLink
+    state: UavState
+    route: ActiveRoute | None = None
+    missions: list[tuple[float, Mission]] = field(default_factory=list)  # (wall time in effect from, mission)
+    monitor: VehicleMonitor | None = None
+    launched_wall: float | None = None
+
+    def mission_at(self, wall: float) -> Mission | None:
+        current = None
+        for since, m in self.missions:
+            if since <= wall:
+                current = m
+        return current
+
+    @property
+    def mission(self) -> Mission | None:
+        return self.missions[-1][1] if self.missions else None
+
+    def clock_rate(self) -> float:
+        """Vehicle seconds per wall second (1 for a real vehicle; an emulator's speed-up)."""
+        s = self.state
+        if self.launched_wall is None or s.launched_vehicle_s is None or not math.isfinite(s.vehicle_time_s):
+            return 1.0
+        wall = time.time() - self.launched_wall
+        return max(s.flight_time_s / wall, 1e-3) if wall > 1.0 else 1.0
+
+
+class Operation:
+    """Fly ``plan`` with ``vehicles`` and keep it going (see the module docstring).
+
+    Raises :class:`InputError` when a UAV of the plan has no vehicle or a vehicle names no UAV of it.
+    """
+
+    def __init__(
+        self,
+        plan: Plan,
+        vehicles: Sequence[VehicleLink],
+        options: OperationOptions | None = None,
+        *,
+        on_event: Callable[[OperationEvent], None] | None = None,
+    ):
+        self.options = options or OperationOptions()
+        self.plan = plan
+        self.problem: Problem = plan.problem()
+        links = {v.uav_id: v for v in vehicles}
+        unknown = sorted(set(links) - {v.id for v in self.problem.vehicles})
+        if unknown:
+            raise InputError(f"vehicles name UAVs the plan does not have: {', '.join(unknown)}")
+        missing = sorted(v.vehicle_id for v in plan.vehicles if v.route.ok and v.sequence and v.vehicle_id not in links)
+        if missing:
+            raise InputError(f"no vehicle given for UAV(s) {', '.join(missing)} of the plan")
+        self._uavs: dict[str, _Uav] = {}
+        for v in self.problem.vehicles:
+            if v.id in links:
+                st = UavState(v.id, links[v.id].system_id, dict(v.capacity), v.max_duration_s)
+                self._uavs[v.id] = _Uav(links[v.id], st)
+        self.deliveries: list[Delivery] = []
+        self.cancelled: set[str] = set()
+        self.events: list[OperationEvent] = []
+        self.replans: list[dict[str, Any]] = []
+        self._pending: list[Trigger] = []
+        self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
+        self._on_event = on_event
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._latencies: list[float] = []
+        self._last_wind_check = 0.0
+        self.finished = threading.Event()
+
+    # -- public ---------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Operation time: the longest flight time among the UAVs (their clocks start together)."""
+        return max((u.state.flight_time_s for u in self._uavs.values()), default=0.0)
+
+    def uav(self, uav_id: str) -> UavState:
+        try:
+            return self._uavs[uav_id].state
+        except KeyError:
+            raise InputError(f"unknown UAV {uav_id!r}; operation UAVs: {', '.join(self._uavs)}") from None
+
+    def route(self, uav_id: str) -> ActiveRoute | None:
+        return self._uavs[uav_id].route if uav_id in self._uavs else None
+
+    def mission(self, uav_id: str) -> Mission | None:
+        return self._uavs[uav_id].mission if uav_id in self._uavs else None
+
+    def start(self, *, launch: bool = True) -> Operation:
+        """Connect, upload and verify every mission, arm, AUTO, start, then watch in a thread."""
+        for u in self._uavs.values():
+            self._connect(u)
+        if launch:
+            self._launch()
+        self._thread = threading.Thread(target=self._run, name="operation", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=30.0)
+        for u in self._uavs.values():
+            if u.monitor is not None:
+                u.monitor.stop()
+                u.monitor = None
+
+    def __enter__(self) -> Operation:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until no UAV flies any more (True) or the timeout passes (False)."""
+        return self.finished.wait(timeout_s)
+
+    # operator requests: validated here, applied by the operation's thread
+    def add_site(self, site: Site) -> None:
+        """A new site; raises InputError when its id is taken or no UAV of the operation carries its type."""
+        if any(s.id == site.id for s in self.problem.sites):
+            raise InputError(f"site {site.id!r} already exists")
+        if not any(v.capacity_for(site.demand_type) > 0 for v in self.problem.vehicles if v.id in self._uavs):
+            types = sorted({k for v in self.problem.vehicles for k, n in v.capacity if n > 0})
+            raise InputError(f"no UAV carries demand type {site.demand_type!r}; the fleet carries {', '.join(types)}")
+        self._commands.put(lambda: self._apply_add(site))
+
+    def cancel_site(self, site_id: str) -> None:
+        self.problem.site(site_id)  # InputError for an unknown site
+        self._commands.put(lambda: self._apply_cancel(site_id))
+
+    def set_site_value(self, site_id: str, value: float) -> None:
+        self.problem.site(site_id)
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"value must be a finite number ≥ 0, got {value!r}")
+        self._commands.put(lambda: self._apply_value(site_id, value))
+
+    def set_wind(self, disturbance: Disturbance, reason: str = "the operator gave a new wind") -> None:
+        self._commands.put(lambda: self._apply_wind(disturbance, TriggerKind.WIND_CHANGED, reason))
+
+    def request_replan(self, reason: str = "the operator asked") -> None:
+        self._commands.put(lambda: self._trigger(TriggerKind.OPERATOR, reason))
+
+    def abort(self, reason: str = "the operator aborted the operation") -> None:
+        """Every UAV returns to launch (RTL); the operation ends."""
+        self._commands.put(lambda: self._apply_abort(reason))
+
+    # -- set-up -----------------------------------------------------------------------------------
+    def _connect(self, u: _Uav) -> None:
+        mon = VehicleMonitor(
+            u.link.connection, u.link.system_id, signing_key=u.link.signing_key,
+            heartbeat_timeout_s=self.options.heartbeat_timeout_s, lost_after_s=self.options.lost_after_s,
+        )
+        u.monitor = mon.start()
+
+    def _launch(self) -> None:
+        flying = [u for u in self._uavs.values() if self.plan.vehicle(u.state.uav_id).route.ok]
+        missions = {u.state.uav_id: build_mission(self.plan, u.state.uav_id, self.options.mission) for u in flying}
+        with ThreadPoolExecutor(max_workers=max(1, len(flying))) as pool:
+            results = dict(zip(missions, pool.map(lambda uid: self._upload(self._uavs[uid], missions[uid]), missions), strict=True))
+        for u in flying:
+            uid = u.state.uav_id
+            res = results[uid]
+            if not res["verified"]:
+                self._lose(u, f"its first mission was not accepted: {res['status']}: {res['reason']}")
+                continue
+            try:
+                assert u.monitor is not None
+                u.monitor.arm()
+                u.monitor.set_mode_auto()
+                u.monitor.start_mission()
+            except LinkError as exc:
+                self._lose(u, f"refused a command: {exc}")
+                continue
+            u.missions.append((time.time(), missions[uid]))
+            now_v = self._wait_clock(u)
+            u.launched_wall = time.time()
+            u.state.launched_vehicle_s = now_v
+            u.state.vehicle_time_s = now_v
+            u.state.phase = UavPhase.FLYING
+            u.route = ActiveRoute(self.plan.vehicle(uid).route, origin_vehicle_s=now_v)
+        self._emit(EventKind.STARTED, f"{sum(u.state.phase == UavPhase.FLYING for u in flying)} of {len(flying)} UAVs flying",
+                   {"uavs": {uid: {"items": len(m.items), "sequence": [d.site for d in m.deliveries]} for uid, m in missions.items()}})
+        if self._pending:
+            self._commands.put(lambda: None)
+
+    def _wait_clock(self, u: _Uav, timeout_s: float = 5.0) -> float:
+        assert u.monitor is not None
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            t = u.monitor.state().time_boot_s
+            if math.isfinite(t):
+                return t
+            time.sleep(0.02)
+        return 0.0
+
+    def _upload(self, u: _Uav, mission: Mission) -> dict[str, Any]:
+        try:
+            res = upload_mission(
+                u.link.connection, mission, backend=self.options.backend,  # type: ignore[arg-type]
+                signing_key=u.link.signing_key, timeout_s=self.options.upload_timeout_s,
+                heartbeat_timeout_s=min(self.options.heartbeat_timeout_s, self.options.lost_after_s),
+            )
+        except GcsPlannerError as exc:
+            return {"status": "LINK_ERROR", "reason": str(exc), "verified": False, "elapsed_s": None}
+        return {"status": res.status.value, "reason": res.reason, "verified": res.verified, "elapsed_s": res.elapsed_s,
+                "items": res.items}
+
+    # -- the loop ---------------------------------------------------------------------------------
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._tick()
+            except GcsPlannerError as exc:
+                self._emit(EventKind.ERROR, f"operation step failed: {exc}")
+            if all(not u.state.active for u in self._uavs.values()) and not self.finished.is_set():
+                self._emit(EventKind.FINISHED, "no UAV is flying any more", self._summary())
+                self.finished.set()
+            self._stop.wait(self.options.poll_s)
+
+    def _tick(self) -> None:
+        while True:
+            try:
+                cmd = self._commands.get_nowait()
+            except queue.Empty:
+                break
+            cmd()
+        for u in self._uavs.values():
+            self._read(u)
+        self._check_wind()
+        if self._pending and any(u.state.phase == UavPhase.FLYING for u in self._uavs.values()):
+            triggers, self._pending = self._pending, []
+            self._replan(triggers)
+
+    def _read(self, u: _Uav) -> None:
+        if u.monitor is None:
+            return
+        s = u.monitor.state()
+        st = u.state
+        with self._lock:
+            st.heartbeat_age_s = s.heartbeat_age_s
+            st.armed, st.mode = s.armed, mode_name(int(s.custom_mode))
+            st.mission_current, st.last_reached = s.mission_current, s.last_reached
+            if math.isfinite(s.lat_deg):
+                st.xy_m = self._local(s.lat_deg, s.lon_deg)
+                st.ground_velocity_m_s = (s.velocity_east_m_s, s.velocity_north_m_s)
+                st.course_from_east_rad = math.atan2(s.velocity_north_m_s, s.velocity_east_m_s)
+            if math.isfinite(s.time_boot_s) and st.phase == UavPhase.FLYING:
+                st.vehicle_time_s = max(st.vehicle_time_s, s.time_boot_s) if math.isfinite(st.vehicle_time_s) else s.time_boot_s
+                if u.route is not None and st.xy_m is not None:
+                    u.route.follow(st.xy_m, st.vehicle_time_s)
+        self._drain(u)
+        if st.phase == UavPhase.FLYING:
+            reason = uav_lost_reason(st, lost_after_s=self.options.lost_after_s)
+            if reason is not None:
+                self._lose(u, reason)
+
+    def _drain(self, u: _Uav) -> None:
+        assert u.monitor is not None
+        while True:
+            try:
+                ev = u.monitor.events.get_nowait()
+            except queue.Empty:
+                return
+            self._on_vehicle_event(u, ev)
+
+    def _local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        lat0, lon0, h0 = self.problem.origin
+        e, n, _ = pymap3d.geodetic2enu(lat_deg, lon_deg, h0, lat0, lon0, h0)
+        return float(e), float(n)
+
+    def _on_vehicle_event(self, u: _Uav, ev: VehicleEvent) -> None:
+        if ev.kind != "reached" or ev.seq is None or u.state.phase != UavPhase.FLYING:
+            return
+        mission = u.mission_at(ev.time_s)
+        if mission is None:
+            return
+        note = next((d for d in mission.deliveries if d.seq == ev.seq), None)
+        if note is not None and math.isfinite(ev.lat_deg):
+            self._record_delivery(u, note.site, self._local(ev.lat_deg, ev.lon_deg), ev.time_boot_s)
+        last_nav = max((it.seq for it in mission.items if it.command == CMD_NAV_WAYPOINT), default=-1)
+        if ev.seq >= last_nav and u.route is not None and not u.route.open_sites():
+            u.state.phase = UavPhase.DONE
+            u.state.phase_reason = "back home, every site of its route served"
+            u.state.home_time_s = u.state.flight_time_s
+            self._emit(EventKind.UAV_DONE, f"{u.state.uav_id} is back home", {"uav_id": u.state.uav_id})
+
+    def _record_delivery(self, u: _Uav, site_id: str, xy_m: tuple[float, float], vehicle_s: float) -> None:
+        if any(d.site_id == site_id and d.within_eps for d in self.deliveries) or site_id in self.cancelled:
+            return
+        site = self.problem.site(site_id)
+        eps = self.problem.vehicle(u.state.uav_id).delivery_radius_m
+        miss = math.hypot(xy_m[0] - site.xy_m[0], xy_m[1] - site.xy_m[1])
+        launched = u.state.launched_vehicle_s or 0.0
+        t = vehicle_s - launched if math.isfinite(vehicle_s) else self.time_s
+        d = Delivery(site_id, u.state.uav_id, t, xy_m, miss, eps)
+        with self._lock:
+            self.deliveries.append(d)
+            cap = u.state.capacity_left
+            cap[site.demand_type] = max(0, cap.get(site.demand_type, 0) - 1)  # a release spends a payload, hit or miss
+            if u.route is not None:
+                u.route.done.add(site_id)
+        self._emit(EventKind.DELIVERY, f"{u.state.uav_id} released at site {site_id}: {miss:.1f} m from it "
+                   f"({'within' if d.within_eps else 'beyond'} ε = {eps:g} m)", d.to_dict())
+        if not d.within_eps:
+            self._trigger(TriggerKind.DELIVERY_MISSED, f"site {site_id}: released {miss:.1f} m from it, beyond ε = {eps:g} m",
+                          uav_id=u.state.uav_id, site_id=site_id)
+
+    def _lose(self, u: _Uav, reason: str) -> None:
+        with self._lock:
+            u.state.phase = UavPhase.LOST
+            u.state.phase_reason = reason
+        open_sites = list(u.route.open_sites()) if u.route is not None else list(self.plan.vehicle(u.state.uav_id).sequence)
+        self._emit(EventKind.UAV_LOST, f"{u.state.uav_id} lost: {reason}", {"uav_id": u.state.uav_id, "reason": reason,
+                                                                            "open_sites": open_sites})
+        self._trigger(TriggerKind.UAV_LOST, f"{u.state.uav_id}: {reason}", uav_id=u.state.uav_id)
+
+    def _check_wind(self) -> None:
+        est = self.options.wind_estimate
+        now = time.monotonic()
+        if est is None or now - self._last_wind_check < self.options.wind_check_s:
+            return
+        self._last_wind_check = now
+        d = est()
+        if d is None:
+            return
+        reason = wind_outside_reason(self.problem.disturbance, d)
+        if reason is not None:
+            self._apply_wind(d, TriggerKind.WIND_ESTIMATE, reason)
+
+    # -- operator requests, applied on the operation's thread ---------------------------------------
+    def _trigger(self, kind: TriggerKind, reason: str, *, uav_id: str | None = None, site_id: str | None = None) -> None:
+        trig = Trigger(kind, reason, self.time_s, uav_id, site_id)
+        self._pending.append(trig)
+        self._emit(EventKind.TRIGGER, f"{kind.value}: {reason}", trig.to_dict())
+
+    def _apply_add(self, site: Site) -> None:
+        self.problem = with_sites(self.problem, [*self.problem.sites, site])
+        self._trigger(TriggerKind.SITE_ADDED, f"site {site.id} added ({site.demand_type}, value {site.value:g})",
+                      site_id=site.id)
+
+    def _apply_cancel(self, site_id: str) -> None:
+        if any(d.site_id == site_id and d.within_eps for d in self.deliveries):
+            self._emit(EventKind.ERROR, f"site {site_id} is already delivered; nothing to cancel")
+            return
+        self.cancelled.add(site_id)
+        self._trigger(TriggerKind.SITE_CANCELLED, f"site {site_id} cancelled", site_id=site_id)
+
+    def _apply_value(self, site_id: str, value: float) -> None:
+        self.problem = with_sites(self.problem, [replace(s, value=value) if s.id == site_id else s for s in self.problem.sites])
+        self._trigger(TriggerKind.SITE_VALUE_CHANGED, f"site {site_id}: value now {value:g}", site_id=site_id)
+
+    def _apply_wind(self, disturbance: Disturbance, kind: TriggerKind, reason: str) -> None:
+        self.problem = with_disturbance(self.problem, disturbance)
+        self._trigger(kind, reason)
+
+    def _apply_abort(self, reason: str) -> None:
+        for u in self._uavs.values():
+            if u.monitor is None or not u.state.active:
+                continue
+            try:
+                res = u.monitor.command_long(MAV_CMD_NAV_RETURN_TO_LAUNCH)
+                ok = res.accepted
+                detail = res.name
+            except LinkError as exc:
+                ok, detail = False, str(exc)
+            with self._lock:
+                u.state.phase = UavPhase.ABORTED if ok else u.state.phase
+                u.state.phase_reason = reason if ok else u.state.phase_reason
+            if not ok:
+                self._emit(EventKind.ERROR, f"{u.state.uav_id} did not accept RTL: {detail}", {"uav_id": u.state.uav_id})
+        self._pending = []
+        self._emit(EventKind.ABORTED, reason, {"uavs": {uid: u.state.phase.value for uid, u in self._uavs.items()}})
+
+    def _emit(self, kind: EventKind, message: str, data: dict[str, Any] | None = None) -> None:
+        with self._lock:
+            ev = OperationEvent(len(self.events), kind, self.time_s, message, data or {})
+            self.events.append(ev)
+        if self._on_event is not None:
+            self._on_event(ev)
+
+    # -- replanning -------------------------------------------------------------------------------
+    def _lead_s(self) -> float:
+        """Expected wall time from trigger to new missions in effect: the median of past replans, else the option."""
+        if not self._latencies:
+            return self.options.lead_s
+        recent = sorted(self._latencies[-5:])
+        return max(self.options.lead_s * 0.5, recent[len(recent) // 2] * 1.2)
+
+    def _residual(self, lead_wall_s: float) -> tuple[ResidualInput, dict[str, tuple[str, ...]], dict[str, float]]:
+        """The residual input, the warm start, and each flying UAV's lead in vehicle seconds."""
+        delivered = {d.site_id for d in self.deliveries if d.within_eps}
+        starts: dict[str, UavStart] = {}
+        warm: dict[str, tuple[str, ...]] = {}
+        leads: dict[str, float] = {}
+        demand = sum(self.problem.vehicle(d.uav_id).success_rate_at(d.site_id) * self.problem.site(d.site_id).value
+                     for d in self.deliveries if d.within_eps and d.site_id not in self.cancelled)
+        for uid, u in self._uavs.items():
+            if u.state.phase != UavPhase.FLYING or u.route is None:
+                continue
+            ar = u.route
+            lead = lead_wall_s * u.clock_rate()  # vehicle seconds
+            open_here = [s for s in ar.open_sites() if s not in self.cancelled]
+            # The new route starts where the vehicle will be when its new mission takes effect, but
+            # never past its next site: a site inside the lead could be skipped by an early switch.
+            next_arrival = min((ar.arrival_s(s) for s in open_here), default=math.inf)
+            tau_start = max(ar.tau_s, min(ar.tau_s + lead, next_arrival - 2.0))
+            if tau_start >= ar.route.total_time_s - 1.0 and not open_here:
+                continue  # it will be home before a new mission could reach it
+            cap = dict(u.state.capacity_left)
+            x, y, v, h = ar.state_at(tau_start)
+            rest = tuple(open_here)
+            starts[uid] = UavStart(
+                uid, (x, y), v, h, cap, u.state.endurance_left_s - (tau_start - ar.tau_s),
+                deviation_time_s=deviation_time_s(self.options.navigation, ar.deviation_time_s, tau_start),
+                pinned_sequence=rest if u.state.pinned else None,
+            )
+            warm[uid] = rest
+            leads[uid] = tau_start - ar.tau_s
+        open_sites = tuple(s.id for s in self.problem.sites if s.id not in delivered and s.id not in self.cancelled)
+        return ResidualInput(self.problem, starts, open_sites, demand), warm, leads
+
+    def _replan(self, triggers: list[Trigger]) -> None:
+        t_trigger = time.monotonic()
+        reason = "; ".join(f"{t.kind.value}: {t.reason}" for t in triggers)
+        inp, warm, leads = self._residual(self._lead_s())
+        before = self._makespan_now()
+        result = replan(inp, warm, self.options.replan)
+        base = {"reason": reason, "triggers": [t.to_dict() for t in triggers], "compute_s": result.compute_s,
+                "makespan_before_s": before}
+        if result.status == ReplanStatus.NOTHING_LEFT:
+            self._send_home_idle(inp, reason)
+            return
+        if result.status == ReplanStatus.INFEASIBLE or result.plan is None:
+            self._emit(EventKind.INFEASIBLE, f"INFEASIBLE: {result.reason}; the vehicles keep their missions",
+                       {**base, "status": "INFEASIBLE", "why": result.reason, "open_sites": list(inp.open_sites)})
+            self.replans.append({**base, "status": "INFEASIBLE", "latency_s": time.monotonic() - t_trigger,
+                                 "makespan_after_s": before})
+            return
+        plan = result.plan
+        changed = [uid for uid, seq in result.sequences.items() if seq != warm.get(uid) or self._route_has_cancelled(uid)]
+        uploads = self._switch_all(plan, changed, inp, leads)
+        latency = time.monotonic() - t_trigger
+        self._latencies.append(latency)
+        after = self._makespan_now()
+        rec = {**base, "status": "REPLANNED", "latency_s": latency, "makespan_after_s": after,
+               "sequences": {k: list(v) for k, v in result.sequences.items()}, "uploads": uploads, "changed": changed}
+        self.replans.append(rec)
+        self.plan = plan
+        self._emit(EventKind.REPLAN, f"replanned in {latency:.2f} s ({reason}): makespan {before:.1f} → {after:.1f} s",
+                   rec)
+
+    def _route_has_cancelled(self, uid: str) -> bool:
+        r = self._uavs[uid].route
+        return r is not None and any(s in self.cancelled for s in r.open_sites())
+
+    def _switch_all(self, plan: Plan, changed: list[str], inp: ResidualInput, leads: dict[str, float]) -> dict[str, Any]:
+        if not changed:
+            return {}
+        missions = {uid: build_mission(plan, uid, self.options.mission) for uid in changed}
+        with ThreadPoolExecutor(max_workers=len(changed)) as pool:
+            results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid]), changed))
+        return dict(zip(changed, results, strict=True))
+
+    def _switch(self, uid: str, mission: Mission, plan: Plan, inp: ResidualInput, lead_s: float) -> dict[str, Any]:
+        """Replace one vehicle's mission in flight, the way its autopilot needs it; the result for the log."""
+        u = self._uavs[uid]
+        res = self._upload(u, mission)
+        if not res["verified"]:
+            with self._lock:
+                u.state.pinned = True
+            self._emit(EventKind.UPLOAD, f"{uid} refused the new mission ({res['status']}: {res['reason']}); it keeps its old one",
+                       {"uav_id": uid, **res})
+            self._commands.put(lambda: self._trigger(TriggerKind.UPLOAD_REFUSED, f"{uid} kept its old mission", uav_id=uid))
+            return res
+        uploaded_wall = time.time()
+        self._drain(u)  # releases made under the old mission while the new one was computed and sent
+        first = self._first_item(u, mission)
+        current_ok, detail = True, ""
+        try:
+            # ArduPilot keeps flying its cached old target until told; PX4 took the item marked current
+            # already and a generic autopilot restarted at the first item: the command makes all agree.
+            assert u.monitor is not None
+            ack = u.monitor.command_long(MAV_CMD_DO_SET_MISSION_CURRENT, float(first))
+            current_ok, detail = ack.accepted, ack.name
+        except LinkError as exc:
+            current_ok, detail = False, str(exc)
+        switch_wall = time.time() if mission.has_home_item else uploaded_wall
+        st = inp.starts[uid]
+        with self._lock:
+            u.missions.append((switch_wall, mission))
+            origin = (u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0) + lead_s
+            u.route = ActiveRoute(plan.vehicle(uid).route, origin_vehicle_s=origin, deviation_time_s=st.deviation_time_s)
+            released = {d.site_id for d in self.deliveries if d.uav_id == uid or d.within_eps}
+            u.route.done = {s for s in u.route.route.sequence if s in released}
+        res = {**res, "current_seq": first, "current_set": current_ok, "current_detail": detail}
+        self._emit(EventKind.UPLOAD, f"{uid}: new mission of {len(mission.items)} items {res['status']}, current item {first}"
+                   + ("" if current_ok else f" (set-current failed: {detail})"), {"uav_id": uid, **res})
+        return res
+
+    def _first_item(self, u: _Uav, mission: Mission) -> int:
+        """The item the new mission should fly first: past the deliveries the old mission made meanwhile."""
+        done = {d.site_id for d in self.deliveries if d.uav_id == u.state.uav_id}
+        first = 1 if mission.has_home_item else 0
+        for note in mission.deliveries:
+            if note.site not in done:
+                break
+            first = note.release_seq + 1
+        return min(first, len(mission.items) - 1)
+
+    def _send_home_idle(self, inp: ResidualInput, reason: str) -> None:
+        """No open site: UAVs still flying towards cancelled sites are sent home."""
+        for uid in list(inp.starts):
+            if self._route_has_cancelled(uid):
+                u = self._uavs[uid]
+                try:
+                    assert u.monitor is not None
+                    u.monitor.command_long(MAV_CMD_NAV_RETURN_TO_LAUNCH)
+                except LinkError as exc:
+                    self._emit(EventKind.ERROR, f"{uid} did not accept RTL: {exc}")
+                    continue
+                u.state.phase, u.state.phase_reason = UavPhase.DONE, "nothing left to serve: sent home"
+        self._emit(EventKind.REPLAN, f"nothing left to plan ({reason})", {"status": "NOTHING_LEFT", "reason": reason})
+
+    def _makespan_now(self) -> float:
+        """When the last UAV is expected home, in operation time, from where each flying UAV is on its route."""
+        ends = []
+        for u in self._uavs.values():
+            if u.state.phase == UavPhase.FLYING and u.route is not None:
+                ends.append(u.state.flight_time_s + max(0.0, u.route.route.total_time_s - u.route.tau_s))
+            elif u.state.phase == UavPhase.DONE:
+                ends.append(u.state.home_time_s if u.state.home_time_s is not None else u.state.flight_time_s)
+        return max(ends, default=self.time_s)
+
+    # -- reporting --------------------------------------------------------------------------------
+    def _summary(self) -> dict[str, Any]:
+        delivered = sorted({d.site_id for d in self.deliveries if d.within_eps})
+        sites = [s.id for s in self.problem.sites if s.id not in self.cancelled]
+        return {"delivered": delivered, "missed": sorted(set(sites) - set(delivered)), "sites_total": len(sites),
+                "replans": len(self.replans), "makespan_s": self._makespan_now()}
+
+    def snapshot(self) -> dict[str, Any]:
+        """The operation's state as JSON-ready data (for the REST service and the CLI)."""
+        with self._lock:
+            return {
+                "time_s": self.time_s,
+                "finished": self.finished.is_set(),
+                "uavs": {uid: {**u.state.to_dict(),
+                               "sequence": list(u.route.route.sequence) if u.route else [],
+                               "open_sites": list(u.route.open_sites()) if u.route else [],
+                               "route_tau_s": u.route.tau_s if u.route else None}
+                         for uid, u in self._uavs.items()},
+                "sites": [{"id": s.id, "x_m": s.xy_m[0], "y_m": s.xy_m[1], "type": s.demand_type, "value": s.value,
+                           "cancelled": s.id in self.cancelled} for s in self.problem.sites],
+                "deliveries": [d.to_dict() for d in self.deliveries],
+                "replans": list(self.replans),
+                **self._summary(),
+            }
