@@ -9,7 +9,17 @@ It stands alone (it never imports the planner) and speaks only MAVLink 2 over UD
         emu.vehicle("uav1").flight_log["deliveries"]
 """
 
-from sim.config import FaultConfig, LinkFaults, NavigationConfig, Origin, Rates, VehicleConfig, WindConfig
+from sim.config import (
+    FaultConfig,
+    LinkFaults,
+    NavigationConfig,
+    Origin,
+    Rates,
+    ScheduledEvent,
+    VehicleConfig,
+    WindConfig,
+    parse_inject_spec,
+)
 from sim.emulator import Emulator
 from sim.errors import EmulatorConfigError, EmulatorError, EmulatorStateError
 from sim.flight import Delivery, FlightEvent, PositionSample
@@ -31,8 +41,10 @@ __all__ = [
     "Origin",
     "PositionSample",
     "Rates",
+    "ScheduledEvent",
     "VehicleConfig",
     "WindConfig",
+    "parse_inject_spec",
     "setup_from_scenario",
     "setup_from_scenario_file",
 ]

@@ -14,6 +14,7 @@ from sim.cli import (
     GcsOpt,
     GnssNoiseOpt,
     ListenOpt,
+    InjectOpt,
     LogDirOpt,
     NavigationOpt,
     SeedOpt,
@@ -39,6 +40,7 @@ def main(
     faults: FaultsOpt = None,
     signing_key: Annotated[str | None, typer.Option(help="MAVLink 2 signing key, 64 hex digits; unsigned input is ignored")] = None,
     log_dir: LogDirOpt = None,
+    inject: InjectOpt = None,
     duration: DurationOpt = None,
 ) -> None:
     """Start one emulated vehicle per UAV of the scenario and print where each one listens."""
@@ -55,6 +57,7 @@ def main(
             faults=faults,
             signing_key_hex=signing_key,
             log_dir=log_dir,
+            inject=inject or (),
         )
         run_until_stopped(emu, duration_s=duration, announce=lambda s: typer.echo(s, err=False))
     except EmulatorError as exc:

@@ -7,6 +7,7 @@ The option types carry their help; :func:`emulator_from_options` turns the raw v
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated
 
@@ -30,6 +31,10 @@ FaultsOpt = Annotated[
     str | None, typer.Option(help="e.g. 'up:drop=0.05;down:drop=0.05,types=MISSION_ACK;nack=0.1'")
 ]
 LogDirOpt = Annotated[Path | None, typer.Option(help="write each vehicle's flight log here as <id>.json on exit")]
+InjectOpt = Annotated[
+    list[str] | None,
+    typer.Option(help="a scheduled event at mission seconds, repeatable: uav-loss:uav2@30, link-cut:uav1@12, wind-shift:mean=3,-2@20"),
+]
 DurationOpt = Annotated[float | None, typer.Option(help="stop after this many wall-clock seconds")]
 
 
@@ -45,13 +50,14 @@ def emulator_from_options(
     faults: str | None,
     signing_key_hex: str | None,
     log_dir: Path | None,
+    inject: Sequence[str] = (),
 ) -> Emulator:
     """The emulator the command-line values describe.
 
     Raises
     ------
     EmulatorConfigError
-        An unknown navigation mode, a malformed fault spec, endpoint or signing key, a speed-up ≤ 0.
+        An unknown navigation mode, a malformed fault spec, event, endpoint or signing key, a speed-up ≤ 0.
     """
     if navigation not in NAVIGATIONS:
         raise EmulatorConfigError(f"--navigation must be one of {', '.join(NAVIGATIONS)}, got {navigation!r}")
@@ -66,4 +72,5 @@ def emulator_from_options(
         faults=parse_fault_spec(faults) if faults else None,
         signing_key_hex=signing_key_hex,
         log_dir=log_dir,
+        inject=inject,
     )

@@ -297,6 +297,56 @@ class Rates:
     log_interval_s: float = 1.0  # flight-log position samples, in simulated seconds
 
 
+INJECT_KINDS: tuple[str, ...] = ("uav-loss", "wind-shift", "link-cut")
+
+
+@dataclass(frozen=True)
+class ScheduledEvent:
+    """Something that happens to the vehicles at a mission time (simulated seconds since the start).
+
+    ``uav-loss``: the vehicle fails (goes silent and stops flying its mission: a crash, as a ground
+    station sees it). ``link-cut``: it goes silent but flies on. ``wind-shift``: the true mean wind
+    becomes ``mean_m_s`` (the support box moves with it; the forecast the vehicle navigates by does not).
+    """
+
+    kind: str
+    at_s: float
+    vehicle_id: str | None = None  # None: every vehicle (wind-shift); uav-loss and link-cut need one
+    mean_m_s: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in INJECT_KINDS:
+            raise EmulatorConfigError(f"unknown event {self.kind!r}; use one of {', '.join(INJECT_KINDS)}")
+        if not (math.isfinite(self.at_s) and self.at_s >= 0):
+            raise EmulatorConfigError(f"event {self.kind}: the time must be a number of seconds >= 0, got {self.at_s!r}")
+        if self.kind in ("uav-loss", "link-cut") and not self.vehicle_id:
+            raise EmulatorConfigError(f"event {self.kind} needs a vehicle: {self.kind}:ID@SECONDS")
+        if self.kind == "wind-shift" and self.mean_m_s is None:
+            raise EmulatorConfigError("event wind-shift needs a mean: wind-shift:mean=E,N@SECONDS")
+
+
+def parse_inject_spec(text: str) -> ScheduledEvent:
+    """``uav-loss:uav2@30``, ``link-cut:uav1@12.5``, ``wind-shift:mean=3,-2@20`` (mission seconds)."""
+    body, at, when = text.strip().rpartition("@")
+    if not at:
+        raise EmulatorConfigError(f"event {text!r}: give its time as …@SECONDS")
+    try:
+        at_s = float(when)
+    except ValueError:
+        raise EmulatorConfigError(f"event {text!r}: {when!r} is not a number of seconds") from None
+    kind, _, arg = body.partition(":")
+    if kind == "wind-shift":
+        key, eq, value = arg.partition("=")
+        try:
+            east, north = (float(v) for v in value.split(","))
+        except ValueError:
+            raise EmulatorConfigError(f"event {text!r}: expected mean=EAST,NORTH in m/s") from None
+        if key != "mean" or not eq:
+            raise EmulatorConfigError(f"event {text!r}: expected mean=EAST,NORTH in m/s")
+        return ScheduledEvent(kind, at_s, mean_m_s=(east, north))
+    return ScheduledEvent(kind, at_s, vehicle_id=arg or None)
+
+
 _RULE_KEYS = {"drop": "drop_probability", "dup": "duplicate_probability", "delay": "delay_s", "jitter": "jitter_s"}
 
 

@@ -7,7 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.config import FaultConfig, Navigation, NavigationConfig, Origin, Rates, VehicleConfig, WindConfig
+from sim.config import (
+    FaultConfig,
+    Navigation,
+    NavigationConfig,
+    Origin,
+    Rates,
+    ScheduledEvent,
+    VehicleConfig,
+    WindConfig,
+)
 from sim.errors import EmulatorConfigError, EmulatorStateError
 from sim.vehicle import EmulatedVehicle
 
@@ -19,6 +28,8 @@ class Emulator:
     ``seed`` makes every wind, noise and fault draw reproducible (one independent stream per vehicle).
     ``faults`` is one :class:`FaultConfig` for all vehicles or a mapping vehicle id → config.
     ``log_dir``: where each vehicle's flight log is written as ``<id>.json`` on :meth:`stop`.
+    ``events``: scheduled events (:class:`ScheduledEvent`), each at its vehicle's mission time; one
+    without a vehicle (a wind shift) happens to every vehicle.
     """
 
     def __init__(
@@ -39,6 +50,7 @@ class Emulator:
         signing_required: bool = True,
         rates: Rates | None = None,
         log_dir: str | Path | None = None,
+        events: Sequence[ScheduledEvent] = (),
     ):
         if not vehicles:
             raise EmulatorConfigError("an emulator needs at least one vehicle")
@@ -76,6 +88,18 @@ class Emulator:
                 log_path=Path(log_dir) / f"{cfg.id}.json" if log_dir is not None else None,
             )
         self._started = False
+        self.inject(*events)
+
+    def inject(self, *events: ScheduledEvent) -> None:
+        """Schedule events (mission time of each vehicle); raises for a vehicle the emulator lacks."""
+        for ev in events:
+            if ev.vehicle_id is not None and ev.vehicle_id not in self._vehicles:
+                raise EmulatorConfigError(
+                    f"event {ev.kind} names vehicle {ev.vehicle_id!r}; vehicles: {', '.join(self._vehicles)}"
+                )
+            for vid, v in self._vehicles.items():
+                if ev.vehicle_id in (None, vid):
+                    v.schedule([ev])
 
     def start(self) -> Emulator:
         started: list[EmulatedVehicle] = []

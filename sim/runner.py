@@ -5,10 +5,10 @@ from __future__ import annotations
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from sim.config import FaultConfig, Navigation, NavigationConfig
+from sim.config import FaultConfig, Navigation, NavigationConfig, parse_inject_spec
 from sim.emulator import Emulator
 from sim.errors import EmulatorConfigError
 from sim.scenario import EmulatorSetup
@@ -35,6 +35,7 @@ def build_emulator(
     faults: FaultConfig | None = None,
     signing_key_hex: str | None = None,
     log_dir: Path | None = None,
+    inject: Sequence[str] = (),
 ) -> Emulator:
     host, port = parse_endpoint(listen, prefixes=("udp", "udpin"))
     key = None
@@ -60,6 +61,7 @@ def build_emulator(
         faults=faults,
         signing_key=key,
         log_dir=log_dir,
+        events=[parse_inject_spec(e) for e in inject],
     )
 
 

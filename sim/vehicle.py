@@ -34,7 +34,16 @@ from sim.autopilot import (
     heartbeat_mode,
     throttle_percent,
 )
-from sim.config import FaultConfig, LinkFaults, NavigationConfig, Origin, Rates, VehicleConfig, WindConfig
+from sim.config import (
+    FaultConfig,
+    LinkFaults,
+    NavigationConfig,
+    Origin,
+    Rates,
+    ScheduledEvent,
+    VehicleConfig,
+    WindConfig,
+)
 from sim.errors import EmulatorStateError
 from sim.flight import Delivery, Flight, FlightEvent, PositionSample
 from sim.mission import MISSION_PEERS, MissionItem, MissionServer
@@ -129,6 +138,7 @@ class EmulatedVehicle:
         self._params = self._initial_params()
         self._stats = {"received": 0, "sent": 0, "dropped_in": 0, "dropped_out": 0, "rejected": 0}
         self.lag_s = 0.0
+        self._scheduled: list[ScheduledEvent] = []
 
     # -- public API -------------------------------------------------------------------------------
     @property
@@ -248,6 +258,31 @@ class EmulatedVehicle:
         with self._lock:
             self._cut_until = time.monotonic() + duration_s
 
+    def schedule(self, events: list[ScheduledEvent]) -> None:
+        """Run ``events`` at their mission times (simulated seconds since this vehicle's mission started)."""
+        with self._lock:
+            self._scheduled = sorted([*self._scheduled, *events], key=lambda e: e.at_s)
+
+    def _run_scheduled(self) -> None:
+        f = self.flight
+        if not self._scheduled or f.mission_start_s is None:
+            return
+        t = f.time_s - f.mission_start_s
+        while self._scheduled and self._scheduled[0].at_s <= t:
+            ev = self._scheduled.pop(0)
+            if ev.kind in ("uav-loss", "link-cut"):
+                self._cut_until = math.inf
+            if ev.kind == "uav-loss":
+                f.event("failure", f"vehicle failed at {t:.1f} s (silent, mission abandoned)")
+                f.disarm()
+                f.mode = "MANUAL"
+            elif ev.kind == "link-cut":
+                f.event("link_cut", f"link cut at {t:.1f} s")
+            elif ev.kind == "wind-shift" and ev.mean_m_s is not None:
+                self.gusts.shift_mean(ev.mean_m_s)
+                self._wind_index = len(self._wind_block)  # drop the winds drawn about the old mean
+                f.event("wind_shift", f"mean wind now ({ev.mean_m_s[0]:g}, {ev.mean_m_s[1]:g}) m/s at {t:.1f} s")
+
     def restore_link(self) -> None:
         with self._lock:
             self._cut_until = 0.0
@@ -298,6 +333,7 @@ class EmulatedVehicle:
                     if now >= self._rebooting_until:
                         self.missions.poll(now)
                         self._advance_physics(now)
+                        self._run_scheduled()
                         self._telemetry(now)
         finally:
             sel.close()

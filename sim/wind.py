@@ -84,6 +84,13 @@ class GustProcess:
             k += take
         return out
 
+    def shift_mean(self, mean_m_s: tuple[float, float]) -> None:
+        """The mean wind becomes ``mean_m_s``; the support box moves with it."""
+        delta = np.asarray(mean_m_s, dtype=float) - self._mu
+        self._mu = self._mu + delta
+        self._lo = self._lo + delta
+        self._hi = self._hi + delta
+
     def winds(self, n_steps: int) -> np.ndarray:
         """The next ``n_steps`` wind vectors (east, north) m/s: μ + gust, clipped to the support box."""
         return np.clip(self._mu + self.gusts(n_steps), self._lo, self._hi)

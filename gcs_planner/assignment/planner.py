@@ -231,10 +231,15 @@ def warm_routes(inst: Instance, warm: Mapping[str, tuple[str, ...]]) -> tuple[tu
     ]
     placed = {s for m, r in enumerate(routes) if inst.fixed[m] is None for s in r}
     xy = {s.id: np.array(s.xy_m, dtype=float) for s in inst.problem.sites}
+    kind = dict(zip(inst.site_ids, inst.site_types, strict=True))
+
+    def room(m: int, sid: str) -> bool:
+        return sum(kind[s] == kind[sid] for s in routes[m]) < inst.cap(m, kind[sid])
+
     for sid in (s for s in inst.free_sites if s not in placed):
         best: tuple[float, int, int] | None = None
         for m in inst.free_vehicles:
-            if not inst.can_serve(m, sid):
+            if not room(m, sid):
                 continue
             veh = inst.problem.vehicles[m]
             pts = [np.array(veh.start_xy_m, float), *(xy[s] for s in routes[m]), np.array(veh.return_xy_m, float)]

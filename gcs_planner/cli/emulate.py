@@ -20,6 +20,7 @@ from sim.cli import (
     GcsOpt,
     GnssNoiseOpt,
     ListenOpt,
+    InjectOpt,
     LogDirOpt,
     NavigationOpt,
     SeedOpt,
@@ -48,6 +49,7 @@ def emulate(
     ] = None,
     disturbance: Annotated[str | None, typer.Option(help="replace the wind with a preset, e.g. paper-table7/8")] = None,
     log_dir: LogDirOpt = None,
+    inject: InjectOpt = None,
     duration: DurationOpt = None,
 ) -> None:
     """Start one emulated vehicle per UAV (consecutive ports, own system ids) and fly what is uploaded."""
@@ -71,6 +73,7 @@ def emulate(
                 faults=faults,
                 signing_key_hex=signing_key,
                 log_dir=log_dir,
+            inject=inject or (),
             )
         except EmulatorError as exc:
             raise InputError(str(exc)) from exc

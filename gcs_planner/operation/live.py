@@ -83,6 +83,7 @@ class OperationOptions:
     wind_estimate: WindEstimate | None = None
     wind_check_s: float = 5.0
     mission: MissionOptions | None = None
+    improve: bool = True  # after a quick repair, search (within replan.budget_s) and switch again if clearly better
 
     def __post_init__(self) -> None:
         problems = []
@@ -170,6 +171,7 @@ class Operation:
         self._thread: threading.Thread | None = None
         self._latencies: list[float] = []
         self._last_wind_check = 0.0
+        self._improve_due = False
         self.finished = threading.Event()
 
     # -- public ---------------------------------------------------------------------------------
@@ -332,9 +334,14 @@ class Operation:
         for u in self._uavs.values():
             self._read(u)
         self._check_wind()
-        if self._pending and any(u.state.phase == UavPhase.FLYING for u in self._uavs.values()):
+        flying = any(u.state.phase == UavPhase.FLYING for u in self._uavs.values())
+        if self._pending and flying:
             triggers, self._pending = self._pending, []
             self._replan(triggers)
+        elif self._improve_due and flying:
+            self._improve_due = False
+            self._replan([Trigger(TriggerKind.IMPROVE, "search for a better plan than the quick repair", self.time_s)],
+                         improve=True)
 
     def _read(self, u: _Uav) -> None:
         if u.monitor is None:
@@ -524,14 +531,23 @@ class Operation:
         open_sites = tuple(s.id for s in self.problem.sites if s.id not in delivered and s.id not in self.cancelled)
         return ResidualInput(self.problem, starts, open_sites, demand), warm, leads
 
-    def _replan(self, triggers: list[Trigger]) -> None:
+    def _replan(self, triggers: list[Trigger], *, improve: bool = False) -> None:
+        """Replan and switch the affected vehicles; ``improve``: a search that switches only if clearly better."""
         t_trigger = time.monotonic()
         reason = "; ".join(f"{t.kind.value}: {t.reason}" for t in triggers)
-        inp, warm, leads = self._residual(self._lead_s())
+        opts = self.options.replan
+        # the search takes its budget: start where the UAVs will be once it is done
+        inp, warm, leads = self._residual(self._lead_s() + (opts.budget_s if improve else 0.0))
         before = self._makespan_now()
-        result = replan(inp, warm, self.options.replan)
+        result = replan(inp, warm, replace(opts, mode="search") if improve else opts)
         base = {"reason": reason, "triggers": [t.to_dict() for t in triggers], "compute_s": result.compute_s,
-                "makespan_before_s": before}
+                "makespan_before_s": before, "mode": "search" if improve else opts.mode}
+        if improve and (
+            result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, inp, leads)
+        ):
+            self.replans.append({**base, "status": "KEPT", "latency_s": time.monotonic() - t_trigger,
+                                 "makespan_after_s": before, "why": "the search found nothing clearly better"})
+            return
         if result.status == ReplanStatus.NOTHING_LEFT:
             self._send_home_idle(inp, reason)
             return
@@ -545,7 +561,9 @@ class Operation:
         changed = [uid for uid, seq in result.sequences.items() if seq != warm.get(uid) or self._route_has_cancelled(uid)]
         uploads = self._switch_all(plan, changed, inp, leads)
         latency = time.monotonic() - t_trigger
-        self._latencies.append(latency)
+        if not improve:
+            self._latencies.append(latency)
+            self._improve_due = self.options.improve and opts.mode == "repair"
         after = self._makespan_now()
         rec = {**base, "status": "REPLANNED", "latency_s": latency, "makespan_after_s": after,
                "sequences": {k: list(v) for k, v in result.sequences.items()}, "uploads": uploads, "changed": changed}
@@ -553,6 +571,15 @@ class Operation:
         self.plan = plan
         self._emit(EventKind.REPLAN, f"replanned in {latency:.2f} s ({reason}): makespan {before:.1f} → {after:.1f} s",
                    rec)
+
+    def _better(self, plan: Plan, inp: ResidualInput, leads: dict[str, float]) -> bool:
+        """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts."""
+        left = 0.0
+        for uid in inp.starts:
+            r = self._uavs[uid].route
+            if r is not None:
+                left = max(left, r.route.total_time_s - (r.tau_s + leads[uid]))
+        return plan.makespan_s < left - max(1.0, 0.01 * left)
 
     def _route_has_cancelled(self, uid: str) -> bool:
         r = self._uavs[uid].route

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any, Literal
 
-from gcs_planner.assignment import PlannerOptions, plan_problem
-from gcs_planner.assignment.planner import scenario_dict_from_problem
+from gcs_planner.assignment import PlannerOptions, build_instance, plan_problem
+from gcs_planner.assignment.planner import scenario_dict_from_problem, warm_routes
 from gcs_planner.model import Disturbance, Problem, Site, Vehicle
 from gcs_planner.plan import Plan
 
@@ -78,11 +78,22 @@ class ReplanResult:
         }
 
 
+Mode = Literal["repair", "search"]
+
+
 @dataclass(frozen=True)
 class ReplanOptions:
-    """``budget_s``: the search's time budget (5 s suffices for ≤ 12 sites); ``executor`` as for plan_problem."""
+    """How a replan searches.
+
+    ``mode`` "repair": keep each UAV's remaining order and insert the open sites where they add least
+    (one lower-level solve per UAV: fast enough to act on at once), falling back to the search when
+    that breaks a constraint; "search": the bi-level search warm-started from the repair, within
+    ``budget_s`` (5 s suffices for ≤ 12 sites; its final default-K check may run past it).
+    ``executor`` as for plan_problem.
+    """
 
     budget_s: float = 5.0
+    mode: Mode = "repair"
     executor: Any = "inline"
     deterministic: bool = False
     seed: int = 0
@@ -140,16 +151,23 @@ def replan(
             ReplanStatus.INFEASIBLE, f"no UAV left to serve {len(inp.open_sites)} open site(s)", None, 0.0
         )
     problem = residual_problem(inp)
-    pinned = {u: st.pinned_sequence for u, st in inp.starts.items() if st.pinned_sequence is not None}
-    opts = PlannerOptions(
-        deterministic=options.deterministic,
-        budget_s=options.budget_s,
-        executor=options.executor,
-        fixed_sequences={u: tuple(s) for u, s in pinned.items()},
-        warm_start={u: tuple(s) for u, s in warm.items() if u in inp.starts},
-        seed=options.seed,
+    pinned = {u: tuple(st.pinned_sequence) for u, st in inp.starts.items() if st.pinned_sequence is not None}
+    warm_start = {u: tuple(s) for u, s in warm.items() if u in inp.starts}
+    base = PlannerOptions(
+        deterministic=options.deterministic, budget_s=options.budget_s, executor=options.executor,
+        fixed_sequences=pinned, warm_start=warm_start, seed=options.seed,
     )
-    plan = plan_problem(problem, opts, scenario=None)
+    plan: Plan | None = None
+    if options.mode == "repair":
+        routes = warm_routes(build_instance(problem, pinned), warm_start)
+        if routes is not None:
+            fixed = {v.id: r for v, r in zip(problem.vehicles, routes, strict=True)}
+            plan = plan_problem(problem, replace(base, fixed_sequences=fixed))
+            if plan.ok:
+                plan = replace(plan, reason=f"repair of the current routes: {plan.reason}")
+    if plan is None or not plan.ok:
+        left = max(0.1, options.budget_s - (time.perf_counter() - t0))
+        plan = plan_problem(problem, replace(base, budget_s=left))
     compute = time.perf_counter() - t0
     if not plan.ok:
         return ReplanResult(ReplanStatus.INFEASIBLE, plan.reason, plan, compute)

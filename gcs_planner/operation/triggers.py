@@ -24,6 +24,7 @@ class TriggerKind(StrEnum):
     WIND_ESTIMATE = "WIND_ESTIMATE"  # the online estimate left the planned ambiguity set
     UPLOAD_REFUSED = "UPLOAD_REFUSED"  # a vehicle kept its old mission: plan the others around it
     OPERATOR = "OPERATOR"  # asked for a replan
+    IMPROVE = "IMPROVE"  # after a quick repair: the search may find a clearly better plan
 
 
 @dataclass(frozen=True)

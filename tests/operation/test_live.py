@@ -1,0 +1,114 @@
+"""Live operations against the in-process emulator: each trigger, a refusal, an infeasible replan."""
+
+from __future__ import annotations
+
+import pytest
+from ops_helpers import variant
+
+from gcs_planner.link import download_mission
+from gcs_planner.mission import first_mismatch
+from gcs_planner.model import Disturbance, Site
+from gcs_planner.operation import OperationOptions, ReplanOptions
+from sim import FaultConfig, ScheduledEvent
+
+
+def _sites_released_by(emu, uav):
+    return [d.waypoint_seq for d in emu.vehicle(uav).deliveries]
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_uav_loss_hands_its_sites_to_the_other_uav(small_plan, flight, autopilot):
+    plan = variant(small_plan, autopilot=autopilot)
+    lost = "uav2"
+    f = flight(plan, events=[ScheduledEvent("uav-loss", 8.0, vehicle_id=lost)])
+    f.op.start()
+    assert f.op.wait(90), f.kinds()
+    kinds = f.kinds()
+    assert "UAV_LOST" in kinds and "REPLAN" in kinds, kinds
+    lost_ev = next(e for e in f.op.events if e.kind.value == "UAV_LOST")
+    assert "no heartbeat" in lost_ev.message
+    replan = next(e for e in f.op.events if e.kind.value == "REPLAN")
+    assert replan.data["status"] == "REPLANNED" and replan.data["latency_s"] > 0
+    assert replan.data["makespan_after_s"] > replan.data["makespan_before_s"]  # one UAV does the work of two
+    summary = f.op.snapshot()
+    # what the lost UAV had not delivered, the other one did; nothing was released twice by it
+    assert summary["missed"] == [], summary
+    keeper = "uav1"
+    released = [d for d in f.op.deliveries if d.uav_id == keeper]
+    assert len({d.site_id for d in released}) == len(released)
+    assert len(f.emu.vehicle(keeper).deliveries) == len(released)  # the vehicle's own count agrees
+
+
+def test_a_vehicle_that_refuses_the_new_mission_keeps_its_old_one(small_plan, flight):
+    plan = variant(small_plan, autopilot="ardupilot")
+    f = flight(
+        plan,
+        events=[ScheduledEvent("uav-loss", 8.0, vehicle_id="uav2")],
+        faults={"uav1": FaultConfig(refuse_in_flight=True)},
+    )
+    f.op.start()
+    first = f.op.mission("uav1")
+    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), f.kinds()
+    up = next(e for e in f.op.events if e.kind.value == "UPLOAD")
+    assert up.data["uav_id"] == "uav1" and up.data["status"] == "REJECTED", up.data
+    assert "keeps its old one" in up.message
+    # the second replan pins uav1 to its own mission; the lost UAV's sites have no one left
+    infeasible = next(e for e in f.op.events if e.kind.value == "INFEASIBLE")
+    assert "UPLOAD_REFUSED" in infeasible.data["reason"]
+    assert "keep their missions" in infeasible.message
+    host, port = f.emu.endpoints["uav1"]
+    held = download_mission(f"udpout:{host}:{port}", 1, timeout_s=20)
+    assert first_mismatch(list(first.items), held, ardupilot_home=True) is None
+
+
+def test_infeasible_replan_leaves_the_missions_alone(small_plan, flight):
+    # capacity 2 each: when uav2 is lost, uav1 cannot take its two sites
+    plan = variant(small_plan, capacity=2)
+    f = flight(plan, events=[ScheduledEvent("uav-loss", 8.0, vehicle_id="uav2")])
+    f.op.start()
+    first = f.op.mission("uav1")
+    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), f.kinds()
+    ev = next(e for e in f.op.events if e.kind.value == "INFEASIBLE")
+    assert "capacity" in ev.data["why"], ev.data
+    assert "UPLOAD" not in f.kinds()
+    assert f.op.mission("uav1") is first
+    host, port = f.emu.endpoints["uav1"]
+    held = download_mission(f"udpout:{host}:{port}", 1, timeout_s=20)
+    assert first_mismatch(list(first.items), held) is None
+
+
+def test_operator_triggers_each_replan_with_its_reason(small_plan, flight):
+    wind = Disturbance((0.5, 0.0), ((0.6, 0.0), (0.0, 0.6)), (-1.5, -2.0), (2.5, 2.0))
+    f = flight(small_plan)
+    f.op.start()
+    f.op.add_site(Site("e", (-600.0, 700.0), "relief", 2.0))
+    f.op.cancel_site("d")
+    f.op.set_site_value("a", 5.0)
+    f.op.set_wind(wind)
+    f.op.request_replan("test asks")
+    assert f.op.wait(120), f.kinds()
+    triggers = [e.data["kind"] for e in f.op.events if e.kind.value == "TRIGGER"]
+    for kind in ("SITE_ADDED", "SITE_CANCELLED", "SITE_VALUE_CHANGED", "WIND_CHANGED", "OPERATOR"):
+        assert kind in triggers, triggers
+    snap = f.op.snapshot()
+    assert "e" in snap["delivered"], snap
+    assert "d" not in snap["delivered"] and "d" not in snap["missed"]  # cancelled: neither
+    replans = [r for r in f.op.replans if r["status"] == "REPLANNED"]
+    assert replans and all(r["reason"] for r in replans)
+    assert all("d" not in seq for r in replans[1:] for seq in r["sequences"].values())
+
+
+def test_bad_operator_input_is_refused_by_name(small_plan, flight):
+    f = flight(small_plan)
+    with pytest.raises(ValueError, match="no UAV carries demand type 'medical'"):
+        f.op.add_site(Site("m", (0.0, 0.0), "medical", 1.0))
+    with pytest.raises(ValueError, match="already exists"):
+        f.op.add_site(Site("a", (0.0, 0.0), "relief", 1.0))
+    with pytest.raises(ValueError, match="unknown site 'zz'"):
+        f.op.cancel_site("zz")
+    with pytest.raises(ValueError, match="unknown UAV 'uav9'"):
+        f.op.uav("uav9")
+    with pytest.raises(ValueError, match="lost_after_s"):
+        OperationOptions(lost_after_s=0)
+    with pytest.raises(ValueError, match="budget_s"):
+        OperationOptions(replan=ReplanOptions(budget_s=-1))

@@ -1,0 +1,112 @@
+"""The replanner's residual problem and the lower level's start in flight (no sockets)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs_planner.margins import margin
+from gcs_planner.model import Disturbance
+from gcs_planner.operation import (
+    ReplanOptions,
+    ReplanStatus,
+    ResidualInput,
+    UavStart,
+    deviation_time_s,
+    replan,
+    residual_problem,
+    uav_lost_reason,
+    wind_outside_reason,
+)
+from gcs_planner.operation.state import UavPhase, UavState
+from gcs_planner.trajectory import check_route, plan_route
+
+
+def _start(uid, xy=(-300.0, 200.0), cap=4, endurance=500.0, dev=0.0):
+    return UavStart(uid, xy, 22.0, math.pi, {"relief": cap}, endurance, deviation_time_s=dev)
+
+
+def test_residual_problem_starts_in_flight_and_keeps_home(small_plan):
+    base = small_plan.problem()
+    inp = ResidualInput(base, {"uav1": _start("uav1", cap=3, endurance=400.0, dev=12.0)}, ("b", "c"), 1.0)
+    p = residual_problem(inp)
+    assert [v.id for v in p.vehicles] == ["uav1"]  # the lost uav2 is gone
+    assert [s.id for s in p.sites] == ["b", "c"]
+    v = p.vehicles[0]
+    assert v.start_xy_m == (-300.0, 200.0) and v.capacity == (("relief", 3),)
+    assert v.max_duration_s == 400.0 and v.deviation_time_s == 12.0
+    orig = base.vehicle("uav1")
+    assert v.return_xy_m == orig.start_xy_m and v.return_heading_rad == orig.start_heading_rad
+    assert p.required_demand == max(0.0, base.required_demand - 1.0)
+
+
+def test_a_route_from_a_start_in_flight_ends_home_with_the_grown_margins(small_plan):
+    base = small_plan.problem()
+    margins = {}
+    for dev in (0.0, 40.0):
+        p = residual_problem(ResidualInput(base, {"uav1": _start("uav1", dev=dev)}, ("b",), 0.0))
+        r = plan_route(p, "uav1", ["b"])
+        assert r.ok, r.reason
+        assert check_route(p, "uav1", r) == []
+        tr = r.trajectory
+        assert math.hypot(tr.x_m[0] + 300.0, tr.y_m[0] - 200.0) < 1e-3  # starts where the UAV is
+        assert math.hypot(tr.x_m[-1], tr.y_m[-1]) < 1.0  # and ends at its launch point
+        margins[dev] = r.arrivals[0].margin_m
+    # the stage-2 margin is γ(T̂ + time already grown) with T̂ the stage-1 arrival: larger than either part
+    assert margins[40.0] > margins[0.0] > 0
+    assert margins[40.0] > margin(40.0, base.delta, base.disturbance, "exact")
+
+
+@given(carried=st.floats(0, 1e4), flown=st.floats(0, 1e4))
+@settings(max_examples=50, deadline=None)
+def test_margins_restart_under_gnss_and_carry_under_dead_reckoning(carried, flown):
+    assert deviation_time_s("gnss", carried, flown) == 0.0
+    assert deviation_time_s("dead-reckoning", carried, flown) == pytest.approx(carried + flown)
+
+
+def test_replan_without_enough_capacity_is_infeasible_and_says_why(small_plan):
+    base = small_plan.problem()
+    inp = ResidualInput(base, {"uav1": _start("uav1", cap=1)}, ("b", "c", "d"), 0.0)
+    res = replan(inp, {"uav1": ("b",)}, ReplanOptions(budget_s=2.0))
+    assert res.status == ReplanStatus.INFEASIBLE and "capacity" in res.reason
+
+
+def test_repair_keeps_the_order_and_inserts_the_orphans(small_plan):
+    base = small_plan.problem()
+    inp = ResidualInput(base, {"uav1": _start("uav1")}, ("a", "b", "d"), 0.0)
+    res = replan(inp, {"uav1": ("a", "b")}, ReplanOptions(budget_s=3.0))
+    assert res.status == ReplanStatus.REPLANNED, res.reason
+    seq = res.sequences["uav1"]
+    assert sorted(seq) == ["a", "b", "d"] and seq.index("a") < seq.index("b")
+    assert res.reason.startswith("repair")
+
+
+def test_nothing_left_and_nobody_left():
+    from gcs_planner.model import Problem
+
+    p = Problem("x", (0.0, 0.0, 0.0), (), (), Disturbance.calm(), 0.1, "position")
+    assert replan(ResidualInput(p, {}, (), 0.0), {}).status == ReplanStatus.NOTHING_LEFT
+
+
+def test_lost_reasons():
+    u = UavState("uav1", 1, {"relief": 1}, math.inf, phase=UavPhase.FLYING, heartbeat_age_s=6.2, mode="AUTO")
+    assert "no heartbeat for 6.2 s" in uav_lost_reason(u, lost_after_s=5.0)
+    u.heartbeat_age_s = 0.5
+    assert uav_lost_reason(u, lost_after_s=5.0) is None
+    u.mode = "RTL"
+    assert "failsafe" in uav_lost_reason(u, lost_after_s=5.0)
+    u.phase = UavPhase.DONE
+    assert uav_lost_reason(u, lost_after_s=5.0) is None
+
+
+def test_wind_outside_the_planned_set():
+    planned = Disturbance((0.0, 0.0), ((0.6, 0.0), (0.0, 0.6)), (-2.0, -2.0), (2.0, 2.0))
+    same = Disturbance((0.5, -0.5), ((0.7, 0.0), (0.0, 0.7)), (-2.0, -2.0), (2.0, 2.0))
+    assert wind_outside_reason(planned, same) is None
+    shifted = Disturbance((3.0, -2.0), ((0.6, 0.0), (0.0, 0.6)), (1.0, -4.0), (5.0, 0.0))
+    assert "outside the planned support" in wind_outside_reason(planned, shifted)
+    gusty = Disturbance((0.0, 0.0), ((3.0, 0.0), (0.0, 3.0)), (-2.0, -2.0), (2.0, 2.0))
+    assert "gust intensity" in wind_outside_reason(planned, gusty)
