@@ -40,7 +40,6 @@ __all__ = [
     "UploadStatus",
     "UploadTarget",
     "download_mission",
-    "mode_name",
     "read_mission",
     "upload_plan",
     "vehicle_profile",

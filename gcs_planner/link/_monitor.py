@@ -27,18 +27,6 @@ MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 
-_ARDUPLANE_MODES = {0: "MANUAL", 5: "FBWA", 10: "AUTO", 11: "RTL", 12: "LOITER", 15: "GUIDED"}
-_PX4_AUTO_SUB = {2: "TAKEOFF", 3: "LOITER", 4: "AUTO", 5: "RTL", 6: "LAND"}
-
-
-def mode_name(custom_mode: int) -> str:
-    """A HEARTBEAT's custom mode by name: ArduPlane's numbers, or PX4's packed main/sub mode."""
-    if custom_mode >= 1 << 16:  # PX4 packs main mode in bits 16-23, the AUTO sub-mode in 24-31
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        return _PX4_AUTO_SUB.get(sub, f"PX4 {main}/{sub}") if main == 4 else f"PX4 {main}"
-    return _ARDUPLANE_MODES.get(custom_mode, str(custom_mode))
-
-
 _TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "COMMAND_ACK"}
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import pymap3d
 
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError
-from gcs_planner.link import VehicleEvent, VehicleMonitor, mode_name, upload_mission
+from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
 from gcs_planner.mission import Mission, MissionOptions, build_mission
 from gcs_planner.mission._items import CMD_NAV_WAYPOINT
 from gcs_planner.model import Disturbance, Problem, Site
@@ -350,7 +350,7 @@ class Operation:
         st = u.state
         with self._lock:
             st.heartbeat_age_s = s.heartbeat_age_s
-            st.armed, st.mode = s.armed, mode_name(int(s.custom_mode))
+            st.armed, st.mode = s.armed, u.monitor.mode_name()
             st.mission_current, st.last_reached = s.mission_current, s.last_reached
             if math.isfinite(s.lat_deg):
                 st.xy_m = self._local(s.lat_deg, s.lon_deg)
