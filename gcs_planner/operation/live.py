@@ -18,9 +18,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import pymap3d
-
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError
+from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
 from gcs_planner.mission import Mission, MissionOptions, build_mission
 from gcs_planner.mission._items import CMD_NAV_WAYPOINT
@@ -376,8 +375,7 @@ class Operation:
             self._on_vehicle_event(u, ev)
 
     def _local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        lat0, lon0, h0 = self.problem.origin
-        e, n, _ = pymap3d.geodetic2enu(lat_deg, lon_deg, h0, lat0, lon0, h0)
+        e, n = geodetic_to_local(lat_deg, lon_deg, self.problem.origin)
         return float(e), float(n)
 
     def _on_vehicle_event(self, u: _Uav, ev: VehicleEvent) -> None:

@@ -25,8 +25,8 @@ from enum import StrEnum
 from typing import Any, Literal
 
 from gcs_planner.assignment import PlannerOptions, build_instance, plan_problem
-from gcs_planner.assignment.planner import scenario_dict_from_problem, warm_routes
-from gcs_planner.model import Disturbance, Problem, Site, Vehicle
+from gcs_planner.assignment.planner import warm_routes
+from gcs_planner.model import Disturbance, Problem, Site, Vehicle, scenario_dict_from_problem
 from gcs_planner.plan import Plan
 
 Navigation = Literal["gnss", "dead-reckoning"]
