@@ -600,7 +600,8 @@ class Operation:
                 u.state.pinned = True
             self._emit(EventKind.UPLOAD, f"{uid} refused the new mission ({res['status']}: {res['reason']}); it keeps its old one",
                        {"uav_id": uid, **res})
-            self._commands.put(lambda: self._trigger(TriggerKind.UPLOAD_REFUSED, f"{uid} kept its old mission", uav_id=uid))
+            # the loop waits for every switch to finish, so the trigger is safe to add from here
+            self._trigger(TriggerKind.UPLOAD_REFUSED, f"{uid} kept its old mission; plan the others around it", uav_id=uid)
             return res
         uploaded_wall = time.time()
         self._drain(u)  # releases made under the old mission while the new one was computed and sent

@@ -54,7 +54,7 @@ def variant(plan: Plan, *, autopilot: str | None = None, capacity: int | None = 
 class Flight:
     """An operation over a fresh emulator, its events collected; everything stopped on close."""
 
-    def __init__(self, plan: Plan, *, speedup: float = 12.0, seed: int = 1, options: OperationOptions | None = None,
+    def __init__(self, plan: Plan, *, speedup: float = 8.0, seed: int = 1, options: OperationOptions | None = None,
                  **emu_kw: Any) -> None:
         setup = setup_from_scenario(plan.scenario)
         self.emu = Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed,

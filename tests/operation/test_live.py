@@ -16,7 +16,7 @@ def _sites_released_by(emu, uav):
     return [d.waypoint_seq for d in emu.vehicle(uav).deliveries]
 
 
-@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+@pytest.mark.parametrize("autopilot", ["ardupilot"])  # PX4 and generic: tests/sim/test_inflight_replace.py
 def test_uav_loss_hands_its_sites_to_the_other_uav(small_plan, flight, autopilot):
     plan = variant(small_plan, autopilot=autopilot)
     lost = "uav2"
@@ -43,12 +43,13 @@ def test_a_vehicle_that_refuses_the_new_mission_keeps_its_old_one(small_plan, fl
     plan = variant(small_plan, autopilot="ardupilot")
     f = flight(
         plan,
+        speedup=5.0,  # room for two replans before uav1 is home
         events=[ScheduledEvent("uav-loss", 8.0, vehicle_id="uav2")],
         faults={"uav1": FaultConfig(refuse_in_flight=True)},
     )
     f.op.start()
     first = f.op.mission("uav1")
-    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), f.kinds()
+    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), [(e.kind.value, e.message) for e in f.op.events]
     up = next(e for e in f.op.events if e.kind.value == "UPLOAD")
     assert up.data["uav_id"] == "uav1" and up.data["status"] == "REJECTED", up.data
     assert "keeps its old one" in up.message
@@ -58,7 +59,7 @@ def test_a_vehicle_that_refuses_the_new_mission_keeps_its_old_one(small_plan, fl
     assert "keep their missions" in infeasible.message
     host, port = f.emu.endpoints["uav1"]
     held = download_mission(f"udpout:{host}:{port}", 1, timeout_s=20)
-    assert first_mismatch(list(first.items), held, ardupilot_home=True) is None
+    assert first_mismatch(list(first.items), held, home_at_seq0=True) is None
 
 
 def test_infeasible_replan_leaves_the_missions_alone(small_plan, flight):
@@ -67,7 +68,7 @@ def test_infeasible_replan_leaves_the_missions_alone(small_plan, flight):
     f = flight(plan, events=[ScheduledEvent("uav-loss", 8.0, vehicle_id="uav2")])
     f.op.start()
     first = f.op.mission("uav1")
-    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), f.kinds()
+    assert f.wait_for(lambda: "INFEASIBLE" in f.kinds(), 60), [(e.kind.value, e.message) for e in f.op.events]
     ev = next(e for e in f.op.events if e.kind.value == "INFEASIBLE")
     assert "capacity" in ev.data["why"], ev.data
     assert "UPLOAD" not in f.kinds()
