@@ -19,8 +19,8 @@ from sim.cli import (
     FaultsOpt,
     GcsOpt,
     GnssNoiseOpt,
-    ListenOpt,
     InjectOpt,
+    ListenOpt,
     LogDirOpt,
     NavigationOpt,
     SeedOpt,
@@ -73,7 +73,7 @@ def emulate(
                 faults=faults,
                 signing_key_hex=signing_key,
                 log_dir=log_dir,
-            inject=inject or (),
+                inject=inject or (),
             )
         except EmulatorError as exc:
             raise InputError(str(exc)) from exc
