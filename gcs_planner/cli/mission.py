@@ -150,6 +150,9 @@ def upload(
     ] = "pymavlink",
     signing_key_file: Annotated[Path | None, typer.Option("--signing-key-file", help="MAVLink 2 signing key (32 bytes or 64 hex digits)")] = None,
     timeout: Annotated[float, typer.Option("--timeout", help="seconds per transfer; also caps the wait for a heartbeat (10 s)")] = 60.0,
+    in_flight: Annotated[
+        bool, typer.Option("--in-flight", help="replace the mission of a vehicle flying AUTO and go on from its current item")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
     spacing: SpacingOpt = 200.0,
     release: ReleaseOpt = "gripper",
@@ -183,7 +186,8 @@ def upload(
 
             with _quiet_stdout():
                 results = upload_plan(p, targets, options=options, timeout_s=timeout,
-                                      heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress)
+                                      heartbeat_timeout_s=min(HEARTBEAT_WAIT_S, timeout), progress=progress,
+                                      in_flight=in_flight)
     for r in results:
         for w in r.warnings:
             say(f"[yellow]warning:[/] {escape(str(w))}", err=True)

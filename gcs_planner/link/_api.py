@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -21,6 +21,8 @@ from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._protocol import Timeouts
 from gcs_planner.mission import Mission, MissionItem, first_mismatch
 from gcs_planner.mission._files import mission_from_items
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
 
 if TYPE_CHECKING:
     from gcs_planner.mission import MissionOptions
@@ -38,6 +40,7 @@ class UploadStatus(StrEnum):
     TIMEOUT = "TIMEOUT"  # the vehicle stopped answering within the protocol's retries
     FAILED = "FAILED"  # the back end reported some other failure
     LINK_ERROR = "LINK_ERROR"  # no heartbeat, a wrong system id or a link that would not open: nothing sent
+    IN_FLIGHT = "IN_FLIGHT"  # armed and flying its mission in AUTO: not replaced unless asked (in_flight=True)
 
 
 @dataclass(frozen=True)
@@ -145,6 +148,27 @@ def _vehicle_profile(vehicle: Any) -> AutopilotProfile:
     return profile_from_heartbeat(vehicle.autopilot, vehicle.vehicle_type)
 
 
+def _flying_auto(vehicle: Any, profile: AutopilotProfile) -> bool:
+    """Whether the heartbeat says armed and in AUTO (a back end that does not tell: False)."""
+    base, custom = getattr(vehicle, "base_mode", 0), getattr(vehicle, "custom_mode", 0)
+    return bool(base & MAV_MODE_FLAG_SAFETY_ARMED) and profile.modes.name(base, custom) == "AUTO"
+
+
+def _replace_in_flight(vehicle: Any, mission: Mission, result: UploadResult, keep_seq: int | None) -> UploadResult:
+    """After a verified in-flight upload: make the kept index current on every autopilot (docs/operations.md).
+
+    ArduPilot keeps flying its cached old target until told, PX4 keeps the index (or the item marked
+    current), a generic autopilot restarts: DO_SET_MISSION_CURRENT makes them all go on at ``keep_seq``.
+    """
+    first = 1 if mission.has_home_item else 0
+    seq = min(max(keep_seq if keep_seq is not None else first, first), len(mission.items) - 1)
+    ack = vehicle.set_current(seq)
+    if ack == 0:
+        return replace(result, reason=f"{result.reason}; in flight: going on at item {seq}")
+    return replace(result, status=UploadStatus.FAILED,
+                   reason=f"{result.reason}, but the vehicle did not take item {seq} as current (ack {ack})")
+
+
 def _send_and_verify(
     vehicle: Any, mission: Mission, t: Timeouts, progress: UploadProgress | None
 ) -> tuple[UploadStatus, str, str | None, Any, float]:
@@ -243,6 +267,7 @@ def upload_plan(
     timeouts: Timeouts | None = None,
     progress: FleetProgress | None = None,
     parallel: bool = True,
+    in_flight: bool = False,
 ) -> list[UploadResult]:
     """Upload a plan to a fleet: one result per target, in the targets' order.
 
@@ -256,6 +281,8 @@ def upload_plan(
 
     for tg in targets:
         _check_backend(tg.backend, tg.signing_key)
+        if in_flight and tg.backend != "pymavlink":
+            raise InputError("an in-flight replacement needs the pymavlink back end (it sets the current item)")
         vp = plan.vehicle(tg.uav_id)
         if not vp.route.ok:
             raise InputError(f"UAV {tg.uav_id}'s route is {vp.route.status.value}: nothing to upload")
@@ -270,9 +297,20 @@ def upload_plan(
         try:
             with _ops(tg.backend).open_vehicle(conn, sid, signing_key=tg.signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
                 profile = _vehicle_profile(vehicle)
+                flying = _flying_auto(vehicle, profile)
+                if flying and not in_flight:
+                    return UploadResult.not_sent(
+                        UploadStatus.IN_FLIGHT,
+                        f"{tg.uav_id} is armed and flying its mission in AUTO; a new mission would replace it "
+                        "under it (pass --in-flight to replace it and go on from the current item)",
+                        backend=tg.backend, connection=str(conn), system_id=sid, uav_id=tg.uav_id,
+                        elapsed_s=time.monotonic() - t0,
+                    )
+                keep = vehicle.mission_current() if flying else None
                 mission = build_mission(plan, tg.uav_id, options, profile=profile)
-                return _upload_on(vehicle, mission, backend=tg.backend, conn=conn, t=t, t0=t0, progress=report,
-                                  uav_id=tg.uav_id, warnings=mission.warnings)
+                res = _upload_on(vehicle, mission, backend=tg.backend, conn=conn, t=t, t0=t0, progress=report,
+                                 uav_id=tg.uav_id, warnings=mission.warnings)
+                return _replace_in_flight(vehicle, mission, res, keep) if flying and res.verified else res
         except LinkError as exc:  # LinkTimeout included: no heartbeat
             return UploadResult.not_sent(UploadStatus.LINK_ERROR, str(exc), backend=tg.backend, connection=str(conn),
                                          system_id=sid, uav_id=tg.uav_id, elapsed_s=time.monotonic() - t0)
