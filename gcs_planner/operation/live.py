@@ -83,6 +83,7 @@ class OperationOptions:
     wind_check_s: float = 5.0
     mission: MissionOptions | None = None
     improve: bool = True  # after a quick repair, search (within replan.budget_s) and switch again if clearly better
+    replanning: bool = True  # False: triggers are logged only, the plan is flown as it is (the static baseline)
 
     def __post_init__(self) -> None:
         problems = []
@@ -171,6 +172,7 @@ class Operation:
         self._latencies: list[float] = []
         self._last_wind_check = 0.0
         self._improve_due = False
+        self._known_deliveries = 0  # deliveries the last replan's residual already counted
         self.finished = threading.Event()
 
     # -- public ---------------------------------------------------------------------------------
@@ -334,7 +336,9 @@ class Operation:
             self._read(u)
         self._check_wind()
         flying = any(u.state.phase == UavPhase.FLYING for u in self._uavs.values())
-        if self._pending and flying:
+        if self._pending and not self.options.replanning:
+            self._pending = []  # the static baseline: logged, not acted on
+        elif self._pending and flying:
             triggers, self._pending = self._pending, []
             self._replan(triggers)
         elif self._improve_due and flying:
@@ -536,16 +540,22 @@ class Operation:
         opts = self.options.replan
         # the search takes its budget: start where the UAVs will be once it is done
         inp, warm, leads = self._residual(self._lead_s() + (opts.budget_s if improve else 0.0))
+        self._known_deliveries = len(self.deliveries)
         before = self._makespan_now()
         result = replan(inp, warm, replace(opts, mode="search") if improve else opts)
         base = {"reason": reason, "triggers": [t.to_dict() for t in triggers], "compute_s": result.compute_s,
                 "makespan_before_s": before, "mode": "search" if improve else opts.mode}
-        if improve and (
-            result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, inp, leads)
-        ):
-            self.replans.append({**base, "status": "KEPT", "latency_s": time.monotonic() - t_trigger,
-                                 "makespan_after_s": before, "why": "the search found nothing clearly better"})
-            return
+        if improve:
+            why = None
+            if result.compute_s > opts.budget_s + 0.5 * self._lead_s():
+                # its starts were placed one budget ahead: the UAVs are past them now
+                why = f"the search took {result.compute_s:.1f} s, past its {opts.budget_s:g} s budget: its plan is stale"
+            elif result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, inp, leads):
+                why = "the search found nothing clearly better"
+            if why is not None:
+                self.replans.append({**base, "status": "KEPT", "latency_s": time.monotonic() - t_trigger,
+                                     "makespan_after_s": before, "why": why})
+                return
         if result.status == ReplanStatus.NOTHING_LEFT:
             self._send_home_idle(inp, reason)
             return
@@ -621,7 +631,8 @@ class Operation:
             u.missions.append((switch_wall, mission))
             origin = (u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0) + lead_s
             u.route = ActiveRoute(plan.vehicle(uid).route, origin_vehicle_s=origin, deviation_time_s=st.deviation_time_s)
-            released = {d.site_id for d in self.deliveries if d.uav_id == uid or d.within_eps}
+            released = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == uid}
+            released |= {d.site_id for d in self.deliveries if d.within_eps}
             u.route.done = {s for s in u.route.route.sequence if s in released}
         res = {**res, "current_seq": first, "current_set": current_ok, "current_detail": detail}
         self._emit(EventKind.UPLOAD, f"{uid}: new mission of {len(mission.items)} items {res['status']}, current item {first}"
@@ -630,7 +641,7 @@ class Operation:
 
     def _first_item(self, u: _Uav, mission: Mission) -> int:
         """The item the new mission should fly first: past the deliveries the old mission made meanwhile."""
-        done = {d.site_id for d in self.deliveries if d.uav_id == u.state.uav_id}
+        done = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == u.state.uav_id}
         first = 1 if mission.has_home_item else 0
         for note in mission.deliveries:
             if note.site not in done:

@@ -125,6 +125,8 @@ def residual_problem(inp: ResidualInput) -> Problem:
                 max_duration_s=max(st.endurance_left_s, 1e-3),
                 home=home,
                 deviation_time_s=st.deviation_time_s,
+                # the scenario refuses rates for sites it does not have
+                success_rate=tuple((k, r) for k, r in v.success_rate if k in inp.open_sites),
             )
         )
     return Problem(
