@@ -18,6 +18,7 @@ from gcs_planner.cli import mission as _mission
 from gcs_planner.cli import vehicle as _vehicle
 from gcs_planner.cli import validate as _validate
 from gcs_planner.cli import emulate as _emulate
+from gcs_planner.cli import operate as _operate
 from gcs_planner.cli import serve as _serve
 from gcs_planner.cli import demo as _demo
 

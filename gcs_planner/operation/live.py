@@ -18,11 +18,13 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError
 from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
 from gcs_planner.mission import Mission, MissionOptions, build_mission
-from gcs_planner.mission._items import CMD_NAV_WAYPOINT
+from gcs_planner.mission._items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
 from gcs_planner.model import Disturbance, Problem, Site
 from gcs_planner.operation.events import EventKind, OperationEvent
 from gcs_planner.operation.replan import (
@@ -45,6 +47,7 @@ from gcs_planner.operation.triggers import (
     wind_outside_reason,
 )
 from gcs_planner.plan import Plan
+from gcs_planner.trajectory.result import RouteResult
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
@@ -517,9 +520,8 @@ class Operation:
             # The new route starts where the vehicle will be when its new mission takes effect, but
             # never past its next site: a site inside the lead could be skipped by an early switch.
             next_arrival = min((ar.arrival_s(s) for s in open_here), default=math.inf)
+            # (past the route's end: it starts from home, where it circles, and may still take new sites)
             tau_start = max(ar.tau_s, min(ar.tau_s + lead, next_arrival - 2.0))
-            if tau_start >= ar.route.total_time_s - 1.0 and not open_here:
-                continue  # it will be home before a new mission could reach it
             cap = dict(u.state.capacity_left)
             x, y, v, h = ar.state_at(tau_start)
             rest = tuple(open_here)
@@ -604,7 +606,13 @@ class Operation:
     def _switch(self, uid: str, mission: Mission, plan: Plan, inp: ResidualInput, lead_s: float) -> dict[str, Any]:
         """Replace one vehicle's mission in flight, the way its autopilot needs it; the result for the log."""
         u = self._uavs[uid]
-        res = self._upload(u, mission)
+        silent_s = u.state.heartbeat_age_s
+        if silent_s > 2.0:
+            # a heartbeat wait would only delay the others' switch; the loss check will decide on it
+            res = {"status": "LINK_ERROR", "reason": f"no heartbeat for {silent_s:.1f} s: not sent", "verified": False,
+                   "elapsed_s": 0.0}
+        else:
+            res = self._upload(u, mission)
         if not res["verified"]:
             with self._lock:
                 u.state.pinned = True
@@ -615,7 +623,7 @@ class Operation:
             return res
         uploaded_wall = time.time()
         self._drain(u)  # releases made under the old mission while the new one was computed and sent
-        first = self._first_item(u, mission)
+        first = self._first_item(u, mission, plan.vehicle(uid).route)
         current_ok, detail = True, ""
         try:
             # ArduPilot keeps flying its cached old target until told; PX4 took the item marked current
@@ -639,15 +647,43 @@ class Operation:
                    + ("" if current_ok else f" (set-current failed: {detail})"), {"uav_id": uid, **res})
         return res
 
-    def _first_item(self, u: _Uav, mission: Mission) -> int:
-        """The item the new mission should fly first: past the deliveries the old mission made meanwhile."""
+    def _first_item(self, u: _Uav, mission: Mission, route: RouteResult) -> int:
+        """The item the new mission should fly first.
+
+        Past the deliveries the old mission made while the new one was computed and sent, and past the
+        pass-through waypoints the vehicle has already gone by (the switch may come later than the
+        start the route was planned from: turning back for them would cost a loop), but never past
+        the next delivery waypoint still to serve.
+        """
         done = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == u.state.uav_id}
         first = 1 if mission.has_home_item else 0
         for note in mission.deliveries:
             if note.site not in done:
                 break
             first = note.release_seq + 1
-        return min(first, len(mission.items) - 1)
+        first = min(first, len(mission.items) - 1)
+        tr, pos = route.trajectory, u.state.xy_m
+        stop = next((n.seq for n in mission.deliveries if n.site not in done), len(mission.items))
+        if tr is None or pos is None or len(tr.t_s) == 0:
+            return first
+        t = np.asarray(tr.t_s, float)
+        xs, ys = np.asarray(tr.x_m, float), np.asarray(tr.y_m, float)
+        horizon = t <= (t[0] + 120.0)
+        tau_v = float(t[horizon][int(np.argmin(np.hypot(xs[horizon] - pos[0], ys[horizon] - pos[1])))])
+        chosen = first
+        for it in mission.items[first:stop]:
+            if it.command != CMD_NAV_WAYPOINT:
+                continue
+            x, y = self._local(it.lat_deg, it.lon_deg)
+            tau_item = float(t[int(np.argmin(np.hypot(xs - x, ys - y)))])
+            if tau_item > tau_v + 1.0:
+                break
+            chosen = it.seq + 1
+        chosen = min(chosen, stop)
+        # keep the speed commands that lead into it
+        while chosen > first and mission.items[chosen - 1].command == CMD_DO_CHANGE_SPEED:
+            chosen -= 1
+        return min(chosen, len(mission.items) - 1)
 
     def _send_home_idle(self, inp: ResidualInput, reason: str) -> None:
         """No open site: UAVs still flying towards cancelled sites are sent home."""

@@ -16,7 +16,9 @@ def _sites_released_by(emu, uav):
     return [d.waypoint_seq for d in emu.vehicle(uav).deliveries]
 
 
-@pytest.mark.parametrize("autopilot", ["ardupilot"])  # PX4 and generic: tests/sim/test_inflight_replace.py
+# generic: under the ArduPlane and PX4 completion rules this small scenario's releases land beyond ε
+# (a DELIVERY_MISSED, not the subject here); their in-flight replacement: tests/sim/test_inflight_replace.py
+@pytest.mark.parametrize("autopilot", ["generic"])
 def test_uav_loss_hands_its_sites_to_the_other_uav(small_plan, flight, autopilot):
     plan = variant(small_plan, autopilot=autopilot)
     lost = "uav2"

@@ -110,3 +110,13 @@ def test_wind_outside_the_planned_set():
     assert "outside the planned support" in wind_outside_reason(planned, shifted)
     gusty = Disturbance((0.0, 0.0), ((3.0, 0.0), (0.0, 3.0)), (-2.0, -2.0), (2.0, 2.0))
     assert "gust intensity" in wind_outside_reason(planned, gusty)
+
+
+def test_operate_site_specs():
+    from gcs_planner.cli.operate import parse_site_spec
+
+    site, at = parse_site_spec("n1:-600,700,relief,2@20")
+    assert (site.id, site.xy_m, site.demand_type, site.value, at) == ("n1", (-600.0, 700.0), "relief", 2.0, 20.0)
+    for bad in ("n1:-600,700,relief@20", "n1:-600,700,relief,2", "n1:x,700,relief,2@20", "n1:-600,700,relief,2@-1"):
+        with pytest.raises(ValueError, match="--add-site"):
+            parse_site_spec(bad)
