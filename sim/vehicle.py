@@ -98,14 +98,8 @@ class EmulatedVehicle:
             self._codec.setup_signing(signing_key, required=signing_required)
         self.gusts = GustProcess(self.wind_config, self.step_s, self._wind_rng)
         self.flight = Flight(
-            config,
-            origin,
-            self.navigation,
-            self.wind_config.mean_m_s,
-            np.random.default_rng(nav_seq),
-            on_reached=self._announce_reached,
-            on_current=self._announce_current,
-            on_text=self._statustext,
+            config, origin, self.navigation, self.wind_config.mean_m_s, np.random.default_rng(nav_seq),
+            on_reached=self._announce_reached, on_current=self._announce_current, on_text=self._statustext,
             log_interval_s=self.rates.log_interval_s,
         )
         self.missions = MissionServer(
