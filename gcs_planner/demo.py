@@ -248,7 +248,9 @@ class DemoService:
 
     def add_plan(self, plan: Plan) -> str:
         with self._client() as c:
-            r = c.post("/api/plans", json=plan.to_dict())
+            sid = c.post("/api/scenarios", json=plan.scenario)
+            sid.raise_for_status()
+            r = c.post("/api/plans", params={"scenario_id": sid.json()["id"]}, json=plan.to_dict())
             r.raise_for_status()
             return str(r.json()["id"])
 

@@ -53,7 +53,8 @@ def test_an_untouched_plan_imports_and_gives_missions(client: httpx.Client, two_
         # a value that is no number is refused when the file is read, before any route check
         ("null-in-trajectory", "non-finite"),
         ("truncated-trajectory", "independent check"),
-        ("moved-site", "independent check"),
+        # the file's own scenario is not the one the service holds (the template): the edit is named
+        ("moved-site", "differs from the stored one at sites[0].x_m"),
     ],
 )
 def test_a_plan_file_edited_by_hand_is_refused_at_import(
@@ -64,7 +65,7 @@ def test_a_plan_file_edited_by_hand_is_refused_at_import(
     assert r.status_code == 422, r.text
     body = r.json()
     assert body["error"] == "invalid_input" and body["path"] == "/api/plans"
-    assert "uav1" in body["detail"] and says in body["detail"]
+    assert ("uav1" in body["detail"] or how == "moved-site") and says in body["detail"], body["detail"]
     assert len(client.get("/api/plans").json()) == before  # nothing stored
 
 

@@ -10,9 +10,10 @@ from sqlmodel import col, select
 
 from gcs_planner.errors import ConflictError, InputError, NotFoundError
 from gcs_planner.plan import Plan
+from gcs_planner.scenario import Scenario, load_scenario, parse_scenario, template_names
 from gcs_planner.service import logs
-from gcs_planner.service.crud import load_plan, store_scenario
-from gcs_planner.service.db import PlanRow
+from gcs_planner.service.crud import get_scenario_row, load_plan, store_scenario
+from gcs_planner.service.db import PlanRow, ScenarioRow
 from gcs_planner.service.deps import KeyDep, SessionDep
 from gcs_planner.service.http import ERRORS
 from gcs_planner.service.schemas import CheckOut, PlanSummary
@@ -38,20 +39,27 @@ def plan_summary(row: PlanRow) -> PlanSummary:
 
 
 @router.post("/plans", status_code=201, dependencies=[KeyDep], responses=ERRORS)
-def import_plan(body: dict[str, Any], db: SessionDep) -> PlanSummary:
-    """Store a plan file made elsewhere (``gcs-plan plan --out``); it carries its scenario.
+def import_plan(
+    body: dict[str, Any],
+    db: SessionDep,
+    scenario_id: Annotated[str | None, Query(max_length=32, description="the stored scenario the plan is for")] = None,
+) -> PlanSummary:
+    """Store a plan file made elsewhere (``gcs-plan plan --out``), held against a stored scenario.
 
-    Every flyable route must pass the independent constraint check against that scenario, as the
-    planner's own plans do: a file edited by hand must not become a mission.
+    The scenario is ``scenario_id``, or else a stored (or shipped) scenario equal to the one the file
+    carries. Every figure is recomputed from the routes and that scenario — each route's independent
+    check and margins, makespan, demand, status — and a file that disagrees is refused (422), so a
+    plan edited by hand never becomes a mission.
     """
-    from gcs_planner.validation.audit import flyable_route_problems
+    from gcs_planner.validation.audit import summary_lies
 
     plan = Plan.from_dict(body)
-    sc = plan.scenario_model()
-    found = flyable_route_problems(plan)
-    if found:
-        raise InputError("the plan fails the independent check of its routes: " + "; ".join(found[:5]))
-    srow = store_scenario(db, sc)
+    srow, sc = _scenario_for(db, plan, scenario_id)
+    lies = summary_lies(plan, sc)
+    if lies:
+        raise InputError("the plan disagrees with its routes and the stored scenario: " + "; ".join(lies[:6]))
+    if srow is None:
+        srow = store_scenario(db, sc)
     row = PlanRow(
         scenario_id=srow.id, status=plan.status.value, makespan_s=plan.makespan_s if plan.ok else None, body=plan.to_dict()
     )
@@ -59,8 +67,31 @@ def import_plan(body: dict[str, Any], db: SessionDep) -> PlanSummary:
     db.commit()
     db.refresh(row)
     with logs.log_ids(plan_id=row.id):
-        logs.info("plan imported", status=row.status)
+        logs.info("plan imported", status=row.status, scenario_id=srow.id)
     return plan_summary(row)
+
+
+def _scenario_for(db: SessionDep, plan: Plan, scenario_id: str | None) -> tuple[ScenarioRow | None, Scenario]:
+    """The scenario to hold ``plan`` against: its row (None: a shipped template not stored yet) and model."""
+    if scenario_id is not None:
+        row = get_scenario_row(db, scenario_id)
+        return row, parse_scenario(row.body, source=f"scenario {row.id}")
+    name = str(plan.scenario.get("name", ""))
+    same_name = db.exec(select(ScenarioRow).where(ScenarioRow.name == name).order_by(col(ScenarioRow.created_at))).all()
+    for row in same_name:
+        if row.body == plan.scenario:
+            return row, parse_scenario(row.body, source=f"scenario {row.id}")
+    if name in template_names():
+        shipped = load_scenario(name)
+        if shipped.model_dump(mode="json") == plan.scenario or not same_name:
+            return None, shipped  # an edited copy of a template is compared with the template
+    if same_name:
+        row = same_name[-1]
+        return row, parse_scenario(row.body, source=f"scenario {row.id}")
+    raise InputError(
+        f"the plan's scenario {name!r} is not one the service holds: store it first (POST /api/scenarios) "
+        "and import the plan with ?scenario_id=<its id>"
+    )
 
 
 @router.get("/plans")
