@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -65,12 +67,28 @@ def parse_connection(text: str) -> Connection:
     return Connection(resolved, host=m["host"].strip("[]"), port=port)
 
 
-def read_signing_key(path: str | Path) -> bytes:
-    """A MAVLink 2 signing key: a file holding 32 raw bytes or 64 hex digits."""
+def read_signing_key(path: str | Path, *, follow_symlinks: bool = True) -> bytes:
+    """A MAVLink 2 signing key: a regular file holding 32 raw bytes or 64 hex digits (and a newline).
+
+    Read with a bound: the file's size is checked before anything is read, so ``/dev/zero`` or a
+    huge file is refused at once instead of being read into memory.
+    """
+    flags = os.O_RDONLY | os.O_CLOEXEC | os.O_NONBLOCK | (0 if follow_symlinks else os.O_NOFOLLOW)
     try:
-        data = Path(path).read_bytes()
+        fd = os.open(path, flags)
     except OSError as exc:
         raise InputError(f"cannot read signing key {str(path)!r}: {exc.strerror}") from exc
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"signing key {str(path)!r} is not a regular file")
+        if st.st_size not in (32, 64, 65, 66):  # raw, or hex with an optional LF / CRLF
+            raise InputError(f"signing key {str(path)!r} must hold 32 raw bytes or 64 hex digits, it holds {st.st_size} bytes")
+        data = os.read(fd, 67)
+    except OSError as exc:
+        raise InputError(f"cannot read signing key {str(path)!r}: {exc.strerror}") from exc
+    finally:
+        os.close(fd)
     text = data.strip()
     if len(text) == 64:
         try:

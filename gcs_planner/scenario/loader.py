@@ -29,6 +29,68 @@ def template_names() -> list[str]:
     return sorted(p.stem for p in templates_dir().glob("*.yaml"))
 
 
+MAX_NESTING = 32  # a scenario nests 5 deep; more is not a scenario, and deep enough breaks parsers
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """YAML without anchors and aliases: a scenario never needs them, and nested aliases expand
+    exponentially in whatever walks the result (the "billion laughs")."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None, None, "anchors and aliases (*name) are not accepted in a scenario", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
+def _depth(data: Any) -> int:
+    """How deep lists and mappings nest in ``data`` (iteratively: no recursion limit to hit)."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        node, d = stack.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, d)
+            if deepest > MAX_NESTING:
+                return deepest
+            stack.extend((v, d + 1) for v in (node.values() if isinstance(node, dict) else node))
+    return deepest
+
+
+def parse_document(text: str, fmt: str, *, source: str | None = None) -> Any:
+    """JSON or YAML text to plain data, with every hostile shape a ScenarioError naming it.
+
+    Parameters
+    ----------
+    text : str
+        The document.
+    fmt : {"json", "yaml"}
+        How to read it (YAML also reads JSON).
+    source : str, optional
+        Where it came from, for the error message.
+
+    Raises
+    ------
+    ScenarioError
+        Not JSON/YAML; nested deeper than :data:`MAX_NESTING` levels (a parser's recursion, caught
+        here, or the data after parsing); an integer too long to convert (Python refuses more than
+        4,300 digits); YAML anchors or aliases.
+    """
+    what = "JSON" if fmt == "json" else "YAML"
+    try:
+        data = json.loads(text) if fmt == "json" else yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        raise ScenarioError(f"not valid {what}: {exc}", source=source) from exc
+    except RecursionError:
+        raise ScenarioError(f"the {what} nests deeper than {MAX_NESTING} levels", source=source) from None
+    except ValueError as exc:  # int('…') of more than 4,300 digits
+        raise ScenarioError(f"not a usable {what} document: {exc}", source=source) from None
+    if _depth(data) > MAX_NESTING:
+        raise ScenarioError(f"the {what} nests deeper than {MAX_NESTING} levels", source=source)
+    return data
+
+
 def _loc(loc: tuple[Any, ...]) -> str:
     out = ""
     for part in loc:
@@ -115,11 +177,7 @@ def parse_scenario_text(text: str, *, source: str | None = None) -> Scenario:
     ScenarioError
         Not YAML/JSON, or a scenario with problems (see :func:`parse_scenario`).
     """
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"not valid YAML/JSON: {exc}", source=source) from exc
-    return parse_scenario(data, source=source)
+    return parse_scenario(parse_document(text, "yaml", source=source), source=source)
 
 
 def load_scenario(ref: str | Path, *, disturbance: str | None = None) -> Scenario:
@@ -157,16 +215,7 @@ def load_scenario(ref: str | Path, *, disturbance: str | None = None) -> Scenari
         raise ScenarioError(f"cannot read {path}: {exc.strerror}", source=str(ref)) from exc
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path} is not UTF-8 text (byte {exc.start}): not a YAML or JSON scenario", source=str(ref)) from exc
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"not valid JSON: {exc}", source=str(ref)) from exc
-    else:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ScenarioError(f"not valid YAML: {exc}", source=str(ref)) from exc
+    data = parse_document(text, "json" if path.suffix.lower() == ".json" else "yaml", source=str(ref))
     if disturbance is not None and isinstance(data, dict):
         data = {**data, "disturbance": disturbance}
     return parse_scenario(data, source=str(ref))

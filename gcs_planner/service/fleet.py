@@ -9,10 +9,8 @@ reference when needed and never kept in a row, a response or a log line.
 from __future__ import annotations
 
 import math
-import os
 import threading
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from sqlalchemy.engine import Engine
@@ -24,30 +22,8 @@ from gcs_planner.plan import Plan
 from gcs_planner.service import logs
 from gcs_planner.service.db import DeliveryRow, PlanRow, Session, UploadRow, VehicleRow
 from gcs_planner.service.deliveries import DeliveryTracker, targets_for
+from gcs_planner.service.keys import resolve_signing_key
 from gcs_planner.service.settings import Settings
-
-
-def resolve_signing_key(ref: str | None) -> bytes | None:
-    """``file:/path`` (32 bytes or 64 hex digits) or ``env:NAME`` (64 hex digits) → the key."""
-    if ref is None:
-        return None
-    from gcs_planner.link import read_signing_key
-
-    kind, _, where = ref.partition(":")
-    if kind == "file":
-        return read_signing_key(Path(where))
-    if kind == "env":
-        value = os.environ.get(where)
-        if not value:
-            raise InputError(f"signing key reference env:{where}: that environment variable is not set")
-        try:
-            key = bytes.fromhex(value.strip())
-        except ValueError:
-            raise InputError(f"signing key reference env:{where}: the value is not hex digits") from None
-        if len(key) != 32:
-            raise InputError(f"signing key reference env:{where}: expected 32 bytes (64 hex digits), got {len(key)}")
-        return key
-    raise InputError(f"signing key reference {kind}:…: use file:/path or env:NAME")
 
 
 @dataclass
@@ -114,7 +90,7 @@ class _Watcher:
         from gcs_planner.link import VehicleMonitor
 
         try:
-            key = resolve_signing_key(self.signing_key_ref)
+            key = resolve_signing_key(self.signing_key_ref, self.fleet.settings)
             self.monitor = VehicleMonitor(
                 self.connection, self.system_id, signing_key=key, heartbeat_timeout_s=2.0,
                 lost_after_s=self.fleet.settings.telemetry_timeout_s,
@@ -269,7 +245,7 @@ class Fleet:
         for uav in uavs:
             row = assigned[uav]
             try:
-                key = resolve_signing_key(row.signing_key_ref)
+                key = resolve_signing_key(row.signing_key_ref, self.settings)
             except InputError as exc:  # the reference led somewhere when registered; not any more
                 bad_keys[uav] = str(exc)
                 continue

@@ -9,7 +9,8 @@ from typing import Any
 from fastapi import Request
 
 from gcs_planner.errors import InputError, ScenarioError
-from gcs_planner.scenario import Scenario, parse_scenario, parse_scenario_text
+from gcs_planner.scenario import Scenario, parse_scenario
+from gcs_planner.scenario.loader import parse_document
 from gcs_planner.service.schemas import ErrorOut
 
 ERRORS: dict[int | str, dict[str, Any]] = {
@@ -45,10 +46,5 @@ async def read_scenario(request: Request) -> Scenario:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ScenarioError("the body is not UTF-8 text", source="request body") from exc
-    if ctype == "application/json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"not valid JSON: {exc}", source="request body") from exc
-        return parse_scenario(data, source="request body")
-    return parse_scenario_text(text, source="request body")
+    data = parse_document(text, "json" if ctype == "application/json" else "yaml", source="request body")
+    return parse_scenario(data, source="request body")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextvars
 import json
 import logging
+import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -61,7 +62,19 @@ class JsonFormatter(logging.Formatter):
             out.update(extra)
         if record.exc_info:
             out["exc"] = self.formatException(record.exc_info)
-        return json.dumps(out, default=str)
+        # strict JSON: a makespan of inf would otherwise print as Infinity, which no JSON parser reads
+        return json.dumps(_strict(out), default=str, allow_nan=False)
+
+
+def _strict(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by its name as a string ("inf", "nan")."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    return value
 
 
 class TextFormatter(logging.Formatter):

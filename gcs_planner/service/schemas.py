@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from gcs_planner.scenario.schema import Identifier
 
@@ -108,9 +108,20 @@ class VehicleIn(BaseModel):
     system_id: int = Field(ge=1, le=255)
     backend: Literal["pymavlink", "mavsdk"] = "pymavlink"
     signing_key_ref: str | None = Field(
-        default=None, max_length=256, pattern=r"^(file|env):\S+$",
-        description="where the 32-byte signing key lives: file:/path or env:NAME (never the key itself)",
+        default=None, max_length=80,
+        description="the signing key's name: key:NAME (a file in GCS_SIGNING_KEY_DIR) or secret:NAME "
+        "(the variable GCS_SIGNING_KEY_NAME); never the key itself",
     )
+
+    @field_validator("signing_key_ref")
+    @classmethod
+    def _ref_form(cls, value: str | None) -> str | None:
+        from gcs_planner.service.keys import ref_problem
+
+        why = None if value is None else ref_problem(value)
+        if why is not None:
+            raise ValueError(why)
+        return value
 
 
 class VehicleOut(BaseModel):

@@ -71,6 +71,10 @@ class Settings(BaseSettings):
         default_factory=list,
         description='vehicles registered at start (JSON): [{"name": "uav1", "connection": "udpout:HOST:PORT", "system_id": 1}]',
     )
+    signing_key_dir: str | None = Field(
+        default=None,
+        description="the folder whose files vehicles name as signing_key_ref key:NAME (none: only secret:NAME)",
+    )
     key_file: str = Field(
         default=".gcs-api-key", description="where `gcs-plan serve` writes the key it makes when GCS_API_KEYS is empty"
     )

@@ -77,12 +77,18 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
 
 
 @pytest.fixture
-def settings(database_url: str) -> Settings:
+def settings(database_url: str, tmp_path: Path) -> Settings:
     # in-thread lower-level solves: a process pool per test would cost more than it saves on two cores
     return Settings(
         database_url=database_url, api_keys=(API_KEY,), read_keys=(READ_KEY,), log_json=True, planner_budget_s=30.0,
-        executor="inline", job_db_retry_s=1.0,
+        executor="inline", job_db_retry_s=1.0, signing_key_dir=str(_key_dir(tmp_path)),
     )
+
+
+def _key_dir(tmp_path: Path) -> Path:
+    keys = tmp_path / "keys"
+    keys.mkdir(exist_ok=True)
+    return keys
 
 
 @pytest.fixture

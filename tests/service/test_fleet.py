@@ -6,6 +6,7 @@ import json
 import os
 import socket
 import time
+from pathlib import Path
 
 import pytest
 
@@ -119,12 +120,13 @@ def test_link_failure_is_502_and_the_upload_is_kept(client, two_uav_plan):
 
 
 def test_vehicle_requests_are_checked_and_keys_never_shown(client, service: LiveService, tmp_path, two_uav_plan):
-    key_file = tmp_path / "link.key"
+    assert service.settings.signing_key_dir is not None
+    key_file = Path(service.settings.signing_key_dir) / "link"
     secret = os.urandom(32)
     key_file.write_bytes(secret.hex().encode())
     r = client.post(
         "/api/vehicles",
-        json={"name": "signed", "connection": "udpout:127.0.0.1:9", "system_id": 9, "signing_key_ref": f"file:{key_file}"},
+        json={"name": "signed", "connection": "udpout:127.0.0.1:9", "system_id": 9, "signing_key_ref": "key:link"},
     )
     assert r.status_code == 201
     v = r.json()
@@ -139,9 +141,9 @@ def test_vehicle_requests_are_checked_and_keys_never_shown(client, service: Live
     ]:
         r = client.post("/api/vehicles", json=bad)
         assert r.status_code == 422 and r.json()["path"] == field, r.text
-    for bad_ref in (f"file:{tmp_path / 'missing.key'}", "env:GCS_TEST_NO_SUCH_VARIABLE"):
+    for bad_ref in ("key:missing", "secret:GCS_TEST_NO_SUCH_VARIABLE"):
         r = client.post("/api/vehicles", json={"name": "x", "connection": "udpout:h:1", "system_id": 1, "signing_key_ref": bad_ref})
-        assert r.status_code == 422 and bad_ref.split(":", 1)[1] in r.json()["detail"], r.text
+        assert r.status_code == 422 and bad_ref in r.json()["detail"], r.text
     pid = client.post("/api/plans", json=two_uav_plan).json()["id"]
     r = client.post("/api/uploads", json={"plan_id": pid})
     assert r.status_code == 422 and "system id 1" in r.json()["detail"]

@@ -14,9 +14,10 @@ from gcs_planner.errors import InputError
 from gcs_planner.service import logs
 from gcs_planner.service.crud import get_vehicle_row
 from gcs_planner.service.db import DeliveryRow, Session, VehicleRow
-from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep
-from gcs_planner.service.fleet import Fleet, resolve_signing_key
+from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep, SettingsDep
+from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.http import ERRORS, EVENT_STREAM, sse
+from gcs_planner.service.keys import resolve_signing_key
 from gcs_planner.service.schemas import VehicleIn, VehicleOut
 
 router = APIRouter(tags=["vehicles"])
@@ -36,14 +37,14 @@ def vehicle_out(row: VehicleRow, fleet: Fleet) -> VehicleOut:
 
 
 @router.post("/vehicles", status_code=201, dependencies=[KeyDep], responses=ERRORS)
-def register_vehicle(body: VehicleIn, db: SessionDep, fleet: FleetDep) -> VehicleOut:
+def register_vehicle(body: VehicleIn, db: SessionDep, fleet: FleetDep, settings: SettingsDep) -> VehicleOut:
     """Register a MAVLink endpoint; the service starts watching its heartbeat and telemetry."""
     from gcs_planner.link import parse_connection
 
     parse_connection(body.connection)
     if body.backend == "mavsdk" and body.signing_key_ref is not None:
         raise InputError("signing_key_ref: MAVSDK cannot sign MAVLink 2 messages; use backend pymavlink")
-    resolve_signing_key(body.signing_key_ref)  # a reference that leads nowhere is refused now, not at upload
+    resolve_signing_key(body.signing_key_ref, settings)  # a reference that leads nowhere is refused now, not at upload
     row = VehicleRow(**body.model_dump())
     db.add(row)
     db.commit()
