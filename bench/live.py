@@ -6,7 +6,9 @@ lets it. Each flight starts fresh emulated vehicles (GNSS, the template's wind, 
 chosen UAV fails at ``--loss-at`` mission seconds, and the operation either replans (closed loop) or
 only logs the loss (static: ``OperationOptions(replanning=False)``, the same telemetry and judging).
 Reported per mode: sites delivered within ε of 12 (median, min), flights with every site delivered,
-makespan, and the replan latency trigger → verified new missions in effect (median, max). The
+makespan, and the replan latency trigger → verified new missions in effect (median, max; the quick
+repairs and any search that replaced them). One flight is :func:`gcs_planner.operation.trial.live_trial`,
+the unit ``gcs-plan demo --live`` flies too. The
 emulator runs at ``--speedup``; the machine is shared, so wall-clock latencies are pessimistic.
 
     python bench/live.py [--flights 20] [--speedup 8] [--loss-at 30] [--lost uav2] [--json]
@@ -27,10 +29,9 @@ from rich.table import Table
 
 from gcs_planner.assignment import PlannerOptions, plan_problem
 from gcs_planner.model import problem_from_scenario
-from gcs_planner.operation import Operation, OperationOptions, ReplanOptions, VehicleLink
+from gcs_planner.operation.trial import TrialEvents, live_trial
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario, parse_scenario
-from sim import Emulator, ScheduledEvent, setup_from_scenario
 
 
 def spare_capacity_plan(budget_s: float, cache: Path | None) -> Plan:
@@ -51,26 +52,14 @@ def spare_capacity_plan(budget_s: float, cache: Path | None) -> Plan:
 
 
 def flight(plan: Plan, *, seed: int, closed_loop: bool, speedup: float, loss_at_s: float, lost: str) -> dict[str, Any]:
-    setup = setup_from_scenario(plan.scenario)
-    events = [ScheduledEvent("uav-loss", loss_at_s, vehicle_id=lost)]
-    options = OperationOptions(lost_after_s=3.0, replanning=closed_loop, replan=ReplanOptions(budget_s=5.0))
-    with Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed, events=events) as emu:
-        links = [VehicleLink(u, f"udpout:{h}:{p}", emu.vehicle(u).config.system_id) for u, (h, p) in emu.endpoints.items()]
-        op = Operation(plan, links, options)
-        op.start()
-        longest_s = max(v.route.total_time_s for v in plan.vehicles)
-        finished = op.wait(4.0 * longest_s / speedup + 60.0)
-        op.stop()
-        snap = op.snapshot()
-    replans = [r for r in op.replans if r["status"] == "REPLANNED" and r.get("mode") == "repair"]
+    rec = live_trial(plan, TrialEvents(kinds=("uav-loss",), loss_at_s=loss_at_s, lost_uav=lost), seed=seed,
+                     closed_loop=closed_loop, speedup=speedup)
     return {
         "seed": seed,
-        "finished": finished,
-        "delivered": len(snap["delivered"]),
-        "sites_total": snap["sites_total"],
-        "makespan_s": snap["makespan_s"],
-        "latencies_s": [r["latency_s"] for r in replans],
-        "improved": sum(r["status"] == "REPLANNED" and r.get("mode") == "search" for r in op.replans),
+        "delivered": len({d["site_id"] for d in rec["deliveries"] if d["within_eps"]}),
+        "sites_total": rec["sites_total"],
+        "makespan_s": rec["makespan_s"],
+        "latencies_s": [r["latency_s"] for r in rec["replans"]],
     }
 
 
@@ -85,7 +74,6 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "makespan_median_s": statistics.median(r["makespan_s"] for r in rows),
         "replan_latency_median_s": statistics.median(lat) if lat else None,
         "replan_latency_max_s": max(lat) if lat else None,
-        "improvements": sum(r["improved"] for r in rows),
     }
 
 

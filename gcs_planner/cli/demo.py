@@ -27,9 +27,19 @@ def demo(
     serve: Annotated[bool, typer.Option("--serve", help="fly through the REST service and keep its page up")] = False,
     port: Annotated[int, typer.Option(help="port of the service with --serve")] = 8000,
     as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
+    live: Annotated[bool, typer.Option("--live", help="fly as a live operation that replans in flight (docs/operations.md)")] = False,
+    events: Annotated[str, typer.Option("--events", help="with --live: uav-loss,new-sites,wind-shift")] = "uav-loss",
+    compare_static: Annotated[bool, typer.Option("--compare-static", help="with --live: also fly the static plan in the same wind")] = False,
 ) -> None:
     """The whole chain on embedded defaults: plan, upload over MAVLink, fly in wind, report deliveries."""
     from gcs_planner.demo import DemoOptions, DemoService, run_demo
+
+    if live:
+        from gcs_planner.cli.demo_live import demo_live
+
+        demo_live(template=template, flights=flights, seed=seed, budget_s=budget_s, speedup=speedup,
+                  navigation=navigation, events=events, compare_static=compare_static, as_json=as_json)
+        return
 
     announce = (lambda _msg: None) if as_json else (lambda msg: say(escape(msg)))
     service = None

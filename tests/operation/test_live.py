@@ -115,3 +115,21 @@ def test_bad_operator_input_is_refused_by_name(small_plan, flight):
         OperationOptions(lost_after_s=0)
     with pytest.raises(ValueError, match="budget_s"):
         OperationOptions(replan=ReplanOptions(budget_s=-1))
+
+
+def test_live_demo_record_has_the_issue_shape(small_plan):
+    from gcs_planner.operation.trial import TrialEvents, live_demo
+
+    out = live_demo(small_plan, TrialEvents(kinds=("new-sites",), sites_at_s=5.0), flights=1, compare_static=False,
+                    speedup=10.0)
+    [f] = out["flights"]
+    assert set(f) == {"seed", "closed_loop"}
+    rec = f["closed_loop"]
+    assert set(rec) == {"deliveries", "replans", "makespan_s", "sites_total"}
+    assert rec["sites_total"] == 4 + 3  # the three urgent sites count
+    assert all(set(d) == {"site_id", "uav_id", "within_eps", "miss_m"} for d in rec["deliveries"])
+    assert rec["replans"] and all(
+        set(r) == {"reason", "latency_s", "makespan_before_s", "makespan_after_s"} and "SITE_ADDED" in r["reason"]
+        for r in rec["replans"][:1]
+    )
+    assert {d["site_id"] for d in rec["deliveries"] if d["within_eps"]} >= {"urgent1", "urgent2", "urgent3"}
