@@ -24,6 +24,7 @@ from sim.emulator import Emulator
 from sim.errors import EmulatorConfigError, EmulatorError, EmulatorStateError
 from sim.flight import Delivery, FlightEvent, PositionSample
 from sim.scenario import EmulatorSetup, setup_from_scenario, setup_from_scenario_file
+from sim.sensors import SensorNoise
 from sim.vehicle import EmulatedVehicle
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "PositionSample",
     "Rates",
     "ScheduledEvent",
+    "SensorNoise",
     "VehicleConfig",
     "WindConfig",
     "parse_inject_spec",

@@ -16,6 +16,7 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
+from pymavlink.dialects.v20 import ardupilotmega as _ardupilot  # noqa: E402
 from pymavlink.dialects.v20 import common as dialect  # noqa: E402
 
 MAVMessage = Any  # pymavlink's message classes are untyped at the package level
@@ -23,10 +24,19 @@ MAVError = dialect.MAVError
 SIGNING_EPOCH_UNIX_S = 1420070400  # MAVLink 2 signing timestamps count 10 µs units from 2015-01-01
 
 
+# Messages an ArduPilot vehicle sends that ``common`` lacks (WIND #168); packed with their own
+# definition but through the vehicle's codec, so sequence numbers and signing stay one stream.
+_ARDUPILOT_ONLY = frozenset({"wind"})
+
+
+def _message_class(name: str) -> Any:
+    source = _ardupilot if name in _ARDUPILOT_ONLY else dialect
+    return getattr(source, f"MAVLink_{name}_message")
+
+
 def message_fields(name: str) -> tuple[str, ...]:
     """Field names of a message (lower-case name, e.g. ``mission_count``) in this dialect."""
-    cls = getattr(dialect, f"MAVLink_{name}_message")
-    return tuple(cls.fieldnames)
+    return tuple(_message_class(name).fieldnames)
 
 
 class Codec:
@@ -61,7 +71,10 @@ class Codec:
             known = frozenset(message_fields(name))
             self._fields_cache[name] = known
         kwargs = {k: v for k, v in fields.items() if k in known}
-        msg = getattr(self.mav, f"{name}_encode")(**kwargs)
+        if name in _ARDUPILOT_ONLY:
+            msg = _message_class(name)(**kwargs)
+        else:
+            msg = getattr(self.mav, f"{name}_encode")(**kwargs)
         self.mav.send(msg)
         buf = b"".join(self._sink)
         self._sink.clear()

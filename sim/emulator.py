@@ -18,6 +18,7 @@ from sim.config import (
     WindConfig,
 )
 from sim.errors import EmulatorConfigError, EmulatorStateError
+from sim.sensors import SensorNoise
 from sim.vehicle import EmulatedVehicle
 
 
@@ -51,6 +52,7 @@ class Emulator:
         rates: Rates | None = None,
         log_dir: str | Path | None = None,
         events: Sequence[ScheduledEvent] = (),
+        sensor_noise: SensorNoise | None = None,
     ):
         if not vehicles:
             raise EmulatorConfigError("an emulator needs at least one vehicle")
@@ -86,6 +88,7 @@ class Emulator:
                 signing_required=signing_required,
                 rates=rates,
                 log_path=Path(log_dir) / f"{cfg.id}.json" if log_dir is not None else None,
+                sensor_noise=sensor_noise,
             )
         self._started = False
         self.inject(*events)

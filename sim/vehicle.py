@@ -47,6 +47,7 @@ from sim.config import (
 from sim.errors import EmulatorStateError
 from sim.flight import Delivery, Flight, FlightEvent, PositionSample
 from sim.mission import MISSION_PEERS, MissionItem, MissionServer
+from sim.sensors import Reading, SensorNoise, Sensors, ardupilot_wind_fields, px4_wind_cov_fields
 from sim.wind import GustProcess
 
 PEER_TIMEOUT_S = 10.0
@@ -74,6 +75,7 @@ class EmulatedVehicle:
         signing_required: bool = True,
         rates: Rates | None = None,
         log_path: Path | None = None,
+        sensor_noise: SensorNoise | None = None,
     ):
         if not speedup > 0 or not math.isfinite(speedup):
             raise ValueError(f"speedup must be a positive number, got {speedup}")
@@ -92,6 +94,9 @@ class EmulatedVehicle:
         wind_seq, fault_seq, nav_seq, mission_seq = seq.spawn(4)
         self._wind_rng = np.random.default_rng(wind_seq)
         self._fault_rng = np.random.default_rng(fault_seq)
+        # a fifth child of the same seed: the first four (and so every existing stream) are unchanged
+        self.sensors = Sensors(sensor_noise if sensor_noise is not None else SensorNoise(), np.random.default_rng(seq.spawn(1)[0]))
+        self._reading: Reading | None = None
         self._lock = threading.RLock()
         self._codec = Codec(config.system_id, 1)
         if signing_key is not None:
@@ -466,6 +471,7 @@ class EmulatedVehicle:
             self._send_wind()
             self._send_mission_current()
         if self._due("position", r.position_hz, now):
+            self._sense()
             self._send_position()
             self._send_attitude()
             self._send_vfr_hud()
@@ -519,7 +525,7 @@ class EmulatedVehicle:
     def _send_position(self) -> None:
         f = self.flight
         lat, lon = self._geodetic_believed()
-        vgx, vgy = f.believed_ground_velocity if f.armed else (0.0, 0.0)
+        vgx, vgy = self._reading_now().ground_velocity_en_m_s
         course_from_north_deg = math.degrees(math.atan2(vgx, vgy)) % 360.0
         alt_rel = f.alt if f.armed else 0.0
         self._send(
@@ -535,31 +541,48 @@ class EmulatedVehicle:
             hdg=round(course_from_north_deg * 100) % 36000,
         )
 
-    def _send_attitude(self) -> None:
+    # -- sensed state (sim/sensors.py): one reading per telemetry tick, shared by its messages -----
+    def _sense(self) -> Reading:
         f = self.flight
-        yaw_from_north = (math.pi / 2 - f.heading + math.pi) % (2 * math.pi) - math.pi
         # MAVLink's roll is positive right wing down, a clockwise (rightward) turn; our ω is counter-clockwise
         roll, pitch = attitude(f.airspeed, -f.turn_rate_rad_s, f.climb_m_s) if f.armed else (0.0, 0.0)
+        self._reading = self.sensors.read(
+            airspeed_m_s=f.airspeed,
+            heading_east_ccw_rad=f.heading,
+            turn_rate_ccw_rad_s=f.turn_rate_rad_s if f.armed else 0.0,
+            roll_rad=roll,
+            pitch_rad=pitch,
+            ground_velocity_en_m_s=f.believed_ground_velocity,
+            gnss=self.navigation.mode == "gnss",
+            flying=f.armed,
+        )
+        return self._reading
+
+    def _reading_now(self) -> Reading:
+        return self._reading if self._reading is not None else self._sense()
+
+    def _send_attitude(self) -> None:
+        r = self._reading_now()
         self._send(
             "attitude",
             time_boot_ms=self._time_boot_ms(),
-            roll=roll,
-            pitch=pitch,
-            yaw=yaw_from_north,
+            roll=r.roll_rad,
+            pitch=r.pitch_rad,
+            yaw=r.yaw_from_north_rad,
             rollspeed=0.0,
             pitchspeed=0.0,
-            yawspeed=-f.turn_rate_rad_s if f.armed else 0.0,
+            yawspeed=r.yawspeed_rad_s,
         )
 
     def _send_vfr_hud(self) -> None:
         f = self.flight
-        vgx, vgy = f.believed_ground_velocity if f.armed else (0.0, 0.0)
-        hdg = round(math.degrees(math.pi / 2 - f.heading)) % 360
+        r = self._reading_now()
+        vgx, vgy = r.ground_velocity_en_m_s
         self._send(
             "vfr_hud",
-            airspeed=f.airspeed if f.armed else 0.0,
+            airspeed=r.airspeed_m_s,
             groundspeed=math.hypot(vgx, vgy),
-            heading=hdg,
+            heading=round(math.degrees(r.yaw_from_north_rad)) % 360,
             throttle=throttle_percent(f.airspeed, (f.vmin, f.vmax), f.accel_m_s2, f.amax) if f.armed else 0,
             alt=self.origin.alt_m + (f.alt if f.armed else 0.0),
             climb=f.climb_m_s if f.armed else 0.0,
@@ -585,25 +608,16 @@ class EmulatedVehicle:
         )
 
     def _send_wind(self) -> None:
-        # the vehicle's own estimate: with GNSS it sees the true wind, dead reckoning knows only μ
+        # the autopilot's own estimate, from its (noisy) sensors; never the true wind
         f = self.flight
-        if self.navigation.mode == "gnss":
-            wx, wy = f.wind_x, f.wind_y
+        if not f.armed:
+            return
+        gnss = self.navigation.mode == "gnss"
+        wind, var = self.sensors.wind_estimate(self._reading_now(), f.time_s, gnss=gnss, forecast_m_s=(f.mu_x, f.mu_y))
+        if self.config.autopilot == "ardupilot":
+            self._send("wind", **ardupilot_wind_fields(wind))
         else:
-            wx, wy = f.mu_x, f.mu_y
-        var = float(np.trace(self.wind_config.sigma))
-        self._send(
-            "wind_cov",
-            time_usec=int(f.time_s * 1e6),
-            wind_x=wy,
-            wind_y=wx,
-            wind_z=0.0,
-            var_horiz=var,
-            var_vert=0.0,
-            wind_alt=self.origin.alt_m + f.alt,
-            horiz_accuracy=0.0,
-            vert_accuracy=0.0,
-        )
+            self._send("wind_cov", **px4_wind_cov_fields(wind, var, int(f.time_s * 1e6), self.origin.alt_m + f.alt))
 
     def _requested_mode(self, p: list[float]) -> str | None:
         return decode_set_mode(self.config.autopilot, p[0], p[1], p[2])
