@@ -65,7 +65,7 @@ def _collect(emulator_factory, gcs_for, autopilot: str, noise: SensorNoise | Non
 def test_exact_sensors_give_consistent_attitude_hud_and_position(emulator_factory, gcs_for, autopilot):
     got = _collect(emulator_factory, gcs_for, autopilot, SensorNoise.exact())
     banks = []
-    for (att, heading, w, va, _), (hud, *_rest) in zip(got["ATTITUDE"], got["VFR_HUD"], strict=False):
+    for (att, heading, w, _va, _), (hud, *_rest) in zip(got["ATTITUDE"], got["VFR_HUD"], strict=False):
         yaw_true = (math.pi / 2 - heading + math.pi) % (2 * math.pi) - math.pi
         # telemetry and the sampled state are a few physics steps apart at speed-up 20
         assert abs((att.yaw - yaw_true + math.pi) % (2 * math.pi) - math.pi) < 0.2
