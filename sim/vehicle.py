@@ -97,6 +97,8 @@ class EmulatedVehicle:
         # a fifth child of the same seed: the first four (and so every existing stream) are unchanged
         self.sensors = Sensors(sensor_noise if sensor_noise is not None else SensorNoise(), np.random.default_rng(seq.spawn(1)[0]))
         self._reading: Reading | None = None
+        # what a ground station recording the vehicle's telemetry at the log interval would hold
+        self._telemetry_log: list[dict[str, Any]] = []
         self._lock = threading.RLock()
         self._codec = Codec(config.system_id, 1)
         if signing_key is not None:
@@ -206,6 +208,7 @@ class EmulatedVehicle:
                 "events": [asdict(e) for e in log.events],
                 "deliveries": [asdict(x) for x in log.deliveries],
                 "reached": [{"seq": s, "time_s": t, "believed_distance_m": dist} for s, t, dist in log.reached],
+                "telemetry": list(self._telemetry_log),
             }
 
     @property
@@ -449,7 +452,10 @@ class EmulatedVehicle:
                 self._wind_index = 0
             w = self._wind_block[self._wind_index]
             self._wind_index += 1
+            logged = len(f.log.positions)
             f.step(dt, w[0], w[1])
+            if len(f.log.positions) != logged:
+                self._log_telemetry()
         self._steps_done += n
 
     # -- telemetry ----------------------------------------------------------------------------------
@@ -543,10 +549,23 @@ class EmulatedVehicle:
 
     # -- sensed state (sim/sensors.py): one reading per telemetry tick, shared by its messages -----
     def _sense(self) -> Reading:
+        self._reading = self._draw_reading()
+        return self._reading
+
+    def _log_telemetry(self) -> None:
+        r = self._draw_reading()
+        self._telemetry_log.append({
+            "time_s": round(self.flight.time_s, 3),
+            "ground_velocity_en_m_s": [r.ground_velocity_en_m_s[0], r.ground_velocity_en_m_s[1]],
+            "airspeed_m_s": r.airspeed_m_s,
+            "heading_from_north_rad": r.yaw_from_north_rad,
+        })
+
+    def _draw_reading(self) -> Reading:
         f = self.flight
         # MAVLink's roll is positive right wing down, a clockwise (rightward) turn; our ω is counter-clockwise
         roll, pitch = attitude(f.airspeed, -f.turn_rate_rad_s, f.climb_m_s) if f.armed else (0.0, 0.0)
-        self._reading = self.sensors.read(
+        return self.sensors.read(
             airspeed_m_s=f.airspeed,
             heading_east_ccw_rad=f.heading,
             turn_rate_ccw_rad_s=f.turn_rate_rad_s if f.armed else 0.0,
@@ -556,7 +575,6 @@ class EmulatedVehicle:
             gnss=self.navigation.mode == "gnss",
             flying=f.armed,
         )
-        return self._reading
 
     def _reading_now(self) -> Reading:
         return self._reading if self._reading is not None else self._sense()

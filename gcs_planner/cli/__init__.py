@@ -17,6 +17,7 @@ from gcs_planner.cli import plan as _plan
 from gcs_planner.cli import mission as _mission
 from gcs_planner.cli import vehicle as _vehicle
 from gcs_planner.cli import validate as _validate
+from gcs_planner.cli import wind as _wind
 from gcs_planner.cli import emulate as _emulate
 from gcs_planner.cli import operate as _operate
 from gcs_planner.cli import serve as _serve

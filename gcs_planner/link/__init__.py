@@ -26,6 +26,7 @@ from gcs_planner.link._monitor import (
     run_vehicle_command,
 )
 from gcs_planner.link._protocol import Timeouts
+from gcs_planner.link._telemetry import record_wind_telemetry
 
 __all__ = [
     "BACKENDS",
@@ -41,6 +42,7 @@ __all__ = [
     "UploadTarget",
     "download_mission",
     "read_mission",
+    "record_wind_telemetry",
     "upload_plan",
     "vehicle_profile",
     "parse_connection",

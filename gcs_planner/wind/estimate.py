@@ -73,6 +73,7 @@ class WindEstimate:
     support_hi_m_s: tuple[float, float]
     signal_fraction: float
     source: str = "telemetry"
+    sensor_noise_m2_s2: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     notes: tuple[str, ...] = field(default=())
 
     @property
@@ -85,7 +86,9 @@ class WindEstimate:
 
     @property
     def intensity_m2_s(self) -> np.ndarray:
-        """Point estimate of the long-run intensity Σc = 2Σ̂τ̂ (m²/s)."""
+        """Point estimate of the long-run intensity Σc = 2Σ̂τ̂ (m²/s); Σ̂·h when the samples look white (τ̂ = 0)."""
+        if self.correlation_time_s <= 0.0:
+            return self.sigma_w * self.sample_interval_s
         return 2.0 * self.sigma_w * self.correlation_time_s
 
     def accumulated_covariance_m2(self, time_s: float, *, bound: str = "upper") -> np.ndarray:
@@ -103,10 +106,21 @@ class WindEstimate:
             return sw * self.sample_interval_s * max(time_s, 0.0)
         return 2.0 * sw * tau * gauss_markov_time_s(time_s, tau)
 
+    @property
+    def gust_covariance_hi_m2_s2(self) -> np.ndarray:
+        """Upper confidence bound on the gusts' stationary covariance: γ_Σ·Σ̂ − R for known sensor noise R.
+
+        Σ̂ estimates gusts plus white sensor noise, Σ_w + R; with R known, Σ_w ⪯ γ_Σ·Σ̂ − R holds
+        whenever Σ_w + R ⪯ γ_Σ·Σ̂ does (clipped to positive semi-definite, which only raises it).
+        """
+        m = self.covariance_factor * self.sigma_w - np.array(self.sensor_noise_m2_s2, dtype=float)
+        w, v = np.linalg.eigh(0.5 * (m + m.T))
+        return (v * np.clip(w, 0.0, None)) @ v.T
+
     def disturbance(self) -> Disturbance:
         """The ambiguity set with confidence ``confidence``, for the ``correlated`` margin."""
         tau = self.correlation_time_hi_s
-        sigma_c = 2.0 * self.covariance_factor * self.sigma_w * tau
+        sigma_c = 2.0 * self.gust_covariance_hi_m2_s2 * tau
         return Disturbance(
             mean_m_s=self.mean_m_s,
             covariance_m2_s=_pair(sigma_c),
@@ -178,133 +192,115 @@ def _regular_grid(samples: WindSamples) -> tuple[np.ndarray, float, list[str]]:
     return out, h, notes
 
 
-def _fit_ar1(resid: np.ndarray) -> tuple[float, float]:
-    """AR(1) coefficient φ̂ ∈ [0, 1) and the signal share of the lag-0 variance, from lags ≥ 1.
-
-    Subtracting the sample mean lowers every autocovariance by about Var(x̄) = s(1 + φ)/(N(1 − φ)),
-    which on a short window is a large share of the correlated part and would bias τ̂ low; the fit
-    adds it back, re-estimated from its own φ and s, until it settles.
-    """
-    n = resid.shape[0]
-    max_lag = max(2, min(n // 4, 200))
-    c = np.array([float(np.sum(resid[: n - k] * resid[k:])) / n for k in range(max_lag + 1)])
-    if c[0] <= 0.0:
-        return 0.0, 1.0
-    threshold = 2.0 * c[0] / math.sqrt(n)  # ≈ 2 standard errors of an autocovariance of white noise
-    lags: list[int] = []
-    for k in range(1, max_lag + 1):
-        if c[k] <= threshold:
-            break
-        lags.append(k)
-    if not lags:
-        return float(min(max(c[1] / c[0], 0.0), 0.999999)), 1.0
-    k_arr = np.array(lags, dtype=float)
-    offset = 0.0
-    phi, s = 0.0, c[0]
-    for _ in range(20):
-        cc = c[lags] + offset
-        if len(lags) == 1:
-            phi = float(cc[0] / (c[0] + offset))
-            s = c[0] + offset
-        else:
-            slope, intercept = np.polyfit(k_arr, np.log(cc), 1)
-            phi, s = math.exp(slope), math.exp(intercept)
-        phi = min(max(phi, 0.0), 0.999)
-        new = s * (1.0 + phi) / (n * (1.0 - phi))
-        if abs(new - offset) <= 1e-6 * c[0]:
-            break
-        offset = new
-    return float(min(max(phi, 0.0), 0.999999)), float(min(1.0, s / (c[0] + offset)))
+# The AR(1)-plus-noise fit: autocovariances at lags 1..L, a grid of candidate φ, and the law of the
+# fitted φ̂ simulated on PATHS paths at TAU_GRID candidate correlation times (common random numbers).
+_MAX_LAG = 8
+_PATHS = 200
+_TAU_GRID_POINTS = 40
+_FIT_GRID_POINTS = 240
+_SIM_MAX_N = 1200
 
 
-_TEST_PATHS = 300
-_TEST_MAX_N = 600
-
-
-def _lag1(y: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Lag-1 autocorrelation of the trace (axes weighted), per path; y is (paths, n, axes)."""
+def _acov(y: np.ndarray, weights: np.ndarray, lags: int) -> np.ndarray:
+    """Variance-weighted trace autocovariance at lags 0..lags, per path; y is (paths, n, axes)."""
     r = y - y.mean(axis=1, keepdims=True)
-    c0 = np.einsum("pna,a->p", r * r, weights)
-    c1 = np.einsum("pna,a->p", r[:, 1:] * r[:, :-1], weights)
-    return c1 / c0
+    n = r.shape[1]
+    out = np.empty((r.shape[0], lags + 1))
+    for k in range(lags + 1):
+        out[:, k] = np.einsum("pna,pna,a->p", r[:, : n - k], r[:, k:], weights) / n
+    return out
 
 
-class _Lag1Law:
-    """The law of the lag-1 autocorrelation r₁ of AR(1)-plus-white-noise paths like the data's.
+def _tau_max_h(n: int) -> float:
+    """The longest τ (in sample intervals) n samples can resolve: where the sample mean takes a third of
+    the lag-k covariance, V(φ)/n = 1/3; beyond it a window looks like a drift and the fit stops
+    rising with τ (a bound there would be unsound)."""
+    phi_max = (n / 3.0 - 1.0) / (n / 3.0 + 1.0)
+    return -1.0 / math.log(phi_max)
 
-    Common random numbers across φ make P_φ(r₁ ≤ x) monotone in φ, so a bound is a bisection.
-    Seeded: the same window always gives the same estimate.
+
+def _fit_grid(n: int) -> np.ndarray:
+    return np.concatenate([[0.0], np.exp(-1.0 / np.geomspace(0.02, _tau_max_h(n), _FIT_GRID_POINTS))])
+
+
+def _fit(c: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares φ̂ (on the grid) and signal share per path from autocovariances c (paths, L+1).
+
+    Model for lags k ≥ 1 (lag 0 also holds the white sensor noise): c(k) ≈ s·(φ^k − V(φ)/n), the
+    second term the part of the covariance the sample mean takes away, V = (1 + φ)/(1 − φ).
     """
-
-    def __init__(self, n: int, variances: np.ndarray, signal: float):
-        rng = np.random.default_rng(20100101)
-        self._z = rng.standard_normal((_TEST_PATHS, n, 2))
-        self._e = rng.standard_normal((_TEST_PATHS, n, 2))
-        self._w = variances / max(float(variances.sum()), 1e-300)
-        self._signal = signal
-
-    def lag1(self, phi: float) -> np.ndarray:
-        from scipy.signal import lfilter
-
-        z = self._z.copy()
-        z[:, 0] /= math.sqrt(max(1.0 - phi * phi, 1e-12))  # stationary start
-        x = lfilter([math.sqrt(1.0 - phi * phi)], [1.0, -phi], z, axis=1)
-        y = math.sqrt(self._signal) * x + math.sqrt(1.0 - self._signal) * self._e
-        return _lag1(y, self._w)
-
-    def p_below(self, phi: float, r1: float) -> float:
-        return float(np.mean(self.lag1(phi) <= r1))
-
-    def invert(self, r1: float, level: float) -> float | None:
-        """The φ with P_φ(r₁ ≤ observed) = level (None if even φ → 1 keeps it above level)."""
-        lo, hi = 0.0, 0.9995
-        if self.p_below(hi, r1) >= level:
-            return None
-        if self.p_below(lo, r1) <= level:
-            return 0.0
-        for _ in range(16):
-            mid = 0.5 * (lo + hi)
-            if self.p_below(mid, r1) >= level:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+    lags = c.shape[1] - 1
+    k = np.arange(1, lags + 1)[:, None]
+    grid = _fit_grid(n)
+    phi = grid[None, :]
+    basis = phi**k - ((1.0 + phi) / (1.0 - phi)) / n  # (L, grid)
+    cb = c[:, 1:] @ basis  # (paths, grid)
+    bb = np.sum(basis * basis, axis=0)
+    score = np.where(cb > 0, cb * cb / bb, -np.inf)  # explained energy (s must be positive)
+    best = np.argmax(score, axis=1)
+    s = cb[np.arange(c.shape[0]), best] / bb[best]
+    white = ~np.isfinite(score[np.arange(c.shape[0]), best])
+    phi_hat = np.where(white, 0.0, grid[best])
+    v = (1.0 + phi_hat) / (1.0 - phi_hat)
+    share = np.where(white, 1.0, np.clip(s * (1.0 - v / n) / np.maximum(c[:, 0], 1e-300), 0.0, 1.0))
+    return phi_hat, share
 
 
-# Beyond this many effective samples the lag-1 autocorrelation is normal to within its own noise.
-_ASYMPTOTIC_N_EFF = 200.0
+def _phi_bounds(resid: np.ndarray, cov: np.ndarray, beta: float, h: float) -> tuple[float, float, float | None, float, float]:
+    """Median-unbiased φ̂, its lower and upper confidence bounds, the signal share, and the spacing used.
 
-
-def _phi_bounds(resid: np.ndarray, cov: np.ndarray, signal: float, beta: float) -> tuple[float, float, float | None]:
-    """Median-unbiased φ̂ and its lower and upper confidence bounds, by test inversion on r₁.
-
-    Short windows (few effective samples) invert the simulated law of r₁, which is skewed and biased
-    low there; long ones use its normal limit r₁ ~ N(f·φ, (1 − r₁²)/N) (f the signal share).
+    Test inversion (Neyman): for each candidate τ, the law of the fitted φ̂ under an AR(1) of that τ
+    plus white noise of the fitted share is simulated; the bounds are the τ at which the observed
+    φ̂ sits at the β/3 and 1 − β/3 quantiles. Returns φ per original sample interval.
     """
-    n = resid.shape[0]
+    step = max(1, math.ceil(resid.shape[0] / _SIM_MAX_N))
+    x = resid[::step]
+    n = x.shape[0]
+    lags = max(2, min(_MAX_LAG, n // 4))
     w, v = np.linalg.eigh(cov)
     w = np.clip(w, 0.0, None)
     weights = w / max(float(w.sum()), 1e-300)
-    r1 = float(_lag1((resid @ v)[None, :, :], weights)[0])
-    n_eff = n * (1.0 - r1) / (1.0 + r1) if r1 < 1.0 else 0.0
-    if n_eff >= _ASYMPTOTIC_N_EFF:
-        z = float(stats.norm.ppf(1.0 - beta))
-        se = math.sqrt(max(1.0 - r1 * r1, 0.0) / n)
-        f = max(signal, 1e-3)
-        hi_phi = min((r1 + z * se) / f, 0.9995)
-        return min(max(r1 / f, 0.0), 0.9995), min(max((r1 - z * se) / f, 0.0), 0.9995), hi_phi
-    # Thinning keeps a strongly correlated series informative and the simulation short.
-    step = max(1, math.ceil(n / _TEST_MAX_N)) if r1 > 0.5 else 1
-    x = resid[::step] @ v
-    r1_thin = float(_lag1(x[None, :, :], weights)[0])
-    law = _Lag1Law(x.shape[0], w, signal)
-    med = law.invert(r1_thin, 0.5)
-    lo = law.invert(r1_thin, 1.0 - beta)
-    hi = law.invert(r1_thin, beta)
-    root = 1.0 / step  # back to the original sampling: φ per sample = φ_thinned^(1/step)
-    med = 0.9995 if med is None else med
-    lo = 0.9995 if lo is None else lo
-    return med**root, lo**root, (None if hi is None else hi**root)
+    rot = x @ v
+    obs_phi, obs_share = _fit(_acov(rot[None], weights, lags), n)
+    obs, share = float(obs_phi[0]), float(obs_share[0])
+    rng = np.random.default_rng(20100101)  # the same window always gives the same estimate
+    z = rng.standard_normal((_PATHS, n, 2))
+    e = rng.standard_normal((_PATHS, n, 2))
+    from scipy.signal import lfilter
+
+    tau_grid_h = np.geomspace(0.03, _tau_max_h(n), _TAU_GRID_POINTS)
+    below = np.empty(tau_grid_h.size)
+    for i, tau_h in enumerate(tau_grid_h):
+        a = math.exp(-1.0 / tau_h)
+        zz = z.copy()
+        zz[:, 0] /= math.sqrt(1.0 - a * a)
+        g = lfilter([math.sqrt(1.0 - a * a)], [1.0, -a], zz, axis=1)
+        y = math.sqrt(share) * g + math.sqrt(1.0 - share) * e
+        sim_phi, _ = _fit(_acov(y, weights, lags), n)
+        below[i] = float(np.mean(sim_phi <= obs))
+    log_tau = np.log(tau_grid_h)
+
+    def crossing(level: float) -> float | None:
+        # below[] falls (not strictly) as τ grows; the τ where it passes the level, in sample intervals
+        if below[-1] >= level:
+            return None
+        if below[0] <= level:
+            return 0.0
+        j = int(np.argmax(below < level))
+        f0, f1 = below[j - 1], below[j]
+        t = 0.0 if f0 == f1 else (f0 - level) / (f0 - f1)
+        return float(math.exp(log_tau[j - 1] + t * (log_tau[j] - log_tau[j - 1])))
+
+    def to_phi(tau_h: float | None) -> float | None:
+        if tau_h is None:
+            return None
+        return 0.0 if tau_h <= 0 else math.exp(-1.0 / (tau_h * step))
+
+    med = to_phi(crossing(0.5))
+    lo = to_phi(crossing(1.0 - beta))
+    hi = to_phi(crossing(beta))
+    top = math.exp(-1.0 / (tau_grid_h[-1] * step))
+    return (top if med is None else med), (top if lo is None else lo), hi, share, h
 
 
 def estimate_wind(
@@ -312,6 +308,7 @@ def estimate_wind(
     *,
     confidence: float = 0.95,
     tau_max_s: float | None = None,
+    sensor_noise_m_s: float = 0.0,
 ) -> WindEstimate:
     """Estimate the wind's mean, covariance, support and Gauss–Markov τ from one window of samples.
 
@@ -334,6 +331,8 @@ def estimate_wind(
         raise InputError(f"confidence must lie in [0.5, 1), got {confidence!r}")
     if tau_max_s is not None and not (isinstance(tau_max_s, int | float) and math.isfinite(tau_max_s) and tau_max_s > 0):
         raise InputError(f"tau_max_s must be a positive number of seconds, got {tau_max_s!r}")
+    if not (isinstance(sensor_noise_m_s, int | float) and math.isfinite(sensor_noise_m_s) and sensor_noise_m_s >= 0):
+        raise InputError(f"sensor_noise_m_s must be a number >= 0 (m/s, 1σ per axis), got {sensor_noise_m_s!r}")
     if len(samples) < MIN_SAMPLES:
         raise InsufficientWindData(
             f"too few wind samples: {len(samples)} from {samples.source}, at least {MIN_SAMPLES} are needed "
@@ -352,8 +351,7 @@ def estimate_wind(
             "forecast wind), so the wind cannot be estimated"
         )
     beta = (1.0 - confidence) / 3.0
-    _, signal = _fit_ar1(resid)
-    phi, phi_lo, phi_hi_or_none = _phi_bounds(resid, cov, signal, beta)
+    phi, phi_lo, phi_hi_or_none, signal, _ = _phi_bounds(resid, cov, beta, h)
     tau = _tau(phi, h)
     tau_lo = _tau(phi_lo, h)
     if phi_hi_or_none is None:
@@ -408,6 +406,7 @@ def estimate_wind(
         support_hi_m_s=(float(mu[0] + half[0]), float(mu[1] + half[1])),
         signal_fraction=signal,
         source=samples.source,
+        sensor_noise_m2_s2=((sensor_noise_m_s**2, 0.0), (0.0, sensor_noise_m_s**2)),
         notes=tuple(notes),
     )
 

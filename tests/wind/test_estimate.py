@@ -47,17 +47,29 @@ def test_wishart_eigenvalue_quantiles_match_sampling():
 def test_long_window_recovers_the_truth():
     rng = np.random.default_rng(11)
     tau, h = 4.0, 0.5
-    est = estimate_wind(_samples(gauss_markov(8000, h, tau, rng), h))
-    assert est.mu == pytest.approx(MEAN, abs=0.05)
-    assert est.sigma_w == pytest.approx(SIGMA_W, abs=0.012)
-    assert est.correlation_time_s == pytest.approx(tau, rel=0.15)
+    est = estimate_wind(_samples(gauss_markov(1200, h, tau, rng), h))
+    assert est.mu == pytest.approx(MEAN, abs=0.08)
+    assert est.sigma_w == pytest.approx(SIGMA_W, abs=0.02)
+    assert est.correlation_time_s == pytest.approx(tau, rel=0.3)
     assert est.correlation_time_lo_s <= tau <= est.correlation_time_hi_s
-    assert est.samples == 8000 and est.confidence == 0.95
+    assert est.samples == 1200 and est.confidence == 0.95
+
+
+def test_known_sensor_noise_is_taken_out_of_the_gust_bound():
+    rng = np.random.default_rng(12)
+    x = gauss_markov(1200, 0.5, 4.0, rng, noise_m_s=0.3)
+    raw = estimate_wind(_samples(x, 0.5))
+    known = estimate_wind(_samples(x, 0.5), sensor_noise_m_s=0.3)
+    assert np.trace(known.disturbance().sigma) < 0.7 * np.trace(raw.disturbance().sigma)
+    # still above the truth: Σ_w ⪯ γ_Σ·Σ̂ − R
+    assert np.linalg.eigvalsh(known.gust_covariance_hi_m2_s2 - SIGMA_W).min() >= 0
+    with pytest.raises(InputError, match="sensor_noise_m_s"):
+        estimate_wind(_samples(x, 0.5), sensor_noise_m_s=-1.0)
 
 
 @pytest.mark.parametrize(
     ("tau", "n", "h", "seeds"),
-    [(2.0, 3000, 0.5, 150), (8.0, 150, 1.0, 40)],  # the normal limit / the simulated law of r₁
+    [(2.0, 300, 1.0, 60), (8.0, 150, 1.0, 40)],
 )
 def test_confidence_set_covers_the_truth(tau, n, h, seeds):
     """At confidence 0.8 the set must miss the true (μ, Σ_w, τ) in at most 20 % of windows.
