@@ -51,6 +51,8 @@ def correlated_margin(time_s: float, delta: float, disturbance: Disturbance, *, 
     _check(disturbance)
     if time_s <= 0.0:
         return 0.0
+    if disturbance.correlation_time_s == 0.0 and not np.any(disturbance.mean_uncertainty):
+        return exact_margin(time_s, delta, disturbance, tol_rel=tol_rel)  # the paper's white model itself
     s = disturbance.deviation_second_moment_m2(time_s)
     s = 0.5 * (s + s.T)
     # ``exact`` scales its Σc by T: hand it S(T)/T, so its box T·r and its √T scaling stay as they are.
