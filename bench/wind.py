@@ -2,6 +2,7 @@
 
     python bench/wind.py --only margins   [--samples 100000]   # per-T and 5-site-plan success, τ ∈ {0, 5, 20, 60} s
     python bench/wind.py --only coverage  [--windows 100]      # estimator vs known truth, synthetic windows
+    python bench/wind.py --only emulator  [--seeds 100] [--window-s 60]   # estimate vs the emulator's true wind
 
 Margins: Table 4 set 3 (Σc, tr = 1.2 m²/s, box [1, 5] × [2.5, 5.5]), δ = 0.1. The gust is the
 validation module's ``correlated`` (Ornstein–Uhlenbeck) family, stationary covariance Σc/(2τ), so
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -143,9 +145,94 @@ def coverage(windows: int) -> None:
         print(f"| {tau:g} | {n} × {h:g} | {refused} | {covered}/{got} | {_med(err_mu)} | {_med(taus)} | {_med(tau_hi)} | {_med(gam)} |")
 
 
+def _square_items(origin: tuple[float, float, float], side_m: float = 1500.0) -> list:
+    import pymap3d
+
+    from sim.mission import MissionItem
+
+    items = []
+    for seq, (e, n) in enumerate([(side_m, 0.0), (side_m, side_m), (0.0, side_m), (0.0, 0.0)] * 3):
+        lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, *origin)
+        items.append(MissionItem(seq, 6, 16, 0, 1, 0.0, 40.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), 100.0))
+    return items
+
+
+def emulator(seeds: int, window_s: float) -> None:
+    """One UAV flies a square in the emulator (speed-up 200, GNSS, default sensor noise) for window_s simulated s.
+
+    The mission is loaded into the airframe directly (no MAVLink transfer: that is bench/upload.py's
+    subject); physics, gusts, sensors and the recorded telemetry are the emulator's own.
+    """
+    from gcs_planner.wind import InsufficientWindData, estimate_wind, samples_from_flight_log
+    from sim import Emulator, Origin, VehicleConfig, WindConfig
+
+    origin = (34.25, 108.95, 400.0)
+    uav = VehicleConfig("uav1", 1, start_speed_m_s=18.0, airspeed_m_s=(12.0, 25.0), turn_rate_rad_s=(-0.3, 0.3),
+                        tangential_accel_m_s2=(-3.0, 3.0), autopilot="px4")
+    cases = [
+        ("white, held 1 s", WindConfig(mean_m_s=(3.0, -2.0), covariance_m2_s=((0.6, 0.1), (0.1, 0.4)), gust_hold_s=1.0)),
+        ("Gauss–Markov τ = 5 s", WindConfig(mean_m_s=(3.0, -2.0), covariance_m2_s=((0.6, 0.1), (0.1, 0.4)), correlation_time_s=5.0)),
+    ]
+    noise_m_s = math.sqrt(0.3**2 + (18.0 * math.radians(1.0)) ** 2 + 0.1**2)  # the emulator's default sensors
+    print(f"\n### Estimate vs the emulator's true wind, {window_s:g} s of flight of one UAV, {seeds} seeds, confidence 0.95\n")
+    print("Truth: μ = (3, −2) m/s, long-run intensity Σc = [[0.6, 0.1], [0.1, 0.4]] m²/s. `covered`: the set's")
+    print("second-moment bound ⪰ the true accumulated covariance at T = 10, 60 and 300 s and μ in the mean set.\n")
+    print("| wind | sensor noise known | refused | covered (of returned) | |μ̂ − μ| median (p90) m/s | tr Σ̂c / tr Σc median | τ̂ median s | γ(300 s) set / true, median |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, wind in cases:
+        rows: dict[bool, dict[str, Any]] = {k: {"refused": 0, "covered": 0, "mu": [], "ratio": [], "tau": [], "gam": []} for k in (False, True)}
+        truth_d = Disturbance(tuple(wind.mean_m_s), wind.covariance_m2_s, (-20.0, -20.0), (20.0, 20.0),
+                              correlation_time_s=wind.correlation_time_s)
+        for seed in range(seeds):
+            log = _fly_square(Emulator, VehicleConfig, Origin, uav, wind, origin, seed, window_s)
+            for known in (False, True):
+                r = rows[known]
+                try:
+                    e = estimate_wind(samples_from_flight_log(log), sensor_noise_m_s=noise_m_s if known else 0.0)
+                except InsufficientWindData:
+                    r["refused"] += 1
+                    continue
+                d = e.disturbance()
+                ok = True
+                for t in (10.0, 60.0, 300.0):
+                    tau = wind.correlation_time_s
+                    true = wind.sigma * (t - tau * (1 - math.exp(-t / tau)) if tau > 0 else t)
+                    ok &= bool(np.linalg.eigvalsh(d.deviation_second_moment_m2(t) - true).min() >= 0)
+                dm = np.array(wind.mean_m_s) - e.mu
+                ok &= bool(np.linalg.eigvalsh(np.array(e.mean_uncertainty_m2_s2) - np.outer(dm, dm)).min() >= -1e-12)
+                r["covered"] += ok
+                r["mu"].append(float(np.hypot(*dm)))
+                r["ratio"].append(float(np.trace(e.intensity_m2_s) / np.trace(wind.sigma)))
+                r["tau"].append(e.correlation_time_s)
+                r["gam"].append(margin(300.0, DELTA, d, "correlated") / margin(300.0, DELTA, truth_d, "correlated"))
+        for known, r in rows.items():
+            got = seeds - r["refused"]
+            p90 = f"{np.percentile(r['mu'], 90):.3f}" if r["mu"] else "–"
+            print(f"| {name} | {'yes' if known else 'no'} | {r['refused']} | {r['covered']}/{got} | {_med(r['mu'])} ({p90}) | "
+                  f"{_med(r['ratio'])} | {_med(r['tau'])} | {_med(r['gam'])} |")
+
+
+def _fly_square(Emulator: Any, VehicleConfig: Any, Origin: Any, uav: Any, wind: Any, origin: tuple[float, float, float],
+                seed: int, window_s: float) -> dict[str, Any]:
+    import time
+
+    with Emulator([uav], wind=wind, origin=Origin(*origin), speedup=200.0, navigation="gnss", seed=seed) as emu:
+        v = emu.vehicle("uav1")
+        with v._lock:  # the bench drives the airframe directly; the vehicle thread runs its physics
+            v.flight.load_mission(_square_items(origin))
+            v.flight.arm()
+            v.flight.set_mode("AUTO")
+        start = v.flight.time_s
+        while v.flight.time_s - start < window_s + 1.0:
+            time.sleep(0.02)
+        return dict(v.flight_log)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("margins", "coverage"), default=None)
+    ap.add_argument("--only", choices=("margins", "coverage", "emulator"), default=None)
+    ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--window-s", type=float, default=60.0)
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--windows", type=int, default=100)
     args = ap.parse_args()
@@ -154,6 +241,8 @@ def main() -> None:
         per_plan(args.samples)
     if args.only in (None, "coverage"):
         coverage(args.windows)
+    if args.only in (None, "emulator"):
+        emulator(args.seeds, args.window_s)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ class DemoOptions:
     budget_s: float = 40.0
     navigation: Literal["gnss", "dead-reckoning"] = "dead-reckoning"
     executor: str | None = "inline"
+    wind_estimate: bool = False
 
     def __post_init__(self) -> None:
         problems = []
@@ -48,6 +49,11 @@ class DemoOptions:
             problems.append(f"speedup must be 1..200, got {self.speedup:g}")
         if not self.budget_s > 0:
             problems.append(f"budget_s must be positive, got {self.budget_s:g}")
+        if self.wind_estimate and self.navigation != "gnss":
+            problems.append(
+                "wind_estimate needs navigation gnss: under dead reckoning the vehicles do not measure their "
+                "ground velocity, so there is no wind to estimate"
+            )
         if self.backend not in ("pymavlink", "mavsdk"):
             problems.append(f"backend must be pymavlink or mavsdk, got {self.backend!r}")
         if problems:
@@ -59,6 +65,7 @@ class FlightRecord:
     flight: int
     seed: int
     deliveries: list[dict[str, Any]] = field(default_factory=list)  # one per site: uav, site, planned, margin, miss
+    wind: dict[str, Any] = field(default_factory=dict)  # wind_estimate / wind_true, with --wind-estimate
 
     @property
     def all_within(self) -> bool:
@@ -146,7 +153,35 @@ def fly(
                     "believed_miss_m": d.believed_miss_m if d is not None else None,
                     "within_radius": bool(miss <= eps), "released": d is not None,
                 })
+        if options.wind_estimate:
+            rec.wind = wind_report({uav: emu.vehicle(uav).flight_log for uav in missions}, setup.wind)
     return rec
+
+
+def wind_report(logs: dict[str, dict[str, Any]], truth: Any) -> dict[str, Any]:
+    """``wind_estimate`` (from the longest window's recorded telemetry) and ``wind_true`` (the emulator's wind).
+
+    Each ``{"mean_m_s", "covariance_m2_s", "tau_s", "samples"}``, the estimate also ``"confidence"``;
+    ``covariance_m2_s`` is the long-run intensity Σc both ways. A refused window gives ``{"error": reason}``.
+    """
+    from gcs_planner.wind import InsufficientWindData, estimate_wind, samples_from_flight_log
+
+    uav = max(logs, key=lambda u: len(logs[u].get("telemetry", [])))
+    log = logs[uav]
+    true_rows = [p["wind_m_s"] for p in log.get("positions", [])]
+    wind_true = {
+        "mean_m_s": [float(x) for x in truth.mean_m_s],
+        "covariance_m2_s": [[float(x) for x in row] for row in truth.covariance_m2_s],
+        "tau_s": float(truth.correlation_time_s),
+        "samples": len(true_rows),
+    }
+    try:
+        est = estimate_wind(samples_from_flight_log(log))
+        s = est.summary()
+        estimate: dict[str, Any] = {k: s[k] for k in ("mean_m_s", "covariance_m2_s", "tau_s", "samples", "confidence")}
+    except InsufficientWindData as exc:
+        estimate = {"error": str(exc)}
+    return {"wind_estimate": estimate, "wind_true": wind_true, "wind_vehicle": uav}
 
 
 def success_rates(flights: list[FlightRecord]) -> dict[str, Any]:
@@ -198,7 +233,9 @@ def run_demo(options: DemoOptions = DemoOptions(), *, say: Say = print, service:
             }
             for k, p in plans.items()
         },
-        "flights": {k: [{"flight": f.flight, "seed": f.seed, "deliveries": f.deliveries} for f in fs] for k, fs in flights.items()},
+        "flights": {
+            k: [{"flight": f.flight, "seed": f.seed, "deliveries": f.deliveries, **f.wind} for f in fs] for k, fs in flights.items()
+        },
         "success": {k: success_rates(fs) for k, fs in flights.items()},
     }
 

@@ -26,6 +26,9 @@ def demo(
     template: Annotated[str, typer.Option(help="scenario template")] = "paper-two-uav-12-sites",
     serve: Annotated[bool, typer.Option("--serve", help="fly through the REST service and keep its page up")] = False,
     port: Annotated[int, typer.Option(help="port of the service with --serve")] = 8000,
+    wind_estimate: Annotated[
+        bool, typer.Option("--wind-estimate", help="estimate the wind from each flight's telemetry beside the emulator's truth (needs --navigation gnss)")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
     live: Annotated[bool, typer.Option("--live", help="fly as a live operation that replans in flight (docs/operations.md)")] = False,
     events: Annotated[str, typer.Option("--events", help="with --live: uav-loss,new-sites,wind-shift")] = "uav-loss",
@@ -48,6 +51,7 @@ def demo(
             template=template, backend=backend, flights=flights,  # type: ignore[arg-type]
             compare_deterministic=compare_deterministic, speedup=speedup, seed=seed, budget_s=budget_s,
             navigation=navigation,  # type: ignore[arg-type]
+            wind_estimate=wind_estimate,
         )
         if serve:
             service = DemoService(port=port)
