@@ -11,11 +11,13 @@ import queue
 import threading
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
 from gcs_planner.errors import InputError, LinkError, LinkTimeout
 from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._pymavlink import Heartbeat, MavLink, Message
+from gcs_planner.link._telemetry import WindTelemetryRecorder
 
 MAV_CMD_NAV_LOITER_UNLIM = 17
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
@@ -27,7 +29,9 @@ MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 
-_TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "COMMAND_ACK"}
+_TELEMETRY = {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "COMMAND_ACK"} | WindTelemetryRecorder.TYPES
+# wind telemetry kept for the current estimate: ten minutes at 5 Hz
+WIND_ROWS_KEPT = 3000
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,7 @@ class VehicleMonitor:
         self._hb_timeout_s = heartbeat_timeout_s
         self._lost_after_s = lost_after_s
         self._lock = threading.Lock()
+        self._wind = WindTelemetryRecorder(max_rows=WIND_ROWS_KEPT)
         self._acks: dict[int, CommandResult] = {}
         self._ack_cv = threading.Condition(self._lock)
         self._stop = threading.Event()
@@ -182,8 +187,16 @@ class VehicleMonitor:
                 lost = False
                 self.events.put(VehicleEvent("heartbeat_back", time.time()))
 
+    def wind_log(self, window_s: float | None = None) -> dict[str, Any]:
+        """The recent wind telemetry (the last ``window_s`` vehicle seconds) as a telemetry log."""
+        with self._lock:
+            return self._wind.log(vehicle_id=f"system {self.system_id}", source=str(self.connection), window_s=window_s)
+
     def _handle(self, msg: Message) -> None:
         t = msg.type
+        if t in WindTelemetryRecorder.TYPES:
+            with self._lock:
+                self._wind.feed(msg)
         if t == "HEARTBEAT":
             if msg["type"] == 6:  # another ground station's heartbeat relayed by the vehicle
                 return

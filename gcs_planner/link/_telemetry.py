@@ -17,9 +17,61 @@ from gcs_planner.errors import InputError
 from gcs_planner.link._connection import parse_connection
 from gcs_planner.link._pymavlink import MavLink
 
-_TYPES = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT", "WIND_COV", "HEARTBEAT"})
 GPS_FIX_TYPE_3D = 3
 _PAIR_S = 0.25
+
+
+class WindTelemetryRecorder:
+    """Turns a vehicle's messages into wind telemetry rows (the one home of the pairing rule).
+
+    ``feed(message)`` takes any message; ``rows`` are the rows so far (oldest dropped beyond
+    ``max_rows``), ``gnss_fix`` whether a 3D fix was seen, ``autopilot_wind`` the vehicle's own
+    WIND_COV estimates (east, north).
+    """
+
+    TYPES = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT", "WIND_COV"})
+
+    def __init__(self, max_rows: int | None = None):
+        from collections import deque
+
+        self.rows: deque[dict[str, Any]] = deque(maxlen=max_rows)
+        self.autopilot_wind: deque[list[float]] = deque(maxlen=max_rows)
+        self.gnss_fix = False
+        self._attitude: dict[str, Any] | None = None
+        self._position: dict[str, Any] | None = None
+
+    def feed(self, m: Any) -> None:
+        if m.type == "ATTITUDE":
+            self._attitude = m.fields
+        elif m.type == "GLOBAL_POSITION_INT":
+            self._position = m.fields
+        elif m.type == "GPS_RAW_INT":
+            self.gnss_fix = int(m["fix_type"]) >= GPS_FIX_TYPE_3D
+        elif m.type == "WIND_COV":
+            self.autopilot_wind.append([float(m["wind_y"]), float(m["wind_x"])])
+        elif m.type == "VFR_HUD" and self._attitude is not None and self._position is not None:
+            pos, att = self._position, self._attitude
+            t_pos = int(pos["time_boot_ms"]) / 1000.0
+            if abs(int(att["time_boot_ms"]) / 1000.0 - t_pos) > _PAIR_S:
+                return
+            if self.rows and self.rows[-1]["time_s"] >= t_pos:
+                if self.rows[-1]["time_s"] == t_pos:
+                    return  # the same position again adds nothing
+                self.rows.clear()  # the vehicle's clock went back: it rebooted, start a new window
+            self.rows.append({
+                "time_s": t_pos,
+                "ground_velocity_en_m_s": [int(pos["vy"]) / 100.0, int(pos["vx"]) / 100.0],
+                "airspeed_m_s": float(m["airspeed"]),
+                "heading_from_north_rad": float(att["yaw"]),
+            })
+
+    def log(self, *, vehicle_id: str, source: str, window_s: float | None = None) -> dict[str, Any]:
+        """A telemetry log (``samples_from_flight_log`` reads it) of the last ``window_s`` vehicle seconds."""
+        rows = list(self.rows)
+        if window_s is not None and rows:
+            rows = [r for r in rows if r["time_s"] >= rows[-1]["time_s"] - window_s]
+        return {"vehicle_id": vehicle_id, "source": source, "gnss_fix": self.gnss_fix, "telemetry": rows,
+                "autopilot_wind": list(self.autopilot_wind)}
 
 
 def record_wind_telemetry(
@@ -40,43 +92,13 @@ def record_wind_telemetry(
     if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"duration must be a positive number of seconds, got {duration_s!r}")
     conn = parse_connection(connection)
-    rows: list[dict[str, Any]] = []
-    own: list[list[float]] = []
-    fix = False
+    rec = WindTelemetryRecorder()
     with MavLink(conn, signing_key=signing_key) as link:
         hb = link.wait_heartbeat(system_id=system_id, timeout_s=heartbeat_timeout_s)
         sysid = hb.system_id
-        attitude: dict[str, Any] | None = None
-        position: dict[str, Any] | None = None
         deadline = time.monotonic() + duration_s
         while (left := deadline - time.monotonic()) > 0:
-            m = link.recv(_TYPES, min(left, 0.2))
-            if m is None or m.src_system != sysid:
-                continue
-            if m.type == "ATTITUDE":
-                attitude = m.fields
-            elif m.type == "GLOBAL_POSITION_INT":
-                position = m.fields
-            elif m.type == "GPS_RAW_INT":
-                fix = fix or int(m["fix_type"]) >= GPS_FIX_TYPE_3D
-            elif m.type == "WIND_COV":
-                own.append([float(m["wind_y"]), float(m["wind_x"])])
-            elif m.type == "VFR_HUD" and attitude is not None and position is not None:
-                t_pos = int(position["time_boot_ms"]) / 1000.0
-                if abs(int(attitude["time_boot_ms"]) / 1000.0 - t_pos) <= _PAIR_S:
-                    rows.append({
-                        "time_s": t_pos,
-                        "ground_velocity_en_m_s": [int(position["vy"]) / 100.0, int(position["vx"]) / 100.0],
-                        "airspeed_m_s": float(m["airspeed"]),
-                        "heading_from_north_rad": float(attitude["yaw"]),
-                    })
-    # a repeated position message (the same vehicle time) adds nothing
-    dedup: dict[float, dict[str, Any]] = {r["time_s"]: r for r in rows}
-    return {
-        "vehicle_id": f"system {sysid}",
-        "system_id": sysid,
-        "source": str(conn),
-        "gnss_fix": fix,
-        "telemetry": [dedup[t] for t in sorted(dedup)],
-        "autopilot_wind": own,
-    }
+            m = link.recv(WindTelemetryRecorder.TYPES, min(left, 0.2))
+            if m is not None and m.src_system == sysid:
+                rec.feed(m)
+    return rec.log(vehicle_id=f"system {sysid}", source=str(conn)) | {"system_id": sysid}

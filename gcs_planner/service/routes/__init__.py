@@ -18,6 +18,7 @@ from gcs_planner.service.routes import (
     uploads,
     vehicle_commands,
     vehicles,
+    wind,
 )
 
 api_router = APIRouter(prefix="/api", dependencies=[AccessDep])
@@ -30,5 +31,6 @@ api_router.include_router(missions.router)
 api_router.include_router(vehicles.router)
 api_router.include_router(vehicle_commands.router)
 api_router.include_router(uploads.router)
+api_router.include_router(wind.router)
 
 __all__ = ["api_router"]
