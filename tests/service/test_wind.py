@@ -34,8 +34,11 @@ def test_a_flying_vehicle_has_a_wind_estimate_and_a_parked_one_says_why_not(clie
 
     pid = client.post("/api/plans", json=two_uav_plan).json()["id"]
     assert client.post("/api/uploads", json={"plan_id": pid, "start": True}).status_code == 201
-    time.sleep(4.0)  # about 100 simulated seconds of flight
-    r = client.get(f"/api/vehicles/{vid}/wind", params={"window_s": 120, "confidence": 0.9, "tau_max_s": 30})
+    params = {"window_s": 120, "confidence": 0.9, "tau_max_s": 30}
+    time.sleep(4.0)  # about 100 simulated seconds of flight, more on a loaded machine: poll until it is enough
+    deadline = time.monotonic() + 30.0
+    while (r := client.get(f"/api/vehicles/{vid}/wind", params=params)).status_code == 409 and time.monotonic() < deadline:
+        time.sleep(1.0)
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["vehicle_id"] == vid
