@@ -36,6 +36,7 @@ from gcs_planner.assignment.context import Evaluated, SearchContext
 from gcs_planner.assignment.euclidean import euclidean_assignment
 from gcs_planner.assignment.search import (
     Neighbourhood,
+    RouteCost,
     demand_seed,
     key_better,
     local_search,
@@ -55,7 +56,8 @@ class BilevelSettings:
     pool: int = 6  # seeds solved at the coarse K
     final_candidates: int = 3  # solutions re-solved at the default K
     exhaustive_limit: int = 400  # enumerate when there are at most this many (assignment, order) solutions
-    kicks: int = 4  # destroy-and-repair perturbations in a row without improvement that end the search
+    full_neighbourhood_batches: int = 6  # neighbourhoods of at most this many batches are solved whole
+    kicks: int = 8  # destroy-and-repair perturbations in a row without improvement that end the search
 
 
 @dataclass
@@ -96,10 +98,11 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
             stop = "budget"
             break
         kicks += 1
-        start = _perturb(ctx, best.routes, rng, nb)
-        if start not in seen:
-            seen.update({e.routes: e for e in ctx.evaluate([start], coarse)})
-        ev = seen[start]
+        starts = _perturb(ctx, best.routes, rng, nb)
+        fresh = [r for r in starts if r not in seen]
+        if fresh:
+            seen.update({e.routes: e for e in ctx.evaluate(fresh, coarse)})
+        ev = min((seen[r] for r in starts), key=lambda e: (e.key, e.routes))
         found, stop, r = _descend(ctx, settings, nb, ev, seen) if ev.ok else (ev, "local optimum", 0)
         rounds += r
         if found.ok and key_better(found.key, best.key):
@@ -151,7 +154,10 @@ def _descend(
             ranked.append((solution_key(inst, move, cost), move))
         ranked.sort(key=lambda e: (e[0], e[1]))
         improved = False
-        for b in range(settings.patience):
+        # A small neighbourhood is solved whole before the descent calls it a local optimum: the
+        # surrogate's ranking alone can hide the one improving move (it misranks by a few percent).
+        batches = math.ceil(len(ranked) / settings.batch_size)
+        for b in range(batches if batches <= settings.full_neighbourhood_batches else settings.patience):
             batch = [r for _, r in ranked[b * settings.batch_size : (b + 1) * settings.batch_size]]
             if not batch or ctx.out_of_budget:
                 break
@@ -167,13 +173,15 @@ def _descend(
             return incumbent, ("budget" if ctx.out_of_budget else "local optimum"), rounds
 
 
-def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: Neighbourhood) -> Routes:
+def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
     """Destroy and repair: take out a few related sites, re-insert them, descend on the surrogate.
 
-    The sites taken out are a random one of the makespan UAV's route and its nearest neighbours
-    (so the repair can re-cut the boundary between UAVs there); the repair inserts them by regret
+    The sites taken out are a random one of the makespan UAV's route and, on alternate draws, its
+    nearest neighbours (so the repair can re-cut the boundary between UAVs there) or random other
+    sites; the repair inserts them in random order, each at its best place,
     on the surrogate calibrated to the coarse solves, where a route solved already costs its solved
-    time (the surrogate corrected by exact solves), then a descent on that cost.
+    time (the surrogate corrected by exact solves); returned are the repaired solution and the one a
+    descent on that cost reaches from it.
     """
     inst = ctx.inst
     cost = ctx.calibrated(ctx.coarse_options)
@@ -182,16 +190,28 @@ def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: N
     critical = max(inst.free_vehicles, key=lambda m: (times[m], -m))
     pool = [s for s in routes[critical] if s in free] or sorted(free)
     if not pool:
-        return routes
+        return [routes]
     centre = pool[int(rng.integers(len(pool)))]
-    k = int(rng.integers(2, max(3, min(len(free) // 3, 12)) + 1))
-    xy = {s: np.array(inst.problem.site(s).xy_m) for s in free}
-    near = sorted(free, key=lambda s: (float(np.hypot(*(xy[s] - xy[centre]))), s))[:k]
+    k = int(rng.integers(2, max(3, min(len(free) // 2, 12)) + 1))
+    if rng.random() < 0.5:
+        xy = {s: np.array(inst.problem.site(s).xy_m) for s in free}
+        near = sorted(free, key=lambda s: (float(np.hypot(*(xy[s] - xy[centre]))), s))[:k]
+    else:
+        # Unrelated sites too: a binding capacity can tie sites far apart (two UAVs trading sites of
+        # one type), which a neighbourhood of the centre never frees together.
+        others = sorted(free - {centre})
+        near = [centre, *(others[int(i)] for i in rng.choice(len(others), size=min(k - 1, len(others)), replace=False))]
     removed = set(near)
     partial = tuple(r if inst.fixed[m] is not None else tuple(s for s in r if s not in removed) for m, r in enumerate(routes))
     order = [near[int(i)] for i in rng.permutation(len(near))]
-    repaired = regret_insertion(inst, cost, order, partial=partial)
-    return local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.deadline).routes
+    if rng.random() < 0.5:
+        repaired = regret_insertion(inst, cost, order, partial=partial, by_regret=False)
+    else:
+        repaired = _random_repair(inst, partial, order, cost, rng)
+    descended = local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.deadline).routes
+    # Both go to the lower level: the surrogate's descent often leads straight back to the local
+    # optimum it misranks (a 6-site case: the surrogate put the optimum 3.8 % behind, K = 6 4 % ahead).
+    return list(dict.fromkeys([repaired, descended]))
 
 
 def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSettings, outcome: SearchOutcome) -> None:
@@ -221,19 +241,26 @@ def _best(evaluated: list[Evaluated]) -> Evaluated | None:
 
 def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
     inst = ctx.inst
-    # On large instances a descent from a random start costs many passes (tens of seconds at 96
-    # sites) and ends worse than one from the constructed starts: those alone seed the search there.
-    restarts = settings.restarts if not nb.granular else 0
-    starts: list[Routes] = [
-        euclidean_assignment(inst, rng, restarts=restarts, deadline=ctx.deadline),
-        regret_insertion(inst, ctx.surrogate),
-    ]
+    if nb.granular:
+        # At scale a descent from a random start, the Euclidean split's own descents or the
+        # max-demand owners' nearest-neighbour orders costs tens of seconds (52 s of a 118 s seeding
+        # at 96 sites, profiled) and ends no better than the one from regret insertion on the
+        # surrogate; the owners' start is kept only when regret insertion misses the demand rule.
+        starts = [regret_insertion(inst, ctx.surrogate)]
+        owners = demand_seed(inst) if assignment_problems(inst, starts[0]) else None
+        if owners is not None:
+            starts.append(owners)
+    else:
+        starts = [
+            euclidean_assignment(inst, rng, restarts=settings.restarts, deadline=ctx.deadline),
+            regret_insertion(inst, ctx.surrogate),
+        ]
+        owners = demand_seed(inst)
+        if owners is not None:
+            starts.append(owners)
+        starts.extend(random_assignment(inst, rng) for _ in range(settings.restarts))
     if ctx.warm is not None:
-        starts.insert(0, ctx.warm)
-    owners = demand_seed(inst)
-    if owners is not None:
-        starts.append(owners)
-    starts.extend(random_assignment(inst, rng) for _ in range(restarts))
+        starts.insert(0, ctx.warm)  # the current plan of a live operation, when re-planning
     optima: dict[Routes, tuple[float, float, float]] = {}
     for s in starts:
         if ctx.out_of_budget:
@@ -248,6 +275,26 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
         # diagnosis sees real route results.
         pool = list(dict.fromkeys(starts))[: settings.pool]
     return pool
+
+
+def _random_repair(inst: Instance, partial: Routes, order: list[str], cost: RouteCost, rng: np.random.Generator) -> Routes:
+    """Each site to a random UAV that can take it (capability, capacity left), at its cheapest place.
+
+    The surrogate's ranking can keep a greedy repair from ever leaving a local optimum it misranks;
+    a random owner gets the lower level to judge an assignment the surrogate would not pick.
+    """
+    routes = list(partial)
+    load = Counter((m, inst.site_types[inst.site_index(s)]) for m, r in enumerate(routes) for s in r)
+    for s in order:
+        typ = inst.site_types[inst.site_index(s)]
+        able = [m for m in inst.free_vehicles if load[(m, typ)] < inst.cap(m, typ)]
+        if not able:
+            able = [m for m in inst.free_vehicles if inst.can_serve(m, s)]
+        m = able[int(rng.integers(len(able)))]
+        r = routes[m]
+        routes[m] = min((r[:p] + (s,) + r[p:] for p in range(len(r) + 1)), key=lambda q: (cost(m, q), q))
+        load[(m, typ)] += 1
+    return tuple(routes)
 
 
 def enumerate_solutions(inst: Instance, limit: int) -> list[Routes] | None:

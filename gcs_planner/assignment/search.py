@@ -300,14 +300,21 @@ def demand_seed(inst: Instance) -> Routes | None:
 
 
 def regret_insertion(
-    inst: Instance, cost: RouteCost, order: list[str] | None = None, *, partial: Routes | None = None
+    inst: Instance,
+    cost: RouteCost,
+    order: list[str] | None = None,
+    *,
+    partial: Routes | None = None,
+    by_regret: bool = True,
 ) -> Routes:
     """Insert sites one by one, the one with the largest regret first, each at its best place.
 
     The place is judged by the solution's (makespan, Σ t) after insertion, so the construction
     balances the UAVs; regret = cost of the second-best UAV minus the best one's. ``partial``
     (routes holding some of the sites) is completed with the sites it lacks (the repair step of
-    destroy-and-repair); without it the construction starts from the fixed routes alone.
+    destroy-and-repair); without it the construction starts from the fixed routes alone. With
+    ``by_regret`` False the sites go in ``order`` (each still at its best place): a randomised
+    repair, where regret would rebuild the same solution every time.
     """
     if partial is not None:
         routes: list[tuple[str, ...]] = list(partial)
@@ -329,7 +336,7 @@ def regret_insertion(
         total = sum(times)
         order_t = sorted(range(len(routes)), key=lambda j: -times[j])
         best_pick: tuple[float, str, int, tuple[str, ...]] | None = None
-        for s in left:
+        for s in left if by_regret else left[:1]:
             typ = inst.site_types[inst.site_index(s)]
             per_vehicle: list[tuple[float, float, int, tuple[str, ...]]] = []
             for m in inst.free_vehicles:
