@@ -65,6 +65,11 @@ class VehicleConfig:
     # the vehicle start a turn early: 8 s keeps a max-rate turn of the plan within ~3 m (12 s: ~5 m).
     l1_period_s: float = 8.0
     l1_damping: float = 0.75
+    # What the vehicle does in AUTO when the ground station's heartbeat stops (wall-clock seconds, as the
+    # heartbeats are): "continue" (ArduPlane FS_LONG_ACTN = 0 in AUTO, PX4 NAV_DLL_ACT = 0) or "rtl"
+    # (FS_LONG_ACTN = 1 / NAV_DLL_ACT = 3). Only after a ground station has been heard at all.
+    gcs_failsafe: str = "continue"
+    gcs_failsafe_s: float = 5.0  # ArduPlane FS_LONG_TIMEOUT's default (PX4 COM_DL_LOSS_T: 10 s)
 
     def __post_init__(self) -> None:
         if not self.id:
@@ -91,6 +96,11 @@ class VehicleConfig:
         if self.autopilot not in AUTOPILOTS:
             raise EmulatorConfigError(
                 f"vehicle {self.id}: autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}"
+            )
+        if self.gcs_failsafe not in ("continue", "rtl") or not self.gcs_failsafe_s > 0:
+            raise EmulatorConfigError(
+                f"vehicle {self.id}: gcs_failsafe must be 'continue' or 'rtl' with gcs_failsafe_s > 0, "
+                f"got {self.gcs_failsafe!r}, {self.gcs_failsafe_s!r}"
             )
         if self.cruise_alt_m <= 0 or self.climb_rate_m_s <= 0 or self.l1_period_s <= 0 or self.l1_damping <= 0:
             raise EmulatorConfigError(

@@ -129,6 +129,8 @@ class EmulatedVehicle:
         self._tie = itertools.count()
         self._cut_until = 0.0
         self._rebooting_until = 0.0
+        self._gcs_heard: float | None = None  # wall clock of the last ground-station heartbeat
+        self._failsafe_on = False
         self._rebooted_once = False
         self._boot_real = time.monotonic()
         self._boot_sim_s = 0.0
@@ -336,9 +338,25 @@ class EmulatedVehicle:
                         self.missions.poll(now)
                         self._advance_physics(now)
                         self._run_scheduled()
+                        self._gcs_failsafe(now)
                         self._telemetry(now)
         finally:
             sel.close()
+
+    def _gcs_failsafe(self, now: float) -> None:
+        """GCS-loss failsafe: RTL from AUTO once the ground station has been silent too long."""
+        f, c = self.flight, self.config
+        silent_s = now - self._gcs_heard if self._gcs_heard is not None else 0.0
+        if silent_s < c.gcs_failsafe_s:
+            self._failsafe_on = False  # heard again: a later loss is a new event
+            return
+        if c.gcs_failsafe != "rtl" or self._failsafe_on or not f.armed or f.mode != "AUTO" or f.mission_complete:
+            return
+        self._failsafe_on = True
+        f.set_mode("RTL")
+        f.leg_from = (f.bx, f.by)
+        f.event("failsafe", f"GCS heartbeat lost for {silent_s:.1f} s: RTL")
+        self._statustext("Failsafe: GCS heartbeat lost, RTL", d.MAV_SEVERITY_CRITICAL)
 
     def _read_socket(self) -> None:
         assert self._sock is not None
@@ -761,7 +779,10 @@ class EmulatedVehicle:
             return
         if self.missions.handle(msg, now):
             return
-        if kind == "COMMAND_LONG":
+        if kind == "HEARTBEAT":
+            if msg.type == d.MAV_TYPE_GCS:
+                self._gcs_heard = now
+        elif kind == "COMMAND_LONG":
             self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7])
         elif kind == "COMMAND_INT":
             self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z])

@@ -109,6 +109,7 @@ class VehicleMonitor:
         self._link: MavLink | None = None
         self._thread: threading.Thread | None = None
         self._last_hb = 0.0
+        self._catch_up = False  # a heartbeat loss happened: the next MISSION_CURRENT fills the gap
         self._state = VehicleState(system_id, 0)
 
     def start(self) -> VehicleMonitor:
@@ -182,6 +183,7 @@ class VehicleMonitor:
             age = time.monotonic() - self._last_hb
             if not lost and age > self._lost_after_s:
                 lost = True
+                self._catch_up = True
                 self.events.put(VehicleEvent("heartbeat_lost", time.time(), text=f"no heartbeat for {age:.1f} s"))
             elif lost and age < self._lost_after_s:
                 lost = False
@@ -230,7 +232,15 @@ class VehicleMonitor:
             seq = int(msg["seq"])
             with self._lock:
                 changed = seq != self._state.mission_current
+                missed = range(self._state.last_reached + 1, seq) if self._catch_up else range(0)
+                self._catch_up = False
+                if missed:
+                    self._state = replace(self._state, last_reached=seq - 1)
                 self._state = replace(self._state, mission_current=seq)
+            # Back after a silence: the items before the current one were reached while we could not
+            # hear it, and their MISSION_ITEM_REACHED are gone for good. Report them, marked as such.
+            for s in missed:
+                self.events.put(VehicleEvent("reached", time.time(), seq=s, text="caught up from MISSION_CURRENT after a link loss"))
             if changed:
                 self.events.put(VehicleEvent("current", time.time(), seq=seq))
         elif t == "STATUSTEXT":
