@@ -127,8 +127,7 @@ class EmulatedVehicle:
         self._peers: dict[tuple[str, int], float] = {}
         self._delayed: list[tuple[float, int, str, bytes, tuple[str, int] | None]] = []
         self._tie = itertools.count()
-        self._cut_until = 0.0
-        self._rebooting_until = 0.0
+        self._cut_until = self._rebooting_until = 0.0
         self._gcs_heard: float | None = None  # wall clock of the last ground-station heartbeat
         self._failsafe_on = False
         self._rebooted_once = False

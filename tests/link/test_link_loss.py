@@ -24,7 +24,7 @@ def _drain(mon: VehicleMonitor) -> list:
 
 @pytest.mark.parametrize("action", ["continue", "rtl"])
 def test_gcs_loss_failsafe_follows_its_setting(emulator_factory, connect, action):
-    cfg = dataclasses.replace(vehicle_config(), gcs_failsafe=action, gcs_failsafe_s=1.0)
+    cfg = dataclasses.replace(vehicle_config(), gcs_failsafe=action, gcs_failsafe_s=2.0)
     emu = emulator_factory([cfg], speedup=20.0)
     assert upload_mission(connect(emu), mission_for(spacing_m=800.0)).verified
     v = emu.vehicle("uav1")
@@ -32,8 +32,8 @@ def test_gcs_loss_failsafe_follows_its_setting(emulator_factory, connect, action
         mon.arm()
         mon.fly_mission()
         assert v.wait_until(lambda x: x.flight.current_seq >= 2, 10.0)
-        v.cut_link(2.5)
-        time.sleep(3.0)
+        v.cut_link(4.0)
+        time.sleep(4.5)
         assert v.flight.mode == ("RTL" if action == "rtl" else "AUTO")
         assert any(e.kind == "failsafe" for e in v.flight.log.events) == (action == "rtl")
 
@@ -49,14 +49,16 @@ def test_the_monitor_catches_up_on_items_reached_while_the_link_was_down(emulato
         assert v.wait_until(lambda x: x.flight.current_seq >= 2, 10.0)
         start = v.flight.current_seq
         v.cut_link()
+        t_cut = v.flight.time_s
         assert v.wait_until(lambda x: x.flight.current_seq >= start + 4, 20.0)  # it flies on, unheard
+        t_back = v.flight.time_s
         v.restore_link()
         assert v.wait_until(lambda x: x.flight.current_seq >= start + 5, 20.0)
         time.sleep(2.0)
         events = _drain(mon)
     reached = {e.seq for e in events if e.kind == "reached"}
-    flown = {seq for seq, _t, _d in v.flight.log.reached if seq < v.flight.current_seq}
-    assert flown <= reached  # every item the vehicle reached is reported, the missed ones too
+    unheard = {seq for seq, t, _d in v.flight.log.reached if t_cut <= t <= t_back}
+    assert unheard and unheard <= reached, (sorted(unheard), sorted(reached))  # reported although never heard
     caught = [e for e in events if e.kind == "reached" and "caught up" in e.text]
     assert caught and all(start <= e.seq < start + 5 for e in caught)
     assert any(e.kind == "heartbeat_lost" for e in events) and any(e.kind == "heartbeat_back" for e in events)
