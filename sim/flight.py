@@ -551,7 +551,9 @@ class Flight:
             dx, dy = self.bx - self.leg_from[0], self.by - self.leg_from[1]
             return dist <= tgt.radius_m or dx * self._leg_dir[0] + dy * self._leg_dir[1] >= 0.0
         if self.cfg.autopilot == "px4":
-            return dist <= max(tgt.radius_m, self.l1_distance_m())
+            # PX4 has no finish line; the emulator keeps one as a safety net, because its guidance,
+            # unlike PX4's, would orbit a waypoint that lies inside its turn circle for ever.
+            return dist <= max(tgt.radius_m, self.l1_distance_m()) or self._passed(self.leg_from, dest, 0.0)
         radius = tgt.radius_m
         if radius <= 0 and self.cfg.autopilot == "ardupilot":
             radius = self.l1_distance_m()
