@@ -65,3 +65,35 @@ def test_the_printed_block_is_a_valid_scenario_disturbance(estimate):
     spec = DisturbanceSpec.model_validate(estimate.disturbance_block())
     assert spec.correlation_time_s == pytest.approx(estimate.correlation_time_hi_s, rel=1e-5)
     assert np.array(spec.mean_uncertainty_m2_s2) == pytest.approx(np.array(estimate.mean_uncertainty_m2_s2), rel=1e-5)
+
+
+class _Recorded:
+    """A vehicle's recorded wind telemetry (the monitor's ``wind_log``), here from a known wind."""
+
+    def __init__(self, mean):
+        rng = np.random.default_rng(21)
+        wind = gauss_markov(600, 1.0, 2.0, rng, mean=np.asarray(mean))
+        psi = np.linspace(0.0, 8.0, 600)
+        air = 20.0 * np.stack([np.sin(psi), np.cos(psi)], axis=1)
+        self.rows = [{"time_s": float(k), "ground_velocity_en_m_s": list(air[k] + wind[k]), "airspeed_m_s": 20.0,
+                      "heading_from_north_rad": float(psi[k])} for k in range(600)]
+
+    def wind_log(self, window_s=None):
+        rows = self.rows if window_s is None else [r for r in self.rows if r["time_s"] >= self.rows[-1]["time_s"] - window_s]
+        return {"vehicle_id": "uav1", "gnss_fix": True, "telemetry": rows}
+
+
+def test_the_trigger_hook_answers_only_outside_the_planned_set():
+    from gcs_planner.wind import wind_trigger_source
+
+    planned = _planned(tau=2.0)
+    verdicts = []
+    calm = wind_trigger_source([_Recorded(MEAN)], lambda: planned, window_s=300, on_check=verdicts.append)
+    assert calm() is None and verdicts[-1].status is WindCheckStatus.INSIDE
+    shifted = wind_trigger_source([_Recorded(MEAN + np.array([4.0, 3.0]))], lambda: planned, window_s=300,
+                                  on_check=verdicts.append)
+    d = shifted()
+    assert d is not None and verdicts[-1].outside and "mean wind" in verdicts[-1].reason
+    assert d.mean_m_s == pytest.approx(tuple(MEAN + np.array([4.0, 3.0])), abs=0.2)
+    # a window that cannot support an estimate is no answer, not a calm wind
+    assert wind_trigger_source([_Recorded(MEAN)], lambda: planned, window_s=5)() is None
