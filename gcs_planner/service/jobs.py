@@ -265,6 +265,8 @@ class JobManager:
         last_write = [time.monotonic()]
 
         def on_progress(ev: Any) -> None:
+            if live.cancel.is_set():  # the search's closing "done" event is not progress of a cancelled job
+                return
             live.progress = float(min(max(getattr(ev, "fraction", 0.0), 0.0), 1.0))
             best = getattr(ev, "best_makespan_s", None)
             live.best_makespan_s = float(best) if best is not None and best == best and best != float("inf") else None

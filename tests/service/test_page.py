@@ -87,3 +87,84 @@ def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
         assert not errors, errors
     finally:
         svc.stop()
+
+
+def _browser_page(p, svc, width: int):
+    browser = launch_chromium(p)
+    page = browser.new_page(viewport={"width": width, "height": 1000})
+    return browser, page
+
+
+def test_at_900_px_symbols_scale_history_cancel_and_template_switch(tmp_path, two_uav_plan):
+    from playwright.sync_api import expect, sync_playwright
+
+    from gcs_planner.service import Settings
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'page900.db'}", api_keys=(API_KEY,), executor="inline")
+    svc = start_service(settings)
+    try:
+        with svc.client() as c:
+            pid = c.post("/api/plans", json=two_uav_plan).json()["id"]
+        with sync_playwright() as p:
+            browser, page = _browser_page(p, svc, 900)
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(f"{svc.base_url}/#key={API_KEY}&plan={pid}")
+            expect(page.locator("polyline.trajectory")).to_have_count(2)
+            # the 12-site area is taller than wide: labels and dots are sized to the drawn scale
+            label = page.locator("#layer-base text").nth(1).bounding_box()
+            dot = page.locator("circle.site").first.bounding_box()
+            assert label is not None and dot is not None
+            assert label["height"] >= 9, label
+            assert dot["width"] >= 6, dot
+            expect(page.locator("path.scale-bar")).to_have_count(1)
+            expect(page.locator("path.north-arrow")).to_have_count(1)
+            # the history lists the plan; loading another template clears it from the screen
+            expect(page.locator(f"#plan-list li[data-plan='{pid}']")).to_have_count(1)
+            page.select_option("#template", "paper-single-uav-5-sites")
+            page.click("#load-template")
+            expect(page.locator("#scenario-status")).to_contain_text("paper-single-uav-5-sites")
+            expect(page.locator("polyline.trajectory")).to_have_count(0)
+            expect(page.locator("#uavs tbody tr")).to_have_count(0)
+            expect(page.locator("#plan-summary")).to_have_text("")
+            expect(page.locator("#exports a")).to_have_count(0)
+            # a cancelled job is shown as cancelled where it stopped: no full bar, no plan, no export links
+            page.select_option("#template", "paper-two-uav-12-sites")
+            page.click("#load-template")
+            page.fill("#opt-budget", "600")
+            page.click("#plan")
+            expect(page.locator("#job-status")).to_contain_text("running", timeout=60_000)
+            page.click("#cancel")
+            expect(page.locator("#job-status")).to_contain_text("cancelled at", timeout=120_000)
+            assert float(page.locator("#progress").get_attribute("value") or "1") < 1.0
+            expect(page.locator("#plan-summary")).not_to_contain_text("demand 0.00")
+            expect(page.locator("#exports a")).to_have_count(0)
+            expect(page.locator("#job-list li")).to_have_count(1)
+            ARTIFACTS.mkdir(exist_ok=True)
+            page.screenshot(path=str(ARTIFACTS / "service-page-900.png"), full_page=True)
+            browser.close()
+        assert not errors, errors
+    finally:
+        svc.stop()
+
+
+def test_a_stalled_api_shows_an_error_not_an_ellipsis(tmp_path):
+    from playwright.sync_api import expect, sync_playwright
+
+    from gcs_planner.service import Settings
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'stall.db'}", api_keys=(API_KEY,), executor="inline")
+    svc = start_service(settings)
+    try:
+        with svc.client() as c:
+            c.post("/api/vehicles", json={"name": "quiet", "connection": "udpout:127.0.0.1:24911", "system_id": 3})
+        with sync_playwright() as p:
+            browser, page = _browser_page(p, svc, 1400)
+            page.route("**/api/templates/*", lambda route: None)  # never answered: the API is stalled
+            page.route("**/api/vehicles/*/telemetry", lambda route: None)
+            page.goto(f"{svc.base_url}/#key={API_KEY}")
+            expect(page.locator("#api-status")).to_contain_text("did not answer", timeout=40_000)
+            expect(page.locator("#vehicles tbody")).not_to_contain_text("…")
+            browser.close()
+    finally:
+        svc.stop()

@@ -6,6 +6,9 @@ const SVGNS = "http://www.w3.org/2000/svg";
 const UAV_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
 const TYPE_COLOURS = ["#e4572e", "#29335c", "#f3a712", "#669bbc", "#a8c686", "#7d5ba6"];
 
+const API_TIMEOUT_MS = 15000;  // an answer later than this is shown as an error, not waited for
+const STREAM_SILENCE_MS = 15000;  // a stream with no event for this long is shown as silent
+
 const state = {
   scenario: null,   // the scenario JSON currently on the map
   plan: null,       // the plan currently shown (GET /api/plans/{id})
@@ -41,7 +44,20 @@ async function api(method, path, body, contentType) {
   } else if (contentType) {
     headers["content-type"] = contentType;
   }
-  const r = await fetch(path, { method, headers, body: data });
+  const ctl = new AbortController();
+  const timer = setTimeout(() => ctl.abort(), API_TIMEOUT_MS);
+  let r;
+  try {
+    r = await fetch(path, { method, headers, body: data, signal: ctl.signal });
+  } catch (e) {
+    const msg = ctl.signal.aborted ? `the service did not answer ${method} ${path} within ${API_TIMEOUT_MS / 1000} s`
+      : `the service cannot be reached (${e.message})`;
+    say("api-status", msg, true);
+    throw new Error(msg);
+  } finally {
+    clearTimeout(timer);
+  }
+  say("api-status", "");
   const text = await r.text();
   let json = null;
   try { json = text ? JSON.parse(text) : null; } catch (e) { json = { detail: text }; }
@@ -62,7 +78,8 @@ function openStream(path, handlers) {
     while (!ctl.closed) {
       ctl.abort = new AbortController();
       try {
-        const r = await fetch(path, { headers: keyHeaders(), signal: ctl.abort.signal });
+        const silence = setTimeout(() => { if (handlers.error) handlers.error("silent"); }, STREAM_SILENCE_MS);
+        const r = await fetch(path, { headers: keyHeaders(), signal: ctl.abort.signal }).finally(() => clearTimeout(silence));
         if (!r.ok) {
           if (handlers.error) handlers.error(r.status);
           if (r.status === 401 || r.status === 404) return;
@@ -123,10 +140,18 @@ async function loadTemplate() {
   const sc = await api("GET", `/api/templates/${encodeURIComponent($("template").value)}`);
   $("scenario-text").value = JSON.stringify(sc, null, 1);
   state.scenario = sc;
-  state.plan = null;
+  clearPlan();
   say("scenario-status", `template ${sc.name}: ${sc.sites.length} sites, ${sc.fleet.length} UAVs`);
   renderMap();
+}
+
+// Another scenario on the map: the plan, job and exports of the old one go with it.
+function clearPlan() {
+  state.plan = null;
+  say("plan-summary", "");
+  $("upload").disabled = true;
   renderUavTable();
+  renderExports();
 }
 
 function scenarioBody() {
@@ -186,6 +211,16 @@ function followJob(job) {
       showJob(j);
       $("plan").disabled = false;
       $("cancel").disabled = true;
+      await refreshHistory().catch(() => {});
+      if (j.state !== "succeeded") {
+        clearPlan();  // a cancelled job's "plan" is its best so far at most: shown only if it is flyable
+        if (!j.plan_id) return;
+        const p = await api("GET", `/api/plans/${j.plan_id}?trajectory=false`);
+        if (!["OPTIMAL", "FEASIBLE"].includes(p.status)) {
+          say("plan-summary", `job ${j.state} before a flyable plan was found`, true);
+          return;
+        }
+      }
       if (j.plan_id) await showPlan(j.plan_id);
     },
     // a dropped stream is reopened; the job keeps running server-side
@@ -194,10 +229,13 @@ function followJob(job) {
 }
 
 function showJob(j) {
+  // only a finished search fills the bar; a cancelled or failed job shows how far it had got
   $("progress").value = j.state === "succeeded" ? 1 : j.progress;
   const best = j.best_makespan_s != null ? `, best makespan ${j.best_makespan_s.toFixed(2)} s` : "";
-  say("job-status", `job ${j.id}: ${j.state} ${(100 * j.progress).toFixed(0)} %${best}` +
-      `${j.exact_solves ? `, ${j.exact_solves} solves` : ""}\n${j.error || j.message || ""}`, j.state === "failed");
+  const at = j.state === "succeeded" ? "" : ` at ${(100 * j.progress).toFixed(0)} %`;
+  say("job-status", `job ${j.id}: ${j.state}${at}${best}` +
+      `${j.exact_solves ? `, ${j.exact_solves} solves` : ""}\n${j.error || j.message || ""}`,
+      ["failed", "cancelled", "interrupted"].includes(j.state));
 }
 
 async function cancelJob() {
@@ -211,8 +249,10 @@ async function showPlan(planId) {
   state.plan = plan;
   state.scenario = plan.scenario;
   const ms = plan.makespan_s != null ? `${plan.makespan_s.toFixed(2)} s` : "—";
-  say("plan-summary", `plan ${plan.id}: ${plan.status} — makespan ${ms}, demand ${plan.demand_fulfilled.toFixed(2)} ≥ ${plan.demand_required.toFixed(2)}` +
-      (plan.reason ? `\n${plan.reason}` : ""), !["OPTIMAL", "FEASIBLE"].includes(plan.status));
+  const ok = ["OPTIMAL", "FEASIBLE"].includes(plan.status);
+  const demand = `demand ${plan.demand_fulfilled.toFixed(2)} ${plan.demand_fulfilled >= plan.demand_required ? "≥" : "<"} ${plan.demand_required.toFixed(2)}`;
+  say("plan-summary", `plan ${plan.id}: ${plan.status}` + (ok ? ` — makespan ${ms}, ${demand}` : "") +
+      (plan.reason ? `\n${plan.reason}` : ""), !ok);
   $("upload").disabled = !["OPTIMAL", "FEASIBLE"].includes(plan.status);
   renderMap();
   renderUavTable();
@@ -254,7 +294,10 @@ function renderMap() {
   const x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad;
   const y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
   svg.setAttribute("viewBox", `${x0} ${-y1} ${x1 - x0} ${y1 - y0}`);
-  const px = (x1 - x0) / 800;  // about one screen pixel, in metres
+  // metres per screen pixel as drawn: "meet" scales by the tighter of width and height, so a tall
+  // area is height-limited (sizing by width alone drew the 12-site labels at 6 px)
+  const box = svg.getBoundingClientRect();
+  const px = box.width > 0 && box.height > 0 ? Math.max((x1 - x0) / box.width, (y1 - y0) / box.height) : (x1 - x0) / 800;
   svg.dataset.px = px;
   const g = el("g", { id: "layer-base" }, svg);
   // grid every 100/500 m for scale
@@ -295,9 +338,27 @@ function renderMap() {
   }
   el("g", { id: "layer-live" }, svg);
   renderLive();
+  drawScaleAndNorth(svg, x0, x1, y0, y1, px);
   const legend = $("legend");
   legend.innerHTML = types.map((t, i) => `<span style="background:${TYPE_COLOURS[i % TYPE_COLOURS.length]}"></span>${t}`).join("") +
-    " · dashed: ε · solid: ε−γ";
+    " · dashed: ε · solid: ε−γ · line: planned path · dotted with ring: flown (live)";
+}
+
+// A scale bar of a round length (about a fifth of the width) and a north arrow, in screen-sized symbols.
+function drawScaleAndNorth(svg, x0, x1, y0, y1, px) {
+  const g = el("g", { id: "layer-scale" }, svg);
+  const target = (x1 - x0) / 5;
+  const mag = 10 ** Math.floor(Math.log10(target));
+  const len = [5, 2, 1].map((k) => k * mag).find((v) => v <= target) || mag;
+  const bx = x0 + 16 * px, by = -y0 - 18 * px;
+  el("path", { d: `M${bx},${by - 5 * px}v${5 * px}h${len}v${-5 * px}`, fill: "none", stroke: "#1d2433",
+    "stroke-width": 1.5 * px, class: "scale-bar", "data-length-m": len }, g);
+  el("text", { x: bx + len / 2, y: by - 8 * px, "font-size": 12 * px, "text-anchor": "middle", fill: "#1d2433" }, g)
+    .textContent = len >= 1000 ? `${len / 1000} km` : `${len} m`;
+  const nx = x0 + 22 * px, ny = -y1 + 16 * px;
+  el("path", { d: `M${nx},${ny}l${7 * px},${20 * px}l${-7 * px},${-6 * px}l${-7 * px},${6 * px}z`, fill: "#1d2433",
+    class: "north-arrow" }, g);
+  el("text", { x: nx, y: ny + 34 * px, "font-size": 12 * px, "text-anchor": "middle", fill: "#1d2433" }, g).textContent = "N";
 }
 
 function renderLive() {
@@ -313,8 +374,13 @@ function renderLive() {
   for (const [id, v] of state.vehicles) {
     if (!v.last || v.last.x_m == null) continue;
     const c = v.uav ? uavColour(v.uav) : "#333";
-    if (v.trail.length > 1) el("polyline", { points: v.trail.map(([x, y]) => `${x},${-y}`).join(" "), fill: "none",
-      stroke: c, "stroke-opacity": 0.5, "stroke-dasharray": `${2 * px} ${2 * px}`, "stroke-width": 1.5 * px }, layer);
+    // the flown track: dotted, round dots, over a white casing, so it never reads as the planned line
+    if (v.trail.length > 1) {
+      const pts = v.trail.map(([x, y]) => `${x},${-y}`).join(" ");
+      el("polyline", { points: pts, fill: "none", stroke: "#fff", "stroke-width": 4 * px, "stroke-opacity": 0.8 }, layer);
+      el("polyline", { points: pts, fill: "none", stroke: c, "stroke-dasharray": `0 ${4 * px}`, "stroke-linecap": "round",
+        "stroke-width": 3 * px, class: "live-trail", "data-vehicle": id }, layer);
+    }
     el("circle", { cx: v.last.x_m, cy: -v.last.y_m, r: 6 * px, fill: "#fff", stroke: c, "stroke-width": 3 * px,
       class: "vehicle-marker", "data-vehicle": id }, layer);
   }
@@ -331,7 +397,8 @@ function renderUavTable() {
     tr.dataset.uav = v.id;
     const arr = v.arrivals.map((a) => `${a.site}@${a.time_s.toFixed(1)}`).join(", ");
     const mar = v.arrivals.map((a) => a.margin_m.toFixed(1) + (a.fallback ? "*" : "")).join(", ");
-    const exp = ["json", "qgc", "wpl"].map((f) =>
+    const flyable = ["OPTIMAL", "FEASIBLE"].includes(state.plan.status) && ["OPTIMAL", "FALLBACK_USED"].includes(v.status);
+    const exp = !flyable ? "—" : ["json", "qgc", "wpl"].map((f) =>
       `<a href="/api/plans/${state.plan.id}/missions/${encodeURIComponent(v.id)}?format=${f}" download>${f}</a>`).join(" ");
     tr.innerHTML = `<td style="color:${uavColour(v.id)}">${v.id}</td><td>${v.status}</td><td>${v.sequence.join(" → ")}</td>` +
       `<td>${arr}</td><td>${mar}</td><td>${v.total_time_s != null ? v.total_time_s.toFixed(2) : "—"}</td><td>${exp}</td>`;
@@ -341,7 +408,7 @@ function renderUavTable() {
 
 function renderExports() {
   const box = $("exports");
-  if (!state.plan) { box.innerHTML = ""; return; }
+  if (!state.plan || !["OPTIMAL", "FEASIBLE"].includes(state.plan.status)) { box.innerHTML = ""; return; }
   const id = state.plan.id;
   box.innerHTML = `<a href="/api/plans/${id}" download="plan-${id}.json"><button type="button">Plan JSON</button></a>` +
     `<a href="/api/plans/${id}/check" target="_blank"><button type="button">Constraint check</button></a>` +
@@ -362,6 +429,27 @@ function renderDeliveries() {
   }
 }
 
+// ---- history: past plans and jobs ---------------------------------------------------------
+
+function historyItem(text, onClick, dataset) {
+  const li = document.createElement("li");
+  li.textContent = text;
+  Object.assign(li.dataset, dataset);
+  li.addEventListener("click", () => onClick().catch((e) => say("job-status", e.message, true)));
+  return li;
+}
+
+async function refreshHistory() {
+  const [plans, jobs] = await Promise.all([api("GET", "/api/plans?limit=20"), api("GET", "/api/plan-jobs?limit=20")]);
+  const pl = $("plan-list"), jl = $("job-list");
+  pl.replaceChildren(...plans.map((p) => historyItem(
+    `${p.created_at.slice(0, 19).replace("T", " ")} ${p.scenario_name}: ${p.status}` +
+    (p.makespan_s != null ? `, ${p.makespan_s.toFixed(1)} s` : ""), () => showPlan(p.id), { plan: p.id })));
+  jl.replaceChildren(...jobs.map((j) => historyItem(
+    `${j.created_at.slice(0, 19).replace("T", " ")} ${j.state}` + (j.state === "succeeded" ? "" : ` at ${(100 * j.progress).toFixed(0)} %`),
+    async () => { showJob(j); if (j.plan_id && j.state === "succeeded") await showPlan(j.plan_id); }, { job: j.id })));
+}
+
 // ---- vehicles ---------------------------------------------------------------------------
 
 async function refreshVehicles() {
@@ -380,7 +468,8 @@ async function refreshVehicles() {
 
 function watchVehicle(id, v) {
   v.stream = openStream(`/api/vehicles/${id}/telemetry`, {
-    state: (s) => onVehicleState(v, s),
+    error: (why) => { v.silent = why; renderVehicles(); },
+    state: (s) => { v.silent = null; onVehicleState(v, s); },
     delivery: (d) => {
       state.deliveries.set(d.id, d);
       renderDeliveries();
@@ -408,7 +497,8 @@ function renderVehicles() {
     const s = v.last || {};
     const tr = document.createElement("tr");
     tr.dataset.vehicle = id;
-    const link = s.alive ? `<span class="alive">alive</span>` : `<span class="lost">${s.alive === false ? "lost" : "…"}</span>`;
+    const quiet = v.silent === "silent" ? "no telemetry" : v.silent ? `telemetry error ${v.silent || ""}` : "waiting";
+    const link = s.alive ? `<span class="alive">alive</span>` : `<span class="lost">${s.alive === false ? "lost" : quiet}</span>`;
     tr.innerHTML = `<td>${v.row.name}</td><td>${v.row.system_id}</td><td>${link}</td><td>${s.armed ? "armed " : ""}${s.mode || ""}</td>` +
       `<td>${s.mission_seq != null ? s.mission_seq : ""}</td>`;
     tb.appendChild(tr);
@@ -468,12 +558,15 @@ async function main() {
   $("cancel").addEventListener("click", cancelJob);
   $("veh-add").addEventListener("click", addVehicle);
   $("upload").addEventListener("click", upload);
+  $("history-refresh").addEventListener("click", () => refreshHistory().catch((e) => say("api-status", e.message, true)));
   await loadTemplates();
   await loadTemplate();
   await refreshVehicles();
+  await refreshHistory();
   const planId = hash.get("plan");
   if (planId) await showPlan(planId);
   setInterval(() => refreshVehicles().catch(() => {}), 5000);
+  window.addEventListener("resize", () => renderMap());
 }
 
 main().catch((e) => say("job-status", e.message, true));
