@@ -12,7 +12,7 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from gcs_planner.autopilots import AutopilotFamily
@@ -37,6 +37,12 @@ MAX_ALTITUDE_M = 20_000.0
 MAX_CAPACITY = 10_000
 MAX_SITES = 2_000
 MAX_FLEET = 200
+
+_KINEMATIC_LIMITS = {
+    "airspeed_m_s": (MAX_AIRSPEED_M_S, "m/s"),
+    "tangential_accel_m_s2": (MAX_ACCEL_M_S2, "m/s²"),
+    "turn_rate_rad_s": (MAX_TURN_RATE_RAD_S, "rad/s"),
+}
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -243,20 +249,11 @@ class VehicleSpec(StrictModel):
 
     _id = field_validator("id", mode="before")(_coerce_id)
 
-    @field_validator("airspeed_m_s")
+    @field_validator("airspeed_m_s", "tangential_accel_m_s2", "turn_rate_rad_s")
     @classmethod
-    def _airspeed_physical(cls, value: Interval) -> Interval:
-        return value.within(MAX_AIRSPEED_M_S, "m/s")
-
-    @field_validator("tangential_accel_m_s2")
-    @classmethod
-    def _accel_physical(cls, value: Interval) -> Interval:
-        return value.within(MAX_ACCEL_M_S2, "m/s²")
-
-    @field_validator("turn_rate_rad_s")
-    @classmethod
-    def _turn_rate_physical(cls, value: Interval) -> Interval:
-        return value.within(MAX_TURN_RATE_RAD_S, "rad/s")
+    def _physical(cls, value: Interval, info: ValidationInfo) -> Interval:
+        limit, unit = _KINEMATIC_LIMITS[str(info.field_name)]
+        return value.within(limit, unit)
 
     @field_validator("success_rate", mode="before")
     @classmethod

@@ -61,11 +61,16 @@ def create_plan_job(body: PlanJobIn, db: SessionDep, jobs: JobsDep) -> JobOut:
         srow = store_scenario(db, sc)
     _check_sequences(sc, body.options.sequences)
     row = PlanJobRow(scenario_id=srow.id, options=body.options.model_dump(mode="json"))
+    return _queue(db, jobs, row, "plan job queued", scenario_id=srow.id)
+
+
+def _queue(db: SessionDep, jobs: JobManager, row: PlanJobRow, message: str, **fields: str) -> JobOut:
+    """Commit the new job's row, then hand it to the job manager (a job never runs unstored)."""
     db.add(row)
     db.commit()
     db.refresh(row)
     with logs.log_ids(job_id=row.id):
-        logs.info("plan job queued", scenario_id=srow.id)
+        logs.info(message, **fields)
     jobs.submit(row.id)
     return job_out(row, jobs)
 
@@ -98,13 +103,7 @@ def rerun_plan_job(job_id: str, db: SessionDep, jobs: JobsDep) -> JobOut:
     if not JobState(old.state).finished:
         raise ConflictError(f"plan job {job_id} is still {old.state}; cancel it first or wait for it")
     row = PlanJobRow(scenario_id=old.scenario_id, options=dict(old.options), rerun_of=old.id)
-    db.add(row)
-    db.commit()
-    db.refresh(row)
-    with logs.log_ids(job_id=row.id):
-        logs.info("plan job re-run", rerun_of=old.id)
-    jobs.submit(row.id)
-    return job_out(row, jobs)
+    return _queue(db, jobs, row, "plan job re-run", rerun_of=old.id)
 
 
 @router.get("/plan-jobs/{job_id}/events", responses=EVENT_STREAM)
