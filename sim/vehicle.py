@@ -109,16 +109,7 @@ class EmulatedVehicle:
             on_reached=self._announce_reached, on_current=self._announce_current, on_text=self._statustext,
             log_interval_s=self.rates.log_interval_s,
         )
-        self.missions = MissionServer(
-            self._send,
-            on_replaced=self._on_mission_replaced,
-            home_item=self._home_item if config.autopilot == "ardupilot" else None,
-            can_clear=lambda: not (config.autopilot == "ardupilot" and self.flight.armed and self.flight.mode == "AUTO"),
-            can_upload=lambda: not (self.faults.refuse_in_flight and self.flight.armed and self.flight.mode == "AUTO"),
-            nack_probability=self.faults.nack_probability,
-            rng=np.random.default_rng(mission_seq), on_item_received=self._on_item_received,
-            timing=MISSION_PEERS[self.faults.mission_peer],
-        )
+        self.missions = self._mission_server(np.random.default_rng(mission_seq))
         self._listen = listen
         self._gcs = gcs
         self._sock: socket.socket | None = None
@@ -141,6 +132,24 @@ class EmulatedVehicle:
         self._stats = {"received": 0, "sent": 0, "dropped_in": 0, "dropped_out": 0, "rejected": 0}
         self.lag_s = 0.0
         self._scheduled: list[ScheduledEvent] = []
+
+    def _mission_server(self, rng: np.random.Generator) -> MissionServer:
+        """The mission protocol's vehicle side, with this flavour's rules on clearing and replacing in AUTO."""
+        ardupilot = self.config.autopilot == "ardupilot"
+
+        def flying_auto() -> bool:
+            return self.flight.armed and self.flight.mode == "AUTO"
+
+        return MissionServer(
+            self._send,
+            on_replaced=self._on_mission_replaced,
+            home_item=self._home_item if ardupilot else None,
+            can_clear=lambda: not (ardupilot and flying_auto()),
+            can_upload=lambda: not (self.faults.refuse_in_flight and flying_auto()),
+            nack_probability=self.faults.nack_probability,
+            rng=rng, on_item_received=self._on_item_received,
+            timing=MISSION_PEERS[self.faults.mission_peer],
+        )
 
     # -- public API -------------------------------------------------------------------------------
     @property
