@@ -56,11 +56,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         from gcs_planner.service.fleet import Fleet
 
         app.state.fleet = Fleet(engine, settings)
+        from gcs_planner.service.operations import OperationManager
+
+        app.state.operations = OperationManager(engine, settings)
         logs.info("service started", database=engine.url.render_as_string(hide_password=True))
         try:
             yield
         finally:
             probe_task.cancel()
+            app.state.operations.shutdown()
             app.state.fleet.close()
             app.state.jobs.shutdown()
             engine.dispose()

@@ -131,6 +131,48 @@ class DeliveryRow(SQLModel, table=True):
     created_at: datetime = Field(default_factory=utcnow)
 
 
+class OperationState(StrEnum):
+    STARTING = "starting"  # connecting, uploading, arming
+    RUNNING = "running"
+    FINISHED = "finished"  # no UAV flies any more
+    FAILED = "failed"  # it could not start (error says why)
+    INTERRUPTED = "interrupted"  # the service stopped while it ran (it is not reattached)
+
+    @property
+    def live(self) -> bool:
+        return self in (OperationState.STARTING, OperationState.RUNNING)
+
+
+class OperationRow(SQLModel, table=True):
+    __tablename__ = "operations"
+
+    id: str = Field(default_factory=new_id, primary_key=True, max_length=32)
+    plan_id: str = Field(foreign_key="plans.id", index=True, max_length=32)
+    vehicles: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))  # {plan UAV id: registered vehicle id}
+    options: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    state: str = Field(default="starting", index=True, max_length=16)
+    error: str | None = None
+    # the operation's last state as GET answers it, stored when it ends (a live one answers from memory)
+    snapshot: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    created_at: datetime = Field(default_factory=utcnow)
+    finished_at: datetime | None = None
+
+
+class OperationEventRow(SQLModel, table=True):
+    """One entry of an operation's event log (:class:`gcs_planner.operation.OperationEvent`)."""
+
+    __tablename__ = "operation_events"
+
+    id: int | None = Field(default=None, primary_key=True)
+    operation_id: str = Field(foreign_key="operations.id", index=True, max_length=32)
+    seq: int = Field(index=True)
+    kind: str = Field(max_length=16)
+    time_s: float
+    message: str
+    data: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    wall_time: float
+
+
 def make_engine(url: str, *, pool_size: int = 5, pool_timeout_s: float = 30.0) -> Engine:
     """The engine for ``url``; ``pool_size`` connections (no overflow), waited for ``pool_timeout_s``.
 
@@ -161,7 +203,7 @@ def make_engine(url: str, *, pool_size: int = 5, pool_timeout_s: float = 30.0) -
 
 
 def init_db(engine: Engine) -> int:
-    """Create missing tables; mark jobs left queued/running by a stopped service as interrupted.
+    """Create missing tables; mark jobs and operations left running by a stopped service as interrupted.
 
     Returns how many jobs were marked.
     """
@@ -171,6 +213,11 @@ def init_db(engine: Engine) -> int:
             update(PlanJobRow)
             .where(PlanJobRow.state.in_([JobState.QUEUED.value, JobState.RUNNING.value]))  # type: ignore[attr-defined]
             .values(state=JobState.INTERRUPTED.value, finished_at=utcnow(), message="the service stopped while this job ran")
+        )
+        db.execute(
+            update(OperationRow)
+            .where(OperationRow.state.in_([OperationState.STARTING.value, OperationState.RUNNING.value]))  # type: ignore[attr-defined]
+            .values(state=OperationState.INTERRUPTED.value, finished_at=utcnow(), error="the service stopped while it ran")
         )
         db.commit()
         return int(res.rowcount or 0)  # type: ignore[attr-defined]

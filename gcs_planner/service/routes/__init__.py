@@ -11,6 +11,7 @@ from gcs_planner.service.deps import AccessDep
 from gcs_planner.service.routes import (
     health,
     missions,
+    operations,
     plan_jobs,
     plans,
     scenarios,
@@ -32,5 +33,6 @@ api_router.include_router(vehicles.router)
 api_router.include_router(vehicle_commands.router)
 api_router.include_router(uploads.router)
 api_router.include_router(wind.router)
+api_router.include_router(operations.router)
 
 __all__ = ["api_router"]

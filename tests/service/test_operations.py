@@ -1,0 +1,125 @@
+"""A live operation over REST against emulated vehicles: start, deliveries, sites, a replan on the stream, abort."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from sim import setup_from_scenario
+
+from .conftest import READ_KEY
+from .test_fleet import _register, _wait
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "operation"))
+from ops_helpers import small_scenario  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def small_plan() -> dict:
+    from gcs_planner.assignment import PlannerOptions, plan_problem
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.scenario import parse_scenario
+
+    sc = parse_scenario(small_scenario())
+    plan = plan_problem(problem_from_scenario(sc), PlannerOptions(budget_s=30, executor="inline"), scenario=sc)
+    assert plan.ok, plan.reason
+    return plan.to_dict()
+
+
+def _events(svc: Any, op_id: str, until: Any, timeout_s: float, after: int = -1) -> list[tuple[str, dict]]:
+    """Read the operation's event stream (with the read key) until ``until(name, data)`` or ``done``."""
+    got: list[tuple[str, dict]] = []
+    with svc.client(key=READ_KEY) as c, c.stream("GET", f"/api/operations/{op_id}/events", params={"after": after},
+                                                   timeout=httpx.Timeout(timeout_s)) as r:
+        assert r.status_code == 200, r.read()
+        name = None
+        deadline = time.monotonic() + timeout_s
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                name = line[7:]
+            elif line.startswith("data: "):
+                data = json.loads(line[6:])
+                got.append((name or "", data))
+                if name == "done" or until(name, data):
+                    return got
+            assert time.monotonic() < deadline, f"no such event in {timeout_s} s: {[n for n, _ in got]}"
+    return got
+
+
+def test_operation_over_rest(service, client, emulator_factory, small_plan):
+    setup = setup_from_scenario(small_plan["scenario"])
+    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=8.0, seed=1)
+    vehicles = _register(client, emu)
+    for v in vehicles.values():
+        _wait(lambda v=v: client.get(f"/api/vehicles/{v['id']}").json()["link"].get("alive"), 20, "heartbeats")
+    r = client.post("/api/scenarios", json=small_plan["scenario"])
+    assert r.status_code == 201, r.text
+    r = client.post("/api/plans", json=small_plan, params={"scenario_id": r.json()["id"]})
+    assert r.status_code == 201, r.text
+    pid = r.json()["id"]
+    options = {"lost_after_s": 2.5, "budget_s": 3.0}
+
+    # refused before anything flies: an unknown UAV, an unknown vehicle, no change key, an unknown plan
+    r = client.post("/api/operations", json={"plan_id": pid, "vehicles": {"uav9": "uav1"}})
+    assert r.status_code == 422 and r.json()["path"] == "body.vehicles.uav9", r.text
+    r = client.post("/api/operations", json={"plan_id": pid, "vehicles": {"uav1": "uav1", "uav2": "nobody"}})
+    assert r.status_code == 422 and "nobody" in r.json()["detail"], r.text
+    with service.client(key=READ_KEY) as reader:
+        assert reader.post("/api/operations", json={"plan_id": pid}).status_code == 401
+    assert client.post("/api/operations", json={"plan_id": "nope"}).status_code == 404
+    assert client.get("/api/operations/nope").status_code == 404
+    assert client.post("/api/operations/nope/abort").status_code == 404
+
+    r = client.post("/api/operations", json={"plan_id": pid, "vehicles": {"uav1": "uav1", "uav2": "uav2"},
+                                             "options": options})
+    assert r.status_code == 201, r.text
+    op = r.json()
+    assert op["state"] in ("starting", "running") and set(op["vehicles"]) == {"uav1", "uav2"}
+    oid = op["id"]
+    with service.client(key=READ_KEY) as reader:
+        first = _wait(lambda: (g := reader.get(f"/api/operations/{oid}").json())["deliveries"] and g, 40, "a delivery")
+    assert first["state"] == "running" and first["uavs"]["uav1"]["phase"] == "FLYING", first
+    assert set(first["sites_left"]) < {"a", "b", "c", "d"}
+    assert first["deliveries"][0]["site_id"] in {"a", "b", "c", "d"}
+
+    # operator changes: a good site, then a duplicate id and a type no UAV carries, each named
+    site = {"id": "e", "x_m": -600.0, "y_m": 700.0, "type": "relief", "value": 2.0}
+    r = client.post(f"/api/operations/{oid}/sites", json=site)
+    assert r.status_code == 201 and r.json()["id"] == "e", r.text
+    r = client.post(f"/api/operations/{oid}/sites", json={**site, "id": "a"})
+    assert r.status_code == 422 and r.json()["path"] == "body.id" and "already exists" in r.text, r.text
+    r = client.post(f"/api/operations/{oid}/sites", json={**site, "id": "m", "type": "medical"})
+    assert r.status_code == 422 and r.json()["path"] == "body.type" and "medical" in r.text, r.text
+    assert client.delete(f"/api/operations/{oid}/sites/zz").status_code == 404
+    with service.client(key=READ_KEY) as reader:
+        assert reader.post(f"/api/operations/{oid}/sites", json=site).status_code == 401
+
+    seen = _events(service, oid, lambda n, d: n == "replan" and "SITE_ADDED" in d["data"].get("reason", ""), 60)
+    names = [n for n, _ in seen]
+    assert names[0] == "started" and "delivery" in names, names
+    replan = seen[-1][1]
+    assert replan["kind"] == "REPLAN" and replan["data"]["status"] == "REPLANNED", replan
+    assert replan["data"]["makespan_before_s"] > 0 and replan["data"]["latency_s"] > 0
+
+    r = client.post(f"/api/operations/{oid}/abort")
+    assert r.status_code == 202, r.text
+    tail = _events(service, oid, lambda n, d: False, 60, after=replan["seq"])
+    assert [n for n, _ in tail][-1] == "done" and "aborted" in [n for n, _ in tail], tail
+    assert tail[-1][1]["state"] == "finished"
+    phases = {u: s["phase"] for u, s in client.get(f"/api/operations/{oid}").json()["uavs"].items()}
+    assert set(phases.values()) <= {"ABORTED", "DONE"}, phases
+    assert all(emu.vehicle(u).flight.mode == "RTL" for u in ("uav1", "uav2") if emu.vehicle(u).flight.armed)
+    # the whole log again, now from the database: the same sequence numbers, in order, ending in done
+    replay = _events(service, oid, lambda n, d: False, 20)
+    seqs = [d["seq"] for n, d in replay if n != "done"]
+    assert seqs == list(range(len(seqs))) and {"replan", "aborted", "finished"} <= {n for n, _ in replay}
+    assert client.post(f"/api/operations/{oid}/replan").status_code == 409  # it has ended
+    final = client.get(f"/api/operations/{oid}").json()
+    assert final["state"] == "finished" and final["finished_at"] and final["replans"]
+    assert final["deliveries"][: len(first["deliveries"])] == first["deliveries"]
