@@ -67,13 +67,14 @@ def dubins_length(
         p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
         tmp = np.arctan2(cb - ca, d + sa - sb)
         lsl = np.where(p2 >= 0, _mod2pi(-a + tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(b - tmp), inf)
-        # With no straight part the tangent direction is round-off; the word is then one left arc.
-        lsl = np.where(np.abs(p2) < 1e-12, _mod2pi(b - a), lsl)
+        # With no straight part the tangent direction is round-off; the word is then one left arc
+        # (plus what straight part there is: for a chord of 1e-6 r the arc alone came out 0).
+        lsl = np.where(np.abs(p2) < 1e-12, _mod2pi(b - a) + np.sqrt(np.maximum(p2, 0)), lsl)
         # RSR
         p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
         tmp = np.arctan2(ca - cb, d - sa + sb)
         rsr = np.where(p2 >= 0, _mod2pi(a - tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(-b + tmp), inf)
-        rsr = np.where(np.abs(p2) < 1e-12, _mod2pi(a - b), rsr)
+        rsr = np.where(np.abs(p2) < 1e-12, _mod2pi(a - b) + np.sqrt(np.maximum(p2, 0)), rsr)
         # LSR
         p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
         p = np.sqrt(np.maximum(p2, 0))

@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs_planner.assignment import RouteEstimator, dubins_length
@@ -21,6 +21,7 @@ def test_known_dubins_lengths():
 
 @settings(max_examples=200, deadline=None)
 @given(coord, coord, angle, coord, coord, angle, st.floats(1, 300))
+@example(0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 300.0)  # a straight part of 3e-7 r was dropped as round-off
 def test_dubins_is_at_least_the_chord_and_symmetric_under_reversal(x0, y0, h0, x1, y1, h1, r):
     d = float(dubins_length(x0, y0, h0, x1, y1, h1, r))
     chord = math.hypot(x1 - x0, y1 - y0)
