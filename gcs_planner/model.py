@@ -17,7 +17,7 @@ from gcs_planner.autopilots import AutopilotFamily
 from gcs_planner.errors import InputError
 
 if TYPE_CHECKING:
-    from gcs_planner.scenario.schema import Scenario
+    from gcs_planner.scenario.schema import DisturbanceSpec, Scenario
 
 Terminal = Literal["position", "state"]
 Autopilot = AutopilotFamily  # the scenario's autopilot per UAV; what it means: gcs_planner.autopilots
@@ -201,6 +201,24 @@ class Problem:
         return replace(self, disturbance=Disturbance.calm(), _site_index={})
 
 
+def disturbance_from_spec(d: DisturbanceSpec) -> Disturbance:
+    """The validated scenario block (:class:`~gcs_planner.scenario.DisturbanceSpec`) as plain numbers."""
+    return Disturbance(
+        mean_m_s=(float(d.mean_m_s[0]), float(d.mean_m_s[1])),
+        covariance_m2_s=(
+            (float(d.covariance_m2_s[0][0]), float(d.covariance_m2_s[0][1])),
+            (float(d.covariance_m2_s[1][0]), float(d.covariance_m2_s[1][1])),
+        ),
+        support_lo_m_s=(d.support_m_s.x.min, d.support_m_s.y.min),
+        support_hi_m_s=(d.support_m_s.x.max, d.support_m_s.y.max),
+        correlation_time_s=d.correlation_time_s,
+        mean_uncertainty_m2_s2=(
+            (float(d.mean_uncertainty_m2_s2[0][0]), float(d.mean_uncertainty_m2_s2[0][1])),
+            (float(d.mean_uncertainty_m2_s2[1][0]), float(d.mean_uncertainty_m2_s2[1][1])),
+        ),
+    )
+
+
 def problem_from_scenario(sc: Scenario) -> Problem:
     """The numerical problem of a validated scenario (pydantic stops here).
 
@@ -214,23 +232,7 @@ def problem_from_scenario(sc: Scenario) -> Problem:
     Problem
         Plain numbers in the same units (headings in rad from east); no disturbance means calm, V_min absolute.
     """
-    dist = Disturbance.calm()
-    if sc.disturbance is not None:
-        d = sc.disturbance
-        dist = Disturbance(
-            mean_m_s=(float(d.mean_m_s[0]), float(d.mean_m_s[1])),
-            covariance_m2_s=(
-                (float(d.covariance_m2_s[0][0]), float(d.covariance_m2_s[0][1])),
-                (float(d.covariance_m2_s[1][0]), float(d.covariance_m2_s[1][1])),
-            ),
-            support_lo_m_s=(d.support_m_s.x.min, d.support_m_s.y.min),
-            support_hi_m_s=(d.support_m_s.x.max, d.support_m_s.y.max),
-            correlation_time_s=d.correlation_time_s,
-            mean_uncertainty_m2_s2=(
-                (float(d.mean_uncertainty_m2_s2[0][0]), float(d.mean_uncertainty_m2_s2[0][1])),
-                (float(d.mean_uncertainty_m2_s2[1][0]), float(d.mean_uncertainty_m2_s2[1][1])),
-            ),
-        )
+    dist = Disturbance.calm() if sc.disturbance is None else disturbance_from_spec(sc.disturbance)
     vehicles = tuple(
         Vehicle(
             id=v.id,

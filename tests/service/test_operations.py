@@ -100,6 +100,13 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     with service.client(key=READ_KEY) as reader:
         assert reader.post(f"/api/operations/{oid}/sites", json=site).status_code == 401
 
+    assert client.patch(f"/api/operations/{oid}/sites/zz", json={"value": 1}).status_code == 404
+    assert client.patch(f"/api/operations/{oid}/sites/a", json={"value": -1}).status_code == 422
+    bad_wind = {"disturbance": {"mean_m_s": [9, 0], "covariance_m2_s": [[0.6, 0], [0, 0.6]],
+                                "support_m_s": {"x": [-2, 2], "y": [-2, 2]}}}
+    r = client.post(f"/api/operations/{oid}/wind", json=bad_wind)
+    assert r.status_code == 422 and "support" in r.text, r.text
+
     seen = _events(service, oid, lambda n, d: n == "replan" and "SITE_ADDED" in d["data"].get("reason", ""), 60)
     names = [n for n, _ in seen]
     assert names[0] == "started" and "delivery" in names, names
@@ -107,6 +114,13 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     assert replan["kind"] == "REPLAN" and replan["data"]["status"] == "REPLANNED", replan
     assert replan["data"]["makespan_before_s"] > 0 and replan["data"]["latency_s"] > 0
 
+    assert client.patch(f"/api/operations/{oid}/sites/a", json={"value": 5.0}).status_code == 202
+    wind = {"disturbance": {"mean_m_s": [0.5, 0], "covariance_m2_s": [[0.6, 0], [0, 0.6]],
+                            "support_m_s": {"x": [-1.5, 2.5], "y": [-2, 2]}}}
+    assert client.post(f"/api/operations/{oid}/wind", json=wind).status_code == 202
+    more = _events(service, oid, lambda n, d: n == "trigger" and d["data"].get("kind") == "WIND_CHANGED", 30,
+                   after=replan["seq"])
+    assert more[-1][0] == "trigger", [n for n, _ in more]
     r = client.post(f"/api/operations/{oid}/abort")
     assert r.status_code == 202, r.text
     tail = _events(service, oid, lambda n, d: False, 60, after=replan["seq"])

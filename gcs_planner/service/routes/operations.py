@@ -19,10 +19,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import col, select
 
 from gcs_planner.errors import ConflictError, InputError, NotFoundError
-from gcs_planner.model import Site
+from gcs_planner.model import Site, disturbance_from_spec
 from gcs_planner.operation import OperationOptions, ReplanOptions, VehicleLink
 from gcs_planner.plan import Plan
-from gcs_planner.scenario.schema import Identifier
+from gcs_planner.scenario.schema import DisturbanceSpec, Identifier
 from gcs_planner.service import logs
 from gcs_planner.service.crud import load_plan
 from gcs_planner.service.db import OperationEventRow, OperationRow, Session, VehicleRow
@@ -87,6 +87,19 @@ class SiteIn(BaseModel):
     y_m: float = Field(allow_inf_nan=False, ge=-1e6, le=1e6, description="north of the plan's origin")
     type: Identifier = Field(description="demand type; some UAV of the operation must carry it")
     value: float = Field(default=1.0, allow_inf_nan=False, ge=0)
+
+
+class SiteValueIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    value: float = Field(allow_inf_nan=False, ge=0, description="the site's new value (the planner's objective weight)")
+
+
+class WindIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    disturbance: DisturbanceSpec = Field(description="the wind now, as a scenario's disturbance block")
+    reason: str = Field(default="the operator gave a new wind", min_length=1, max_length=200)
 
 
 class ReplanIn(BaseModel):
@@ -216,6 +229,23 @@ def cancel_site(operation_id: str, site_id: str, db: SessionDep, ops: Operations
         raise NotFoundError(f"operation {operation_id} has no site {site_id!r}")
     op.cancel_site(site_id)
     return AcceptedOut(operation_id=operation_id, queued=f"cancel site {site_id}")
+
+
+@router.patch("/operations/{operation_id}/sites/{site_id}", status_code=202, dependencies=[KeyDep], responses=ERRORS)
+def set_site_value(operation_id: str, site_id: str, body: SiteValueIn, db: SessionDep, ops: OperationsDep) -> AcceptedOut:
+    """Change a site's value; the operation replans with it."""
+    op = _live(db, ops, operation_id).operation
+    if not any(s.id == site_id for s in op.problem.sites):
+        raise NotFoundError(f"operation {operation_id} has no site {site_id!r}")
+    op.set_site_value(site_id, body.value)
+    return AcceptedOut(operation_id=operation_id, queued=f"site {site_id} value {body.value:g}")
+
+
+@router.post("/operations/{operation_id}/wind", status_code=202, dependencies=[KeyDep], responses=ERRORS)
+def set_wind(operation_id: str, body: WindIn, db: SessionDep, ops: OperationsDep) -> AcceptedOut:
+    """A new disturbance description from the operator; the operation replans under it."""
+    _live(db, ops, operation_id).operation.set_wind(disturbance_from_spec(body.disturbance), body.reason)
+    return AcceptedOut(operation_id=operation_id, queued=f"wind: {body.reason}")
 
 
 @router.post("/operations/{operation_id}/replan", status_code=202, dependencies=[KeyDep], responses=ERRORS)
