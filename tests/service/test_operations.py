@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ import pytest
 
 from sim import setup_from_scenario
 
-from .conftest import READ_KEY
+from .conftest import API_KEY, READ_KEY, start_service
 from .test_fleet import _register, _wait
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "operation"))
@@ -137,3 +138,35 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     final = client.get(f"/api/operations/{oid}").json()
     assert final["state"] == "finished" and final["finished_at"] and final["replans"]
     assert final["deliveries"][: len(first["deliveries"])] == first["deliveries"]
+
+
+def test_a_service_stop_interrupts_its_operations(settings, emulator_factory, small_plan):
+    setup = setup_from_scenario(small_plan["scenario"])
+    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=8.0, seed=2)
+    svc = start_service(settings)
+    try:
+        with svc.client() as c:
+            _register(c, emu)
+            sid = c.post("/api/scenarios", json=small_plan["scenario"]).json()["id"]
+            pid = c.post("/api/plans", json=small_plan, params={"scenario_id": sid}).json()["id"]
+            r = c.post("/api/operations", json={"plan_id": pid})  # vehicles matched by system id
+            assert r.status_code == 201, r.text
+            oid = r.json()["id"]
+            _wait(lambda: c.get(f"/api/operations/{oid}").json()["state"] == "running", 40, "the operation running")
+    finally:
+        svc.stop()
+    assert not svc.thread.is_alive()
+    assert not [t.name for t in threading.enumerate() if t.name in (f"operation-{oid}", "operation")]
+    again = start_service(settings)  # the same database: not reattached, and says so
+    try:
+        with again.client(key=READ_KEY) as c:
+            op = c.get(f"/api/operations/{oid}").json()
+            assert op["state"] == "interrupted" and "stopped" in op["error"] and op["finished_at"], op
+            assert op["uavs"] and set(op["uavs"]) == {"uav1", "uav2"}  # the last state, stored at the stop
+            replay = _events(again, oid, lambda n, d: False, 20)
+            assert replay[0][0] == "started" and replay[-1] == ("done", {"id": oid, "state": "interrupted",
+                                                                         "error": op["error"]}), replay
+            r = c.post(f"/api/operations/{oid}/abort", headers={"X-API-Key": API_KEY})
+            assert r.status_code == 409 and "interrupted" in r.json()["detail"], r.text
+    finally:
+        again.stop()
