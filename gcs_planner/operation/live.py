@@ -168,6 +168,7 @@ class Operation:
         self.replans: list[dict[str, Any]] = []
         self._pending: list[Trigger] = []
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
+        self._queued_sites: set[str] = set()  # added by the operator, not yet applied by the thread
         self._on_event = on_event
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -226,21 +227,32 @@ class Operation:
         return self.finished.wait(timeout_s)
 
     # operator requests: validated here, applied by the operation's thread
+    def has_site(self, site_id: str) -> bool:
+        """Whether the operation has the site, counting those added but not yet taken in by its thread."""
+        with self._lock:
+            return site_id in self._queued_sites or any(s.id == site_id for s in self.problem.sites)
+
     def add_site(self, site: Site) -> None:
         """A new site; raises InputError when its id is taken or no UAV of the operation carries its type."""
-        if any(s.id == site.id for s in self.problem.sites):
-            raise InputError(f"site {site.id!r} already exists")
-        if not any(v.capacity_for(site.demand_type) > 0 for v in self.problem.vehicles if v.id in self._uavs):
-            types = sorted({k for v in self.problem.vehicles for k, n in v.capacity if n > 0})
-            raise InputError(f"no UAV carries demand type {site.demand_type!r}; the fleet carries {', '.join(types)}")
+        with self._lock:  # checked and reserved at once: two quick adds of one id (mid-replan) cannot both pass
+            if self.has_site(site.id):
+                raise InputError(f"site {site.id!r} already exists")
+            if not any(v.capacity_for(site.demand_type) > 0 for v in self.problem.vehicles if v.id in self._uavs):
+                types = sorted({k for v in self.problem.vehicles for k, n in v.capacity if n > 0})
+                raise InputError(f"no UAV carries demand type {site.demand_type!r}; the fleet carries {', '.join(types)}")
+            self._queued_sites.add(site.id)
         self._commands.put(lambda: self._apply_add(site))
 
+    def _known_site(self, site_id: str) -> None:
+        if not self.has_site(site_id):
+            self.problem.site(site_id)  # InputError naming the unknown site and the known ones
+
     def cancel_site(self, site_id: str) -> None:
-        self.problem.site(site_id)  # InputError for an unknown site
+        self._known_site(site_id)
         self._commands.put(lambda: self._apply_cancel(site_id))
 
     def set_site_value(self, site_id: str, value: float) -> None:
-        self.problem.site(site_id)
+        self._known_site(site_id)
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"value must be a finite number ≥ 0, got {value!r}")
         self._commands.put(lambda: self._apply_value(site_id, value))
@@ -451,7 +463,9 @@ class Operation:
         self._emit(EventKind.TRIGGER, f"{kind.value}: {reason}", trig.to_dict())
 
     def _apply_add(self, site: Site) -> None:
-        self.problem = with_sites(self.problem, [*self.problem.sites, site])
+        with self._lock:
+            self.problem = with_sites(self.problem, [*self.problem.sites, site])
+            self._queued_sites.discard(site.id)
         self._trigger(TriggerKind.SITE_ADDED, f"site {site.id} added ({site.demand_type}, value {site.value:g})",
                       site_id=site.id)
 

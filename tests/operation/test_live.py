@@ -109,6 +109,13 @@ def test_bad_operator_input_is_refused_by_name(small_plan, flight):
         f.op.add_site(Site("a", (0.0, 0.0), "relief", 1.0))
     with pytest.raises(ValueError, match="unknown site 'zz'"):
         f.op.cancel_site("zz")
+    # an added site counts at once, before the operation's thread takes it in (e.g. while it replans)
+    f.op.add_site(Site("n", (0.0, 0.0), "relief", 1.0))
+    assert f.op.has_site("n") and not any(s.id == "n" for s in f.op.problem.sites)
+    with pytest.raises(ValueError, match="'n' already exists"):
+        f.op.add_site(Site("n", (10.0, 0.0), "relief", 1.0))
+    f.op.cancel_site("n")
+    f.op.set_site_value("n", 2.0)
     with pytest.raises(ValueError, match="unknown UAV 'uav9'"):
         f.op.uav("uav9")
     with pytest.raises(ValueError, match="lost_after_s"):

@@ -212,12 +212,10 @@ def add_site(operation_id: str, body: SiteIn, db: SessionDep, ops: OperationsDep
     """A new site for the running operation; it replans with it (the REPLAN event follows on the stream)."""
     live = _live(db, ops, operation_id)
     op = live.operation
-    if any(s.id == body.id for s in op.problem.sites):
-        raise _field_error("id", f"site {body.id!r} already exists in the operation")
     try:
         op.add_site(Site(body.id, (body.x_m, body.y_m), body.type, body.value))
-    except InputError as exc:  # the demand type no UAV carries (the id was checked above)
-        raise _field_error("type", str(exc)) from None
+    except InputError as exc:  # the id taken, or the demand type no UAV carries
+        raise _field_error("id" if op.has_site(body.id) else "type", str(exc)) from None
     return body
 
 
@@ -225,7 +223,7 @@ def add_site(operation_id: str, body: SiteIn, db: SessionDep, ops: OperationsDep
 def cancel_site(operation_id: str, site_id: str, db: SessionDep, ops: OperationsDep) -> AcceptedOut:
     """Cancel a site: nobody goes there any more (it counts neither delivered nor missed)."""
     op = _live(db, ops, operation_id).operation
-    if not any(s.id == site_id for s in op.problem.sites):
+    if not op.has_site(site_id):
         raise NotFoundError(f"operation {operation_id} has no site {site_id!r}")
     op.cancel_site(site_id)
     return AcceptedOut(operation_id=operation_id, queued=f"cancel site {site_id}")
@@ -235,7 +233,7 @@ def cancel_site(operation_id: str, site_id: str, db: SessionDep, ops: Operations
 def set_site_value(operation_id: str, site_id: str, body: SiteValueIn, db: SessionDep, ops: OperationsDep) -> AcceptedOut:
     """Change a site's value; the operation replans with it."""
     op = _live(db, ops, operation_id).operation
-    if not any(s.id == site_id for s in op.problem.sites):
+    if not op.has_site(site_id):
         raise NotFoundError(f"operation {operation_id} has no site {site_id!r}")
     op.set_site_value(site_id, body.value)
     return AcceptedOut(operation_id=operation_id, queued=f"site {site_id} value {body.value:g}")
