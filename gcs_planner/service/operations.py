@@ -16,6 +16,7 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from sqlalchemy.engine import Engine
 
 from gcs_planner.operation import Operation, OperationEvent, OperationOptions, VehicleLink
@@ -26,7 +27,9 @@ from gcs_planner.service.settings import Settings
 
 
 def json_safe(value: Any) -> Any:
-    """``value`` with every non-finite float as ``None`` (JSON has no NaN or infinity)."""
+    """``value`` as plain JSON: NumPy scalars as Python numbers, every non-finite float as ``None``."""
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
@@ -72,14 +75,16 @@ class OperationManager:
         with self._lock:
             return self._live.get(operation_id)
 
-    def start(self, row: OperationRow, plan: Plan, links: list[VehicleLink], options: OperationOptions) -> LiveOperation:
-        """Run the operation of ``row`` (already stored) in the background; raises InputError before any link."""
-        op_id = row.id
-        op = Operation(plan, links, options, on_event=lambda ev: self._events.put((op_id, ev)))
-        live = LiveOperation(op_id, op)
-        live.thread = threading.Thread(target=self._run, args=(live,), name=f"operation-{op_id}", daemon=True)
+    def prepare(self, operation_id: str, plan: Plan, links: list[VehicleLink], options: OperationOptions) -> LiveOperation:
+        """The operation, checked (InputError before any row or link), for :meth:`start` once its row is stored."""
+        op = Operation(plan, links, options, on_event=lambda ev: self._events.put((operation_id, ev)))
+        return LiveOperation(operation_id, op)
+
+    def start(self, live: LiveOperation) -> LiveOperation:
+        """Run ``live`` (its row stored) in the background: connect, upload, start, then watch."""
+        live.thread = threading.Thread(target=self._run, args=(live,), name=f"operation-{live.id}", daemon=True)
         with self._lock:
-            self._live[op_id] = live
+            self._live[live.id] = live
         live.thread.start()
         return live
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import threading
 import time
@@ -10,8 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
+from gcs_planner.service.operations import json_safe
 from sim import setup_from_scenario
 
 from .conftest import API_KEY, READ_KEY, start_service
@@ -170,3 +175,16 @@ def test_a_service_stop_interrupts_its_operations(settings, emulator_factory, sm
             assert r.status_code == 409 and "interrupted" in r.json()["detail"], r.text
     finally:
         again.stop()
+
+
+@given(st.recursive(
+    st.floats() | st.integers(-10**6, 10**6) | st.text(max_size=5) | st.none()
+    | st.floats(width=32).map(np.float32) | st.integers(-100, 100).map(np.int64),
+    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4),
+    max_leaves=20,
+))
+def test_json_safe_gives_strict_json_and_keeps_finite_numbers(value):
+    out = json_safe(value)
+    text = json.dumps(out, allow_nan=False)  # raises on NaN, infinity or a NumPy scalar left over
+    if isinstance(value, float) and math.isfinite(value):
+        assert json.loads(text) == value

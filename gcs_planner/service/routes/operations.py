@@ -25,7 +25,7 @@ from gcs_planner.plan import Plan
 from gcs_planner.scenario.schema import DisturbanceSpec, Identifier
 from gcs_planner.service import logs
 from gcs_planner.service.crud import load_plan
-from gcs_planner.service.db import OperationEventRow, OperationRow, Session, VehicleRow
+from gcs_planner.service.db import OperationEventRow, OperationRow, Session, VehicleRow, new_id
 from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep, SettingsDep
 from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.http import ERRORS, EVENT_STREAM, sse
@@ -184,14 +184,15 @@ def create_operation(body: OperationIn, db: SessionDep, fleet: FleetDep, ops: Op
     o = body.options
     options = OperationOptions(lost_after_s=o.lost_after_s, navigation=o.navigation, replanning=o.replanning,
                                replan=ReplanOptions(budget_s=o.budget_s), upload_timeout_s=settings.link_timeout_s)
-    row = OperationRow(plan_id=prow.id, vehicles={u: r.id for u, r in assigned.items()}, options=o.model_dump(mode="json"))
+    live = ops.prepare(new_id(), plan, links, options)
+    row = OperationRow(id=live.id, plan_id=prow.id, vehicles={u: r.id for u, r in assigned.items()},
+                       options=o.model_dump(mode="json"))
     db.add(row)
     db.commit()
     db.refresh(row)
     with logs.log_ids(operation_id=row.id, plan_id=prow.id):
         logs.info("operation created", uavs=sorted(assigned))
-    live = ops.start(row, plan, links, options)
-    return _operation_out(row, live)
+    return _operation_out(row, ops.start(live))
 
 
 @router.get("/operations")
