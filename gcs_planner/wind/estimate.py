@@ -327,12 +327,7 @@ def estimate_wind(
         telemetry outages, samples that do not vary (no ground-velocity measurement), or a τ that the
         window cannot bound.
     """
-    if not isinstance(confidence, int | float) or isinstance(confidence, bool) or not (0.5 <= confidence < 1.0):
-        raise InputError(f"confidence must lie in [0.5, 1), got {confidence!r}")
-    if tau_max_s is not None and not (isinstance(tau_max_s, int | float) and math.isfinite(tau_max_s) and tau_max_s > 0):
-        raise InputError(f"tau_max_s must be a positive number of seconds, got {tau_max_s!r}")
-    if not (isinstance(sensor_noise_m_s, int | float) and math.isfinite(sensor_noise_m_s) and sensor_noise_m_s >= 0):
-        raise InputError(f"sensor_noise_m_s must be a number >= 0 (m/s, 1σ per axis), got {sensor_noise_m_s!r}")
+    _check_arguments(confidence, tau_max_s, sensor_noise_m_s)
     if len(samples) < MIN_SAMPLES:
         raise InsufficientWindData(
             f"too few wind samples: {len(samples)} from {samples.source}, at least {MIN_SAMPLES} are needed "
@@ -343,50 +338,20 @@ def estimate_wind(
     mu = x.mean(axis=0)
     resid = x - mu
     cov = np.cov(x, rowvar=False, ddof=1)
-    spread = float(np.trace(cov))
-    if not spread > 1e-10:
-        raise InsufficientWindData(
-            f"the {n} wind samples from {samples.source} do not vary (total variance {spread:.3g} m²/s²): "
-            "the ground velocity is not being measured (no GNSS fix: dead reckoning reports air velocity + "
-            "forecast wind), so the wind cannot be estimated"
-        )
+    _require_variation(cov, n, samples.source)
     beta = (1.0 - confidence) / 3.0
     phi, phi_lo, phi_hi_or_none, signal, _ = _phi_bounds(resid, cov, beta, h)
-    tau = _tau(phi, h)
     tau_lo = _tau(phi_lo, h)
-    if phi_hi_or_none is None:
-        if tau_max_s is None:
-            raise InsufficientWindData(
-                f"{samples.duration_s:.0f} s of samples do not bound the gusts' correlation time at "
-                f"{confidence:.0%} confidence (lag-{h:g} s correlation {phi:.3f}, τ̂ ≈ {tau:.1f} s): fly "
-                "longer or give an outside bound tau_max_s"
-            )
-        tau_hi = float(tau_max_s)
-        phi_hi = math.exp(-h / tau_hi)
-        tau = min(tau, tau_hi)
-        notes.append(f"τ not bounded by the data; the outside bound τ ≤ {tau_max_s:g} s is used")
-    else:
-        phi_hi = phi_hi_or_none
-        tau_hi = _tau(phi_hi, h)
-        if tau_max_s is not None and tau_hi > tau_max_s:
-            tau_hi = float(tau_max_s)
-            phi_hi = math.exp(-h / tau_hi)
-    n_mean = min(n * (1.0 - phi_hi) / (1.0 + phi_hi), float(n))
-    n_cov = min(n * (1.0 - phi_hi**2) / (1.0 + phi_hi**2), float(n))
-    if n_cov < MIN_EFFECTIVE_SAMPLES:
-        raise InsufficientWindData(
-            f"too few effective wind samples: {n} samples over {samples.duration_s:.0f} s with gusts "
-            f"correlated up to τ ≈ {tau_hi:.1f} s are worth {n_cov:.1f} independent ones; at least "
-            f"{MIN_EFFECTIVE_SAMPLES:g} are needed (fly longer)"
-        )
+    tau, tau_hi, phi_hi = _correlation_time_hi(
+        phi, phi_hi_or_none, h, tau_max_s, samples.duration_s, confidence, notes
+    )
+    n_mean, n_cov = _effective_samples(n, phi_hi, tau_hi, samples.duration_s)
     dof = n_cov - 1.0
     gamma_cov = dof / _wishart.min_eigenvalue_quantile(round(dof, 3), beta)
     gamma_cov_lo = dof / _wishart.max_eigenvalue_quantile(round(dof, 3), beta)
     gamma_mean = gamma_cov * float(stats.chi2.ppf(1.0 - beta, 2)) / n_mean
     mean_unc = gamma_mean * cov
-    half = np.maximum(
-        _SUPPORT_SLACK * np.max(np.abs(resid), axis=0), SUPPORT_SIGMAS * np.sqrt(gamma_cov * np.diag(cov))
-    ) + np.sqrt(np.diag(mean_unc))
+    half = _support_half_width_m_s(resid, cov, gamma_cov, mean_unc)
     return WindEstimate(
         mean_m_s=(float(mu[0]), float(mu[1])),
         covariance_m2_s2=_pair(cov),
@@ -409,6 +374,94 @@ def estimate_wind(
         sensor_noise_m2_s2=((sensor_noise_m_s**2, 0.0), (0.0, sensor_noise_m_s**2)),
         notes=tuple(notes),
     )
+
+
+def _check_arguments(confidence: float, tau_max_s: float | None, sensor_noise_m_s: float) -> None:
+    """Refuse a confidence outside [0.5, 1), a non-positive ``tau_max_s`` or a negative sensor noise."""
+    if not isinstance(confidence, int | float) or isinstance(confidence, bool) or not (0.5 <= confidence < 1.0):
+        raise InputError(f"confidence must lie in [0.5, 1), got {confidence!r}")
+    if tau_max_s is not None and not (isinstance(tau_max_s, int | float) and math.isfinite(tau_max_s) and tau_max_s > 0):
+        raise InputError(f"tau_max_s must be a positive number of seconds, got {tau_max_s!r}")
+    if not (isinstance(sensor_noise_m_s, int | float) and math.isfinite(sensor_noise_m_s) and sensor_noise_m_s >= 0):
+        raise InputError(f"sensor_noise_m_s must be a number >= 0 (m/s, 1σ per axis), got {sensor_noise_m_s!r}")
+
+
+def _require_variation(cov_m2_s2: np.ndarray, n: int, source: str) -> None:
+    """Refuse samples that do not vary: without a ground-velocity measurement there is no wind to see."""
+    spread = float(np.trace(cov_m2_s2))
+    if not spread > 1e-10:
+        raise InsufficientWindData(
+            f"the {n} wind samples from {source} do not vary (total variance {spread:.3g} m²/s²): "
+            "the ground velocity is not being measured (no GNSS fix: dead reckoning reports air velocity + "
+            "forecast wind), so the wind cannot be estimated"
+        )
+
+
+def _correlation_time_hi(
+    phi: float,
+    phi_hi_or_none: float | None,
+    h: float,
+    tau_max_s: float | None,
+    duration_s: float,
+    confidence: float,
+    notes: list[str],
+) -> tuple[float, float, float]:
+    """The point τ̂, the upper bound τ⁺ and its φ⁺, with the outside bound ``tau_max_s`` applied.
+
+    Parameters
+    ----------
+    phi : the median-unbiased lag-``h`` correlation φ̂.
+    phi_hi_or_none : its upper confidence bound, ``None`` when the window does not bound it.
+    h : the sample interval, s.
+    tau_max_s : an outside bound on τ, s, or ``None``.
+    duration_s : the window's length, s (for the message).
+    confidence : 1 − β (for the message).
+    notes : the estimate's notes; one is added when the outside bound stands in for the data's.
+
+    Returns
+    -------
+    tuple of float
+        τ̂ (s), τ⁺ (s) and φ⁺ = e^{−h/τ⁺}.
+    """
+    tau = _tau(phi, h)
+    if phi_hi_or_none is None:
+        if tau_max_s is None:
+            raise InsufficientWindData(
+                f"{duration_s:.0f} s of samples do not bound the gusts' correlation time at "
+                f"{confidence:.0%} confidence (lag-{h:g} s correlation {phi:.3f}, τ̂ ≈ {tau:.1f} s): fly "
+                "longer or give an outside bound tau_max_s"
+            )
+        tau_hi = float(tau_max_s)
+        notes.append(f"τ not bounded by the data; the outside bound τ ≤ {tau_max_s:g} s is used")
+        return min(tau, tau_hi), tau_hi, math.exp(-h / tau_hi)
+    phi_hi = phi_hi_or_none
+    tau_hi = _tau(phi_hi, h)
+    if tau_max_s is not None and tau_hi > tau_max_s:
+        tau_hi = float(tau_max_s)
+        phi_hi = math.exp(-h / tau_hi)
+    return tau, tau_hi, phi_hi
+
+
+def _effective_samples(n: int, phi_hi: float, tau_hi_s: float, duration_s: float) -> tuple[float, float]:
+    """Effective sample counts (n_μ, n_Σ) of an AR(1) at φ⁺, or an error when n_Σ is too small to bound Σ."""
+    n_mean = min(n * (1.0 - phi_hi) / (1.0 + phi_hi), float(n))
+    n_cov = min(n * (1.0 - phi_hi**2) / (1.0 + phi_hi**2), float(n))
+    if n_cov < MIN_EFFECTIVE_SAMPLES:
+        raise InsufficientWindData(
+            f"too few effective wind samples: {n} samples over {duration_s:.0f} s with gusts "
+            f"correlated up to τ ≈ {tau_hi_s:.1f} s are worth {n_cov:.1f} independent ones; at least "
+            f"{MIN_EFFECTIVE_SAMPLES:g} are needed (fly longer)"
+        )
+    return n_mean, n_cov
+
+
+def _support_half_width_m_s(
+    resid_m_s: np.ndarray, cov_m2_s2: np.ndarray, gamma_cov: float, mean_unc_m2_s2: np.ndarray
+) -> np.ndarray:
+    """Half-width of the support box per axis (m/s): wide, past every sample, plus the mean's uncertainty."""
+    return np.maximum(
+        _SUPPORT_SLACK * np.max(np.abs(resid_m_s), axis=0), SUPPORT_SIGMAS * np.sqrt(gamma_cov * np.diag(cov_m2_s2))
+    ) + np.sqrt(np.diag(mean_unc_m2_s2))
 
 
 def _tau(phi: float, h: float) -> float:
