@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.engine import Engine
 
 from gcs_planner.scenario import Scenario
 from gcs_planner.service import logs
@@ -39,6 +40,32 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         pool_size=settings.worker_threads + settings.max_concurrent_jobs + 6,
         pool_timeout_s=settings.db_pool_timeout_s,
     )
+    app = FastAPI(
+        title="gcs-planner",
+        version="0.1.0",
+        summary="Robust multi-UAV relief delivery plans, put on the vehicles over MAVLink.",
+        lifespan=_lifespan(engine, settings),
+        docs_url=None,  # served below from packaged assets: FastAPI's default pulls Swagger UI from a CDN
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    install_error_handlers(app)
+    # added before the request-id layer, so inside it: a 401 or 413 still names its request id
+    app.add_middleware(Guard, settings=settings)
+    app.middleware("http")(_request_ids)
+    from gcs_planner.service.routes import api_router
+
+    app.include_router(api_router)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.get("/", include_in_schema=False, name="page")(_page)
+    _add_docs(app)
+    app.openapi = _openapi_builder(app)  # type: ignore[method-assign]
+    return app
+
+
+def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """The start-up and shut-down of the service's parts around the engine: probe, jobs, fleet, operations."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -70,48 +97,36 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             engine.dispose()
             logs.info("service stopped")
 
-    app = FastAPI(
-        title="gcs-planner",
-        version="0.1.0",
-        summary="Robust multi-UAV relief delivery plans, put on the vehicles over MAVLink.",
-        lifespan=lifespan,
-        docs_url=None,  # served below from packaged assets: FastAPI's default pulls Swagger UI from a CDN
-        redoc_url=None,
-    )
-    app.state.settings = settings
-    app.state.engine = engine
-    install_error_handlers(app)
-    # added before the request-id layer, so inside it: a 401 or 413 still names its request id
-    app.add_middleware(Guard, settings=settings)
+    return lifespan
 
-    @app.middleware("http")
-    async def request_ids(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
-        rid = new_id()[:8]
-        with logs.log_ids(request_id=rid):
-            t0 = time.perf_counter()
-            try:
-                response = await call_next(request)
-            except Exception as exc:
-                # answered here, inside the ids context, so the 500 and its log line carry the request id
-                response = error_response(exc, request.url.path)
-            response.headers["X-Request-Id"] = rid
-            if not request.url.path.startswith("/static"):
-                logs.info(
-                    f"{request.method} {request.url.path}",
-                    status=response.status_code,
-                    ms=round(1000 * (time.perf_counter() - t0), 1),
-                )
-            return response
 
-    from gcs_planner.service.routes import api_router
+async def _request_ids(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
+    """Give each request an id for its log lines and its ``X-Request-Id`` header, and log it with its time."""
+    rid = new_id()[:8]
+    with logs.log_ids(request_id=rid):
+        t0 = time.perf_counter()
+        try:
+            response = await call_next(request)
+        except Exception as exc:
+            # answered here, inside the ids context, so the 500 and its log line carry the request id
+            response = error_response(exc, request.url.path)
+        response.headers["X-Request-Id"] = rid
+        if not request.url.path.startswith("/static"):
+            logs.info(
+                f"{request.method} {request.url.path}",
+                status=response.status_code,
+                ms=round(1000 * (time.perf_counter() - t0), 1),
+            )
+        return response
 
-    app.include_router(api_router)
-    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 
-    @app.get("/", include_in_schema=False)
-    def page() -> FileResponse:
-        return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
+def _page() -> FileResponse:
+    """The operator's page."""
+    return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
 
+
+def _add_docs(app: FastAPI) -> None:
+    """Serve Swagger UI at ``/docs`` from the packaged assets."""
     import swagger_ui_bundle
 
     app.mount("/docs-assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")
@@ -125,6 +140,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             swagger_css_url="/docs-assets/swagger-ui.css",
             swagger_favicon_url="/docs-assets/favicon-32x32.png",
         )
+
+
+def _openapi_builder(app: FastAPI) -> Callable[[], dict[str, Any]]:
+    """The app's ``openapi``: FastAPI's schema plus the scenario model, built once and kept."""
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema:
@@ -140,5 +159,4 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.openapi_schema = schema
         return schema
 
-    app.openapi = openapi  # type: ignore[method-assign]
-    return app
+    return openapi

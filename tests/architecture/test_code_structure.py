@@ -156,9 +156,7 @@ def test_no_import_circle_among_gcs_planner_modules():
 # Functions over the line limit (docstrings aside) that their owners are splitting; remove an
 # entry when it is short.
 _LONG_KNOWN = {
-    "gcs_planner/service/app.py:create_app",
     "gcs_planner/link/_protocol.py:upload_items",
-    "gcs_planner/wind/estimate.py:estimate_wind",
 }
 MAX_FUNCTION_LINES = 80
 
