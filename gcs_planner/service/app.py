@@ -30,7 +30,19 @@ STATIC_DIR = Path(__file__).with_name("static")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
-    """Build the service. ``settings=None`` reads them from the environment (``GCS_…``)."""
+    """Build the service: database engine, job, fleet and operation managers, routes, page and docs.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        The service's settings (timeouts in s, sizes in bytes); ``None`` reads them from the
+        environment (``GCS_…``) through :func:`get_settings`.
+
+    Returns
+    -------
+    FastAPI
+        The application; its managers start with its lifespan and stop with it.
+    """
     settings = settings or get_settings()
     logs.configure_logging(settings.log_level, json_lines=settings.log_json)
     # one connection for every thread that can hold one at once: the request threads, the plan jobs,

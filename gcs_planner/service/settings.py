@@ -25,6 +25,13 @@ class VehicleSetting(BaseModel):
 
 
 class Settings(BaseSettings):
+    """The service's settings: each field is read from ``GCS_<FIELD>`` in the environment or ``.env``.
+
+    Durations are in seconds (``*_s``) and sizes in bytes (``*_bytes``); each field's ``description``
+    says what it governs (docs/service.md lists them). API keys are held as ``SecretStr``, so a
+    printed instance does not show them.
+    """
+
     model_config = SettingsConfigDict(env_prefix="GCS_", env_file=".env", extra="ignore")
 
     database_url: str = Field(
@@ -101,5 +108,11 @@ class Settings(BaseSettings):
 
 @lru_cache(maxsize=1)
 def get_settings() -> Settings:
-    """The process's settings, built on first use (tests pass their own to ``create_app`` instead)."""
+    """The process's settings, built on first use (tests pass their own to ``create_app`` instead).
+
+    Returns
+    -------
+    Settings
+        One instance per process, read once from the environment and ``.env``.
+    """
     return Settings()
