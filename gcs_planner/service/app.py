@@ -66,6 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # added before the request-id layer, so inside it: a 401 or 413 still names its request id
     app.add_middleware(Guard, settings=settings)
     app.middleware("http")(_request_ids)
+    # the routes pull in the link, the operations and the solver: not on `import gcs_planner.service`
     from gcs_planner.service.routes import api_router
 
     app.include_router(api_router)
@@ -92,10 +93,11 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
         app.state.db_probe.probe()  # the first answer before the first request
         probe_task = asyncio.create_task(app.state.db_probe.run())
         app.state.jobs = JobManager(engine, settings)
+        # the fleet and the operations pull in the link and the solver: only when the service starts
         from gcs_planner.service.fleet import Fleet
 
         app.state.fleet = Fleet(engine, settings)
-        from gcs_planner.service.operations import OperationManager
+        from gcs_planner.service.operations import OperationManager  # as Fleet above
 
         app.state.operations = OperationManager(engine, settings)
         logs.info("service started", database=engine.url.render_as_string(hide_password=True))

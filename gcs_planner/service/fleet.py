@@ -18,6 +18,7 @@ from sqlmodel import select
 
 from gcs_planner.errors import ConflictError, InputError, LinkError, UploadError
 from gcs_planner.geodesy import geodetic_to_local
+from gcs_planner.link import UploadResult, UploadStatus, UploadTarget, VehicleMonitor, upload_plan
 from gcs_planner.plan import Plan
 from gcs_planner.service import logs
 from gcs_planner.service.db import DeliveryRow, PlanRow, Session, UploadRow, VehicleRow
@@ -87,8 +88,6 @@ class _Watcher:
         return out
 
     def _connect(self) -> bool:
-        from gcs_planner.link import VehicleMonitor
-
         try:
             key = resolve_signing_key(self.signing_key_ref, self.fleet.settings)
             self.monitor = VehicleMonitor(
@@ -237,8 +236,6 @@ class Fleet:
 
     def upload(self, plan_row: PlanRow, plan: Plan, assigned: dict[str, VehicleRow], *, start: bool) -> UploadRow:
         """Upload, verify and optionally start every UAV's mission; the row is stored whatever happens."""
-        from gcs_planner.link import UploadResult, UploadStatus, UploadTarget, upload_plan
-
         uavs = list(assigned)
         targets: list[UploadTarget] = []
         bad_keys: dict[str, str] = {}

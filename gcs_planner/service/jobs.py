@@ -25,6 +25,8 @@ from sqlalchemy.exc import SQLAlchemyError
 from tenacity import Retrying, retry_if_exception_type, stop_after_delay, wait_exponential
 
 from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
+from gcs_planner.model import problem_from_scenario
+from gcs_planner.scenario import parse_scenario
 from gcs_planner.service import logs
 from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, Session, utcnow
 from gcs_planner.service.settings import Settings
@@ -74,6 +76,7 @@ class LiveJob:
 def planner_options(options: dict[str, Any], settings: Settings, *, executor: Any = None) -> Any:
     """The planner's options for a job: its stored ``options`` over the service's ``settings``;
     ``executor`` (an Executor the job owns) replaces the settings' executor."""
+    # the solver (SciPy, multiprocessing) loads with the first job, not on `import gcs_planner.service`
     from gcs_planner.assignment import PlannerOptions
 
     kw: dict[str, Any] = {
@@ -279,9 +282,8 @@ class JobManager:
                 self._write_progress(live)
 
         try:
+            # the solver loads with the first job (see planner_options)
             from gcs_planner.assignment import plan_problem
-            from gcs_planner.model import problem_from_scenario
-            from gcs_planner.scenario import parse_scenario
 
             if body is None:
                 raise NotFoundError(f"the job's scenario {job.scenario_id!r} is gone")
@@ -325,6 +327,7 @@ class JobManager:
         if self._settings.executor not in (None, "local"):
             yield None
             return
+        # the solver's pool, like the solver, loads with the first job (see planner_options)
         from gcs_planner.assignment.executor import new_local_pool
 
         pool = new_local_pool()
@@ -352,6 +355,7 @@ class JobManager:
 
 
 def _stop_pool(pool: Any) -> None:
+    # the solver's pool, like the solver, loads with the first job (see planner_options)
     from gcs_planner.assignment.executor import stop_pool
 
     stop_pool(pool)

@@ -15,6 +15,7 @@ import os
 import re
 
 from gcs_planner.errors import InputError
+from gcs_planner.link import read_signing_key
 from gcs_planner.service.settings import Settings
 
 KEY_NAME = r"[A-Za-z0-9][A-Za-z0-9_\-]{0,63}"
@@ -58,8 +59,6 @@ def resolve_signing_key(ref: str | None, settings: Settings) -> bytes | None:
 
 
 def _from_folder(name: str, settings: Settings) -> bytes | None:
-    from gcs_planner.link import read_signing_key
-
     if not settings.signing_key_dir:
         return None
     try:

@@ -8,6 +8,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from gcs_planner.scenario.schema import Identifier
+from gcs_planner.service.keys import ref_problem
 
 
 class ErrorOut(BaseModel):
@@ -116,8 +117,6 @@ class VehicleIn(BaseModel):
     @field_validator("signing_key_ref")
     @classmethod
     def _ref_form(cls, value: str | None) -> str | None:
-        from gcs_planner.service.keys import ref_problem
-
         why = None if value is None else ref_problem(value)
         if why is not None:
             raise ValueError(why)

@@ -7,6 +7,7 @@ from typing import Literal
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 
+from gcs_planner.mission import build_mission, to_qgc_plan, to_wpl
 from gcs_planner.service.crud import load_plan
 from gcs_planner.service.deps import SessionDep
 from gcs_planner.service.http import ERRORS
@@ -22,8 +23,6 @@ MissionFormat = Literal["json", "qgc", "wpl"]
 )
 def plan_mission(plan_id: str, uav_id: str, db: SessionDep, format: MissionFormat = "json") -> Response:
     """One UAV's MAVLink mission: ``json`` (items and metadata), ``qgc`` (.plan) or ``wpl`` (QGC WPL 110)."""
-    from gcs_planner.mission import build_mission, to_qgc_plan, to_wpl
-
     _, plan = load_plan(db, plan_id)
     mission = build_mission(plan, plan.vehicle(uav_id).vehicle_id)
     fname = f"{plan.scenario.get('name', 'plan')}-{uav_id}"

@@ -17,6 +17,8 @@ from gcs_planner.service.db import PlanRow, ScenarioRow
 from gcs_planner.service.deps import KeyDep, SessionDep
 from gcs_planner.service.http import ERRORS
 from gcs_planner.service.schemas import CheckOut, PlanSummary
+from gcs_planner.validation import MonteCarloOptions, monte_carlo
+from gcs_planner.validation.audit import route_findings, summary_lies
 
 router = APIRouter(tags=["plans"])
 
@@ -51,8 +53,6 @@ def import_plan(
     check and margins, makespan, demand, status — and a file that disagrees is refused (422), so a
     plan edited by hand never becomes a mission.
     """
-    from gcs_planner.validation.audit import summary_lies
-
     plan = Plan.from_dict(body)
     srow, sc = _scenario_for(db, plan, scenario_id)
     lies = summary_lies(plan, sc)
@@ -111,8 +111,6 @@ def get_plan(plan_id: str, db: SessionDep, trajectory: bool = True) -> JSONRespo
 @router.get("/plans/{plan_id}/check", responses=ERRORS)
 def check_plan(plan_id: str, db: SessionDep) -> CheckOut:
     """Independent dense check of every UAV's trajectory against its limits and delivery radii."""
-    from gcs_planner.validation.audit import route_findings
-
     _, plan = load_plan(db, plan_id)
     found = route_findings(plan)
     return CheckOut(ok=all(not p for p in found.values()), vehicles=found)
@@ -126,8 +124,6 @@ def plan_montecarlo(
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> dict[str, Any]:
     """Monte Carlo of the plan under its scenario's wind: per-site and overall success rates."""
-    from gcs_planner.validation import MonteCarloOptions, monte_carlo
-
     _, plan = load_plan(db, plan_id)
     report: dict[str, Any] = monte_carlo(plan, MonteCarloOptions(samples=samples, seed=seed))
     return report
@@ -136,6 +132,7 @@ def plan_montecarlo(
 @router.get("/plans/{plan_id}/figures", responses=ERRORS)
 def plan_figure_names(plan_id: str, db: SessionDep) -> list[str]:
     """Names of the figures ``GET /api/plans/{id}/figures/{name}`` renders."""
+    # matplotlib only when a figure is asked for, not with the routes
     from gcs_planner.validation.figures import PLAN_FIGURES
 
     load_plan(db, plan_id)
@@ -154,6 +151,7 @@ def plan_figure(
     seed: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> Response:
     """A figure of the plan as PNG: its trajectories, kinematics, or Monte Carlo miss distances."""
+    # matplotlib only when a figure is asked for, not with the routes
     from gcs_planner.validation import figures
 
     stem = name.removesuffix(".png")

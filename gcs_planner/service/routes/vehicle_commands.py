@@ -9,6 +9,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gcs_planner.errors import ConflictError
+from gcs_planner.link import run_vehicle_command
 from gcs_planner.service import logs
 from gcs_planner.service.crud import get_vehicle_row
 from gcs_planner.service.deps import FleetDep, SessionDep
@@ -47,8 +48,6 @@ async def command_vehicle(vehicle_id: str, body: CommandIn, db: SessionDep, flee
     409 when the service has no live link to the vehicle; 502 when the vehicle refuses it or does
     not acknowledge it (the reason names its COMMAND_ACK result).
     """
-    from gcs_planner.link import run_vehicle_command
-
     row = get_vehicle_row(db, vehicle_id)
     watcher = fleet.watcher(row.id)
     monitor = watcher.monitor if watcher is not None else None

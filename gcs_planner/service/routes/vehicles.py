@@ -11,6 +11,7 @@ from fastapi.responses import StreamingResponse
 from sqlmodel import col, select
 
 from gcs_planner.errors import InputError
+from gcs_planner.link import parse_connection
 from gcs_planner.service import logs
 from gcs_planner.service.crud import get_vehicle_row
 from gcs_planner.service.db import DeliveryRow, Session, VehicleRow
@@ -39,8 +40,6 @@ def vehicle_out(row: VehicleRow, fleet: Fleet) -> VehicleOut:
 @router.post("/vehicles", status_code=201, dependencies=[KeyDep], responses=ERRORS)
 def register_vehicle(body: VehicleIn, db: SessionDep, fleet: FleetDep, settings: SettingsDep) -> VehicleOut:
     """Register a MAVLink endpoint; the service starts watching its heartbeat and telemetry."""
-    from gcs_planner.link import parse_connection
-
     parse_connection(body.connection)
     if body.backend == "mavsdk" and body.signing_key_ref is not None:
         raise InputError("signing_key_ref: MAVSDK cannot sign MAVLink 2 messages; use backend pymavlink")

@@ -30,6 +30,7 @@ def vehicle_wind(
     vehicle or its recent telemetry cannot support an estimate yet (the reason says what is missing:
     samples, a GNSS fix, a vehicle flying).
     """
+    # the estimator's SciPy statistics load with the first estimate, not with the routes
     from gcs_planner.wind import InsufficientWindData, estimate_wind, samples_from_flight_log
 
     row = get_vehicle_row(db, vehicle_id)
