@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from enum import StrEnum
+from enum import Enum, StrEnum, auto
 from typing import Any, Protocol
 
 from gcs_planner.mission import MissionItem
@@ -160,6 +160,106 @@ class _Sender:
             self.item(seq)
 
 
+class _Step(Enum):
+    """What the upload does after one message (or one silence) from the vehicle."""
+
+    GO_ON = auto()
+    FINISHED = auto()  # the outcome is final as it stands
+    GIVE_UP = auto()  # cancel the transfer on the vehicle and report a timeout
+
+
+_UPLOAD_ANSWERS = {"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"}
+
+
+class _Upload:
+    """The upload state machine: what a timeout re-sends, how far the vehicle got, a pending error ACK."""
+
+    def __init__(self, tx: _Sender, timeouts: Timeouts, progress: Progress | None):
+        self.tx, self.out, self.t, self.progress = tx, tx.out, timeouts, progress
+        self.n = len(tx.items)
+        self.deadline_s = time.monotonic() + timeouts.overall_s
+        self.last_sent: tuple[str, int] = ("COUNT", -1)  # what a timeout re-sends
+        self.tries = 0  # re-sends of last_sent
+        self.highest = -1  # highest seq the vehicle asked for
+        self.pending_nack: str | None = None
+        self.last_progress_s = time.monotonic()
+
+    def step(self) -> _Step:
+        """Wait for the vehicle's next message (or its silence) and act on it."""
+        now = time.monotonic()
+        if now >= self.deadline_s:
+            self.out.reason = f"upload of {self.n} items did not finish within {self.t.overall_s:g} s"
+            return _Step.GIVE_UP
+        waiting_ack = self.last_sent[0] == "COUNT" or (self.last_sent[1] == self.n - 1)
+        wait_s = self.t.answer_s if waiting_ack else self.t.item_s
+        msg = self.tx.peer.recv(_UPLOAD_ANSWERS, min(wait_s, self.deadline_s - now))
+        if msg is None:
+            return self._on_silence()
+        if msg.type == "MISSION_ACK":
+            return self._on_ack(int(msg["type"]))
+        self._on_request(int(msg["seq"]))
+        return _Step.GO_ON
+
+    def _on_silence(self) -> _Step:
+        out, tx = self.out, self.tx
+        if self.pending_nack is not None:
+            out.status, out.reason = TransferStatus.REJECTED, f"vehicle rejected the upload: {self.pending_nack}"
+            out.ack_lost = tx.sent_last
+            return _Step.FINISHED
+        # Waiting for the final ACK, the re-sends alone decide: a vehicle that stored the list may
+        # never repeat a lost ACK, and the read-back then tells what it holds.
+        final = tx.sent_last and self.highest == self.n - 1
+        if (final and self.tries >= self.t.retries) or self.t.gave_up(self.tries, time.monotonic() - self.last_progress_s):
+            self._explain_giving_up()
+            return _Step.GIVE_UP
+        self.tries += 1
+        out.retries += 1
+        tx.resend(self.last_sent)
+        return _Step.GO_ON
+
+    def _explain_giving_up(self) -> None:
+        what = "MISSION_COUNT" if self.last_sent[0] == "COUNT" else f"item {self.last_sent[1]}"
+        if self.tx.sent_last:
+            # the vehicle may have taken the last item (asked for or sent ahead) and its ACK be lost
+            self.out.ack_lost = True
+            self.out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({self.tries} re-sends)"
+        else:
+            since_s = time.monotonic() - self.last_progress_s
+            self.out.reason = f"no answer to {what} after {self.tries} re-sends and {since_s:.1f} s"
+
+    def _on_ack(self, code: int) -> _Step:
+        if code == MAV_MISSION_ACCEPTED:
+            if self.tx.sent_last or self.n == 0:
+                self.out.status = TransferStatus.DONE
+                return _Step.FINISHED
+            return _Step.GO_ON  # a stale ACK of an earlier transfer, delayed on the way
+        self.out.nacks += 1
+        if code == MAV_MISSION_INVALID_SEQUENCE and self.highest >= 0:
+            return _Step.GO_ON  # ArduPilot: an out-of-order item; it will ask again
+        # Per the protocol an error ACK ends the transfer; ArduPilot may still carry on, so give it
+        # one timeout to ask for another item before calling it a rejection.
+        self.pending_nack = _result_name(code)
+        return _Step.GO_ON
+
+    def _on_request(self, seq: int) -> None:
+        if not 0 <= seq < self.n:
+            return
+        self.pending_nack = None
+        if seq > self.highest:
+            self.highest = seq
+            self._progressed()
+            if self.progress is not None:
+                self.progress(seq, self.n)
+        elif self.last_sent != ("ITEM", seq):
+            self._progressed()  # the vehicle went back for a lost item: that is progress too
+        self.tx.item(seq)
+        self.last_sent = ("ITEM", seq)
+
+    def _progressed(self) -> None:
+        self.tries = 0
+        self.last_progress_s = time.monotonic()
+
+
 def upload_items(
     link: _Link,
     system_id: int,
@@ -171,80 +271,17 @@ def upload_items(
 ) -> TransferOutcome:
     """Send a mission: COUNT, then each item the vehicle requests, until its ACK."""
     peer = _Peer(link, system_id, component_id)
-    n = len(items)
     out = TransferOutcome(TransferStatus.TIMEOUT)
-    deadline = time.monotonic() + timeouts.overall_s
-    answer_types = {"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"}
-
-    last_sent: tuple[str, int] = ("COUNT", -1)  # what a timeout re-sends
-    tries = 0  # re-sends of last_sent
-    highest = -1  # highest seq the vehicle asked for
-    pending_nack: str | None = None
-    last_progress = time.monotonic()
     tx = _Sender(peer, items, out, system_id, component_id, timeouts.lookahead)
+    upload = _Upload(tx, timeouts, progress)
     tx.count()
-    while True:
-        now = time.monotonic()
-        if now >= deadline:
-            out.reason = f"upload of {n} items did not finish within {timeouts.overall_s:g} s"
-            break
-        waiting_ack = last_sent[0] == "COUNT" or (last_sent[1] == n - 1)
-        wait_s = timeouts.answer_s if waiting_ack else timeouts.item_s
-        msg = peer.recv(answer_types, min(wait_s, deadline - now))
-        if msg is None:
-            if pending_nack is not None:
-                out.status, out.reason = TransferStatus.REJECTED, f"vehicle rejected the upload: {pending_nack}"
-                out.ack_lost = tx.sent_last
-                return out
-            # Waiting for the final ACK, the re-sends alone decide: a vehicle that stored the list may
-            # never repeat a lost ACK, and the read-back then tells what it holds.
-            final = tx.sent_last and highest == n - 1
-            if (final and tries >= timeouts.retries) or timeouts.gave_up(tries, time.monotonic() - last_progress):
-                what = "MISSION_COUNT" if last_sent[0] == "COUNT" else f"item {last_sent[1]}"
-                if tx.sent_last:
-                    # the vehicle may have taken the last item (asked for or sent ahead) and its ACK be lost
-                    out.ack_lost = True
-                    out.reason = f"every item was sent but the vehicle's MISSION_ACK never came ({tries} re-sends)"
-                else:
-                    out.reason = f"no answer to {what} after {tries} re-sends and {time.monotonic() - last_progress:.1f} s"
-                break
-            tries += 1
-            out.retries += 1
-            tx.resend(last_sent)
-            continue
-        if msg.type == "MISSION_ACK":
-            code = int(msg["type"])
-            if code == MAV_MISSION_ACCEPTED:
-                if tx.sent_last or n == 0:
-                    out.status = TransferStatus.DONE
-                    return out
-                continue  # a stale ACK of an earlier transfer, delayed on the way
-            if code == MAV_MISSION_INVALID_SEQUENCE and highest >= 0:
-                out.nacks += 1  # ArduPilot: an out-of-order item; it will ask again
-                continue
-            # Per the protocol an error ACK ends the transfer; ArduPilot may still carry on, so give it
-            # one timeout to ask for another item before calling it a rejection.
-            out.nacks += 1
-            pending_nack = _result_name(code)
-            continue
-        seq = int(msg["seq"])
-        if not 0 <= seq < n:
-            continue
-        pending_nack = None
-        if seq > highest:
-            highest = seq
-            tries = 0
-            last_progress = time.monotonic()
-            if progress is not None:
-                progress(seq, n)
-        elif (last_sent[0], last_sent[1]) != ("ITEM", seq):
-            tries = 0  # the vehicle went back for a lost item: that is progress too
-            last_progress = time.monotonic()
-        tx.item(seq)
-        last_sent = ("ITEM", seq)
-    # Tell the vehicle we gave up so it leaves the transfer (and keeps its old mission).
-    peer.send("MISSION_ACK", type=MAV_MISSION_OPERATION_CANCELLED, opaque_id=0)
-    out.status = TransferStatus.TIMEOUT
+    step = _Step.GO_ON
+    while step is _Step.GO_ON:
+        step = upload.step()
+    if step is _Step.GIVE_UP:
+        # Tell the vehicle we gave up so it leaves the transfer (and keeps its old mission).
+        peer.send("MISSION_ACK", type=MAV_MISSION_OPERATION_CANCELLED, opaque_id=0)
+        out.status = TransferStatus.TIMEOUT
     return out
 
 

@@ -155,9 +155,7 @@ def test_no_import_circle_among_gcs_planner_modules():
 
 # Functions over the line limit (docstrings aside) that their owners are splitting; remove an
 # entry when it is short.
-_LONG_KNOWN = {
-    "gcs_planner/link/_protocol.py:upload_items",
-}
+_LONG_KNOWN: set[str] = set()
 MAX_FUNCTION_LINES = 80
 
 
