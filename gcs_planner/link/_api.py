@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
 from gcs_planner.errors import InputError, LinkError, UploadError
 from gcs_planner.link._connection import Connection, parse_connection
-from gcs_planner.link._protocol import Timeouts
+from gcs_planner.link._protocol import Timeouts, TransferStatus
 from gcs_planner.mission import Mission, MissionItem, first_mismatch
 from gcs_planner.mission._files import mission_from_items
 
@@ -41,6 +41,10 @@ class UploadStatus(StrEnum):
     FAILED = "FAILED"  # the back end reported some other failure
     LINK_ERROR = "LINK_ERROR"  # no heartbeat, a wrong system id or a link that would not open: nothing sent
     IN_FLIGHT = "IN_FLIGHT"  # armed and flying its mission in AUTO: not replaced unless asked (in_flight=True)
+
+
+# An upload that failed before any read-back; any other transfer failure is FAILED.
+_UPLOAD_STATUS = {TransferStatus.REJECTED: UploadStatus.REJECTED, TransferStatus.TIMEOUT: UploadStatus.TIMEOUT}
 
 
 @dataclass(frozen=True)
@@ -177,22 +181,22 @@ def _send_and_verify(
     up = vehicle.upload(sent, timeouts=t, progress=(lambda d, n: progress("upload", d, n)) if progress else None)
     t1 = time.monotonic()
     mismatch: str | None = None
-    if up.status == "DONE" or up.ack_lost:
+    if up.status == TransferStatus.DONE or up.ack_lost:
         # Verify even when the final ACK was lost: the vehicle may hold the mission all the same.
         down = vehicle.download(timeouts=t, progress=(lambda d, n: progress("verify", d, n)) if progress else None)
-        if down.status != "DONE" or down.items is None:
-            status = UploadStatus.TIMEOUT if down.status == "TIMEOUT" else UploadStatus.FAILED
+        if down.status != TransferStatus.DONE or down.items is None:
+            status = UploadStatus.TIMEOUT if down.status == TransferStatus.TIMEOUT else UploadStatus.FAILED
             return status, f"read-back failed: {down.reason}", None, up, t1
         mismatch = first_mismatch(sent, down.items, home_at_seq0=mission.has_home_item)
         if mismatch is None:
             return UploadStatus.VERIFIED, "read back and equal item by item" + (
-                f" (the upload ended without the vehicle's ACK: {up.reason})" if up.status != "DONE" else ""), None, up, t1
-        if up.status != "DONE":
+                f" (the upload ended without the vehicle's ACK: {up.reason})" if up.status != TransferStatus.DONE else ""), None, up, t1
+        if up.status != TransferStatus.DONE:
             # the transfer never completed: the vehicle kept another list (its old one, as the protocol wants)
-            status = UploadStatus.REJECTED if up.status == "REJECTED" else UploadStatus.TIMEOUT
+            status = UploadStatus.REJECTED if up.status == TransferStatus.REJECTED else UploadStatus.TIMEOUT
             return status, f"{up.reason}; read back, the vehicle does not hold the new mission ({mismatch})", mismatch, up, t1
         return UploadStatus.MISMATCH, f"read-back differs: {mismatch}", mismatch, up, t1
-    status = {"REJECTED": UploadStatus.REJECTED, "TIMEOUT": UploadStatus.TIMEOUT}.get(up.status, UploadStatus.FAILED)
+    status = _UPLOAD_STATUS.get(up.status, UploadStatus.FAILED)
     return status, up.reason, None, up, t1
 
 
@@ -342,7 +346,7 @@ def read_mission(
     with _ops(backend).open_vehicle(conn, system_id, signing_key=signing_key, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
         profile = _vehicle_profile(vehicle)
         down = vehicle.download(timeouts=t, progress=progress)
-    if down.status != "DONE" or down.items is None:
+    if down.status != TransferStatus.DONE or down.items is None:
         raise UploadError(f"download from system {system_id} at {conn} failed: {down.reason}")
     return mission_from_items(list(down.items), profile, system_id=system_id)
 
