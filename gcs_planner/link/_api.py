@@ -19,7 +19,7 @@ from gcs_planner.autopilots import AutopilotProfile, profile_from_heartbeat
 from gcs_planner.errors import InputError, LinkError, UploadError
 from gcs_planner.link._connection import Connection, parse_connection
 from gcs_planner.link._protocol import Timeouts, TransferStatus
-from gcs_planner.mission import Mission, MissionItem, first_mismatch
+from gcs_planner.mission import Mission, MissionItem, build_mission, first_mismatch
 from gcs_planner.mission._files import mission_from_items
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -141,6 +141,7 @@ def _check_backend(backend: str, signing_key: bytes | None) -> None:
 
 
 def _ops(backend: str) -> Any:
+    # Deferred: each back end imports its MAVLink library (pymavlink or mavsdk), which only an upload needs.
     if backend == "pymavlink":
         from gcs_planner.link import _pymavlink_ops as ops
     else:
@@ -281,8 +282,6 @@ def upload_plan(
     result; the others go on. Raises InputError for bad arguments (an unknown UAV, a UAV without a
     route, a bad back end) before anything is sent.
     """
-    from gcs_planner.mission import build_mission
-
     for tg in targets:
         _check_backend(tg.backend, tg.signing_key)
         if in_flight and tg.backend != "pymavlink":

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from typing import Any
 
 from gcs_planner.errors import InputError
@@ -32,8 +33,6 @@ class WindTelemetryRecorder:
     TYPES = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT", "WIND_COV"})
 
     def __init__(self, max_rows: int | None = None):
-        from collections import deque
-
         self.rows: deque[dict[str, Any]] = deque(maxlen=max_rows)
         self.autopilot_wind: deque[list[float]] = deque(maxlen=max_rows)
         self.gnss_fix = False
