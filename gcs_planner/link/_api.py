@@ -29,11 +29,14 @@ if TYPE_CHECKING:
     from gcs_planner.plan import Plan
 
 Backend = Literal["pymavlink", "mavsdk"]
+# the back ends an upload can go over (``backend=``)
 BACKENDS: tuple[str, ...] = ("pymavlink", "mavsdk")
 UploadProgress = Callable[[str, int, int], None]  # (phase "upload" | "verify", done, total)
 
 
 class UploadStatus(StrEnum):
+    """How an upload ended; only VERIFIED is success (each member's comment says when it is given)."""
+
     VERIFIED = "VERIFIED"  # sent, read back, and equal item by item
     MISMATCH = "MISMATCH"  # the vehicle holds something else than was sent
     REJECTED = "REJECTED"  # the vehicle refused the mission (error ACK)
@@ -53,6 +56,33 @@ class UploadResult:
 
     ``mission`` is the mission that was (or would have been) sent, built for ``profile``; it is not
     part of :meth:`to_dict`.
+
+    Attributes
+    ----------
+    status : UploadStatus
+        How the upload ended.
+    reason : str
+        Why, in words.
+    mismatch : str or None
+        The first difference between the mission sent and the one read back.
+    backend, connection : str
+        What the upload went over, and where to.
+    system_id : int
+        The vehicle's MAVLink system id.
+    items : int
+        Mission items to send.
+    items_sent : int
+        Item messages sent, re-sends included (pymavlink; MAVSDK does not say).
+    retries, nacks : int
+        Re-sends after a timeout; error ACKs the vehicle sent and then carried on.
+    elapsed_s, upload_s, verify_s : float
+        Wall time in all, of the upload, and of the read-back (s).
+    uav_id : str
+        The UAV's id in the plan.
+    profile : str
+        The autopilot profile the mission was built for.
+    warnings : tuple of str
+        What may not fly as meant on this vehicle.
     """
 
     status: UploadStatus
@@ -233,6 +263,30 @@ def upload_mission(
     arguments, LinkTimeout when no heartbeat comes, LinkError on a system id mismatch, UploadError when
     the mission's seq-0 convention does not fit the vehicle's autopilot. :func:`upload_plan` builds the
     mission for the vehicle instead.
+
+    Parameters
+    ----------
+    connection : str or Connection
+        Where the vehicle is (:func:`parse_connection`'s forms).
+    mission : Mission
+        The built mission; its system id names the vehicle.
+    backend : {"pymavlink", "mavsdk"}
+        The back end to talk over.
+    signing_key : bytes or None
+        A MAVLink 2 signing key (32 bytes; pymavlink only).
+    timeout_s : float
+        A hard stop for each transfer (s), when ``timeouts`` is not given.
+    heartbeat_timeout_s : float
+        How long to wait for the vehicle's HEARTBEAT (s).
+    timeouts : Timeouts or None
+        The protocol's timeouts and retries, in place of ``timeout_s``.
+    progress : callable or None
+        Called with (phase "upload" | "verify", items done, items in all).
+
+    Returns
+    -------
+    UploadResult
+        What happened; only status VERIFIED is success.
     """
     conn = connection if isinstance(connection, Connection) else parse_connection(connection)
     _check_backend(backend, signing_key)
@@ -251,7 +305,19 @@ def upload_mission(
 
 @dataclass(frozen=True)
 class UploadTarget:
-    """Where one UAV of a plan is, and how to talk to it."""
+    """Where one UAV of a plan is, and how to talk to it.
+
+    Attributes
+    ----------
+    uav_id : str
+        The UAV's id in the plan.
+    connection : str or Connection
+        Where the vehicle is (:func:`parse_connection`'s forms).
+    backend : {"pymavlink", "mavsdk"}
+        The back end to talk over.
+    signing_key : bytes or None
+        A MAVLink 2 signing key (32 bytes; pymavlink only).
+    """
 
     uav_id: str
     connection: str | Connection
@@ -281,6 +347,33 @@ def upload_plan(
     the vehicle), upload, read back and compare. A vehicle that cannot be reached is a LINK_ERROR
     result; the others go on. Raises InputError for bad arguments (an unknown UAV, a UAV without a
     route, a bad back end) before anything is sent.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan whose routes are uploaded.
+    targets : sequence of UploadTarget
+        One per UAV to upload to.
+    options : MissionOptions or None
+        How to build the missions (the autopilot and vehicle kind come from each vehicle).
+    timeout_s : float
+        A hard stop for each transfer (s), when ``timeouts`` is not given.
+    heartbeat_timeout_s : float
+        How long to wait for each vehicle's HEARTBEAT (s).
+    timeouts : Timeouts or None
+        The protocol's timeouts and retries, in place of ``timeout_s``.
+    progress : callable or None
+        Called with (UAV id, phase "upload" | "verify", items done, items in all).
+    parallel : bool
+        Upload to all targets at once (one thread each) rather than one after the other.
+    in_flight : bool
+        Replace the mission of a vehicle flying one in AUTO and go on from its current item
+        (pymavlink only); without it such a vehicle is an IN_FLIGHT result.
+
+    Returns
+    -------
+    list of UploadResult
+        One per target, in the targets' order.
     """
     for tg in targets:
         _check_backend(tg.backend, tg.signing_key)
@@ -338,6 +431,30 @@ def read_mission(
     """The mission a vehicle holds, for the autopilot profile its heartbeat reports (home at seq 0 kept).
 
     Raises UploadError when the transfer fails (the error tree has no separate download error).
+
+    Parameters
+    ----------
+    connection : str or Connection
+        Where the vehicle is (:func:`parse_connection`'s forms).
+    system_id : int
+        The vehicle's MAVLink system id.
+    backend : {"pymavlink", "mavsdk"}
+        The back end to talk over.
+    signing_key : bytes or None
+        A MAVLink 2 signing key (32 bytes; pymavlink only).
+    timeout_s : float
+        A hard stop for each transfer (s), when ``timeouts`` is not given.
+    heartbeat_timeout_s : float
+        How long to wait for the vehicle's HEARTBEAT (s).
+    timeouts : Timeouts or None
+        The protocol's timeouts and retries, in place of ``timeout_s``.
+    progress : callable or None
+        Called with (items done, items in all).
+
+    Returns
+    -------
+    Mission
+        The mission the vehicle holds.
     """
     conn = connection if isinstance(connection, Connection) else parse_connection(connection)
     _check_backend(backend, signing_key)
@@ -361,7 +478,15 @@ def download_mission(
     timeouts: Timeouts | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[MissionItem]:
-    """The mission a vehicle holds, as wire items (ArduPilot's home included as seq 0)."""
+    """The mission a vehicle holds, as wire items (ArduPilot's home included as seq 0).
+
+    Parameters are those of :func:`read_mission`.
+
+    Returns
+    -------
+    list of MissionItem
+        The items in seq order.
+    """
     return list(
         read_mission(
             connection, system_id, backend=backend, signing_key=signing_key, timeout_s=timeout_s,
@@ -371,12 +496,35 @@ def download_mission(
 
 
 def vehicle_profile(connection: str | Connection, system_id: int, *, heartbeat_timeout_s: float = 10.0) -> AutopilotProfile:
-    """The autopilot profile a vehicle's heartbeat reports."""
+    """The autopilot profile a vehicle's heartbeat reports.
+
+    Parameters
+    ----------
+    connection : str or Connection
+        Where the vehicle is (:func:`parse_connection`'s forms).
+    system_id : int
+        The vehicle's MAVLink system id.
+    heartbeat_timeout_s : float
+        How long to wait for its HEARTBEAT (s).
+
+    Returns
+    -------
+    AutopilotProfile
+        The profile for its autopilot and vehicle type.
+    """
     conn = connection if isinstance(connection, Connection) else parse_connection(connection)
     with _ops("pymavlink").open_vehicle(conn, system_id, signing_key=None, heartbeat_timeout_s=heartbeat_timeout_s) as vehicle:
         return _vehicle_profile(vehicle)
 
 
 def vehicle_autopilot(connection: str | Connection, system_id: int, *, heartbeat_timeout_s: float = 10.0) -> str:
-    """The autopilot family a vehicle reports in its heartbeat (generic, px4 or ardupilot)."""
+    """The autopilot family a vehicle reports in its heartbeat (generic, px4 or ardupilot).
+
+    Parameters are those of :func:`vehicle_profile`.
+
+    Returns
+    -------
+    str
+        "generic", "px4" or "ardupilot".
+    """
     return vehicle_profile(connection, system_id, heartbeat_timeout_s=heartbeat_timeout_s).family

@@ -19,7 +19,21 @@ FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD"
 
 @dataclass(frozen=True)
 class Connection:
-    """Where a vehicle is. ``udpout`` reaches a vehicle that listens; ``udpin`` waits for one that sends."""
+    """Where a vehicle is. ``udpout`` reaches a vehicle that listens; ``udpin`` waits for one that sends.
+
+    Attributes
+    ----------
+    kind : {"udpout", "udpin", "tcp", "serial"}
+        The transport.
+    host : str
+        Host name or address (network kinds).
+    port : int
+        Port (network kinds).
+    device : str
+        Serial device (``serial``).
+    baud : int
+        Serial line rate (bit/s; ``serial``).
+    """
 
     kind: Kind
     host: str = ""
@@ -46,7 +60,19 @@ class Connection:
 
 
 def parse_connection(text: str) -> Connection:
-    """Parse ``udpout:HOST:PORT`` and the other forms; InputError names what is wrong."""
+    """Parse ``udpout:HOST:PORT`` and the other forms; InputError names what is wrong.
+
+    Parameters
+    ----------
+    text : str
+        ``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``udp:HOST:PORT`` (listen), ``tcp:HOST:PORT`` or
+        ``serial:DEVICE:BAUD``.
+
+    Returns
+    -------
+    Connection
+        The parsed connection (``udp`` becomes ``udpin``).
+    """
     raw = text.strip()
     kind, sep, rest = raw.partition(":")
     if not sep or kind not in ("udpout", "udpin", "udp", "tcp", "serial"):
@@ -72,6 +98,18 @@ def read_signing_key(path: str | Path, *, follow_symlinks: bool = True) -> bytes
 
     Read with a bound: the file's size is checked before anything is read, so ``/dev/zero`` or a
     huge file is refused at once instead of being read into memory.
+
+    Parameters
+    ----------
+    path : str or Path
+        The key file.
+    follow_symlinks : bool
+        Whether a symbolic link is followed (else refused).
+
+    Returns
+    -------
+    bytes
+        The 32-byte key.
     """
     flags = os.O_RDONLY | os.O_CLOEXEC | os.O_NONBLOCK | (0 if follow_symlinks else os.O_NOFOLLOW)
     try:

@@ -36,6 +36,42 @@ WIND_ROWS_KEPT = 3000
 
 @dataclass(frozen=True)
 class VehicleState:
+    """What one vehicle last reported of itself: its heartbeat and GLOBAL_POSITION_INT, its mission progress.
+
+    Attributes
+    ----------
+    system_id : int
+        The vehicle's MAVLink system id.
+    autopilot : int
+        MAV_AUTOPILOT from the heartbeat.
+    vehicle_type : int
+        MAV_TYPE from the heartbeat.
+    connected : bool
+        Whether a heartbeat came recently enough (the monitor's loss threshold).
+    armed : bool
+        Whether the last heartbeat said armed.
+    base_mode, custom_mode : int
+        The last heartbeat's mode fields, named by the vehicle's autopilot profile.
+    lat_deg, lon_deg : float
+        The last reported position (degrees, WGS 84); NaN before the first report.
+    relative_alt_m : float
+        Altitude above home (m).
+    ground_speed_m_s : float
+        Horizontal speed over ground (m/s).
+    velocity_north_m_s, velocity_east_m_s : float
+        Horizontal velocity over ground (m/s).
+    heading_from_north_deg : float
+        Heading, clockwise from north (degrees); NaN when the vehicle does not know it.
+    time_boot_s : float
+        The vehicle's clock at the last position (s since its boot, at its own rate).
+    mission_current : int
+        The seq of the mission item it flies to; -1 before the first MISSION_CURRENT.
+    last_reached : int
+        The seq of the last mission item it reached; -1 before any.
+    heartbeat_age_s : float
+        Time since the last heartbeat (s); infinite before the first.
+    """
+
     system_id: int
     autopilot: int
     vehicle_type: int = 0  # MAV_TYPE from the heartbeat
@@ -58,6 +94,26 @@ class VehicleState:
 
 @dataclass(frozen=True)
 class VehicleEvent:
+    """Something a vehicle reported once: an item reached, a new current item, a text, a lost heartbeat.
+
+    Attributes
+    ----------
+    kind : str
+        "reached", "current", "statustext", "heartbeat_lost" or "heartbeat_back".
+    time_s : float
+        When the ground station received it (s, wall clock, :func:`time.time`).
+    seq : int or None
+        The mission item's seq ("reached" and "current" events).
+    text : str
+        A STATUSTEXT's text, or why an event was inferred rather than reported.
+    severity : int or None
+        A STATUSTEXT's MAV_SEVERITY.
+    lat_deg, lon_deg : float
+        Where the vehicle last reported itself when the event came (degrees, WGS 84), NaN if unknown.
+    time_boot_s : float
+        The vehicle's clock at that position (s since its boot).
+    """
+
     kind: str  # "reached" | "current" | "statustext" | "heartbeat_lost" | "heartbeat_back"
     time_s: float  # wall clock (time.time())
     seq: int | None = None
@@ -71,20 +127,46 @@ class VehicleEvent:
 
 @dataclass(frozen=True)
 class CommandResult:
+    """A vehicle's COMMAND_ACK to one command.
+
+    Attributes
+    ----------
+    command : int
+        The MAV_CMD that was acknowledged.
+    result : int
+        The MAV_RESULT; :attr:`accepted` and :attr:`name` read it.
+    """
+
     command: int
     result: int
 
     @property
     def accepted(self) -> bool:
+        """Whether the vehicle accepted the command (MAV_RESULT_ACCEPTED)."""
         return self.result == MAV_RESULT_ACCEPTED
 
     @property
     def name(self) -> str:
+        """The MAV_RESULT's name, or its number when it is not a known one."""
         return MAV_RESULT_NAMES.get(self.result, str(self.result))
 
 
 class VehicleMonitor:
-    """Connect to one vehicle, follow its telemetry, and command it (arm, AUTO, mission start)."""
+    """Connect to one vehicle, follow its telemetry, and command it (arm, AUTO, mission start).
+
+    Parameters
+    ----------
+    connection : str or Connection
+        Where the vehicle is (:func:`~gcs_planner.link.parse_connection`'s forms).
+    system_id : int
+        The vehicle's MAVLink system id.
+    signing_key : bytes or None
+        A MAVLink 2 signing key (32 bytes).
+    heartbeat_timeout_s : float
+        How long :meth:`start` waits for the first HEARTBEAT (s).
+    lost_after_s : float
+        Time without a HEARTBEAT after which the vehicle counts as lost (s).
+    """
 
     def __init__(
         self,
@@ -329,11 +411,27 @@ class VehicleMonitor:
         return self._require(self.command_long(MAV_CMD_NAV_LOITER_UNLIM), "to loiter")
 
 
+# the commands :func:`run_vehicle_command` knows, as the CLI spells them
 VEHICLE_COMMANDS = ("arm", "disarm", "start", "set-current", "rtl", "abort")
 
 
 def run_vehicle_command(monitor: VehicleMonitor, command: str, seq: int | None = None) -> CommandResult:
-    """One operator command on a connected monitor; InputError names a bad command or a missing seq."""
+    """One operator command on a connected monitor; InputError names a bad command or a missing seq.
+
+    Parameters
+    ----------
+    monitor : VehicleMonitor
+        A started monitor.
+    command : str
+        One of :data:`VEHICLE_COMMANDS`.
+    seq : int or None
+        The mission item, for ``set-current`` only.
+
+    Returns
+    -------
+    CommandResult
+        The vehicle's answer.
+    """
     if command == "set-current":
         if seq is None:
             raise InputError("set-current needs the mission item (seq)")

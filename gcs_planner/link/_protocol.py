@@ -41,6 +41,24 @@ class _Link(Protocol):
 
 @dataclass(frozen=True)
 class Timeouts:
+    """How long the mission protocol waits, and how often it re-sends, before giving up on a transfer.
+
+    Attributes
+    ----------
+    answer_s : float
+        Wait for an answer to COUNT, REQUEST_LIST or the last item (s).
+    item_s : float
+        Wait for the next request while items flow (s).
+    retries : int
+        Re-sends of one message, at least, before giving up.
+    stall_s : float
+        Time without progress, at least, before giving up (s).
+    lookahead : int
+        Items sent after a re-sent one.
+    overall_s : float
+        A hard stop for one transfer, whatever the retries (s).
+    """
+
     answer_s: float = 1.5  # COUNT, REQUEST_LIST, and the last item (answered by an ACK)
     item_s: float = 0.25  # while items flow
     retries: int = 5  # at least this many re-sends of one message before giving up …
@@ -53,6 +71,20 @@ class Timeouts:
     overall_s: float = 60.0  # a hard stop for one transfer, whatever the retries
 
     def gave_up(self, tries: int, since_progress_s: float) -> bool:
+        """Whether a transfer is abandoned.
+
+        Parameters
+        ----------
+        tries : int
+            Re-sends of the message now waiting for an answer.
+        since_progress_s : float
+            Time since the vehicle last made progress (s).
+
+        Returns
+        -------
+        bool
+            True once both ``retries`` and ``stall_s`` are reached.
+        """
         return tries >= self.retries and since_progress_s >= self.stall_s
 
 

@@ -87,6 +87,24 @@ def record_wind_telemetry(
     where rows are ``{"time_s", "ground_velocity_en_m_s", "airspeed_m_s", "heading_from_north_rad"}``
     and ``autopilot_wind`` holds the vehicle's own WIND_COV estimates (east, north), if it sends them.
     Raises :class:`~gcs_planner.errors.LinkTimeout` when no vehicle is heard.
+
+    Parameters
+    ----------
+    connection : str
+        Where the vehicle is (:func:`~gcs_planner.link.parse_connection`'s forms).
+    duration_s : float
+        How long to listen (s, wall clock).
+    system_id : int or None
+        The vehicle's MAVLink system id; None takes the first vehicle heard.
+    signing_key : bytes or None
+        A MAVLink 2 signing key (32 bytes).
+    heartbeat_timeout_s : float
+        How long to wait for a HEARTBEAT (s).
+
+    Returns
+    -------
+    dict
+        The telemetry log described above.
     """
     if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"duration must be a positive number of seconds, got {duration_s!r}")
