@@ -27,4 +27,5 @@ __all__ = ["app", "console", "err_console", "main"]
 
 
 def main() -> None:
+    """Run the ``gcs-plan`` command line (the console script and ``python -m gcs_planner``)."""
     app()

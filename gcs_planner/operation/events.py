@@ -9,6 +9,8 @@ from typing import Any
 
 
 class EventKind(StrEnum):
+    """The kinds of entry in an operation's event log."""
+
     STARTED = "STARTED"  # missions uploaded, verified and started
     ATTACHED = "ATTACHED"  # reattached to its vehicles (after a service restart)
     DELIVERY = "DELIVERY"  # a release, with its position and miss
@@ -25,6 +27,20 @@ class EventKind(StrEnum):
 
 @dataclass(frozen=True)
 class OperationEvent:
+    """One entry of an operation's event log.
+
+    Attributes
+    ----------
+    seq : int
+        Its place in the log, from 0.
+    kind : EventKind
+        What it records; ``message`` says it in words, ``data`` holds its figures.
+    time_s : float
+        Operation time (s): the vehicles' clock since the operation began, 0 before.
+    wall_time : float
+        When it was logged (s since the Unix epoch).
+    """
+
     seq: int
     kind: EventKind
     time_s: float  # operation time (vehicle clock since the operation began; 0 before)

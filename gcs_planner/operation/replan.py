@@ -48,6 +48,20 @@ class UavStart:
 
 @dataclass(frozen=True)
 class ResidualInput:
+    """What is left of an operation, as the replanner's input.
+
+    Attributes
+    ----------
+    problem : Problem
+        The operation's current problem: sites as they stand now, the current disturbance.
+    starts : Mapping[str, UavStart]
+        Each UAV that can still fly, by id, with the state its new mission starts from.
+    open_sites : tuple of str
+        The sites to plan (a pinned UAV's sites included).
+    delivered_demand : float
+        Σ λ·V already delivered within ε, or committed to the current missions (value units).
+    """
+
     problem: Problem  # the operation's current problem (sites as they stand now, current disturbance)
     starts: Mapping[str, UavStart]  # UAVs that can still fly, by id
     open_sites: tuple[str, ...]  # sites to plan (pinned UAVs' sites included)
@@ -55,6 +69,8 @@ class ResidualInput:
 
 
 class ReplanStatus(StrEnum):
+    """How a replan ended: a new plan, none admissible (the missions stand), or nothing left to plan."""
+
     REPLANNED = "REPLANNED"
     INFEASIBLE = "INFEASIBLE"  # no admissible plan; the vehicles keep their missions
     NOTHING_LEFT = "NOTHING_LEFT"  # no open site: nothing to plan
@@ -62,6 +78,20 @@ class ReplanStatus(StrEnum):
 
 @dataclass(frozen=True)
 class ReplanResult:
+    """One replan's outcome.
+
+    Attributes
+    ----------
+    status : ReplanStatus
+        How it ended; ``reason`` says why in words.
+    plan : Plan or None
+        The new plan of the remaining work (None unless ``REPLANNED``).
+    compute_s : float
+        Wall time the replan took (s).
+    sequences : dict of str to tuple of str
+        Each UAV's new site order.
+    """
+
     status: ReplanStatus
     reason: str
     plan: Plan | None

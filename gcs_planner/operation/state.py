@@ -18,6 +18,8 @@ from gcs_planner.trajectory.result import RouteResult
 
 
 class UavPhase(StrEnum):
+    """Where a UAV stands in the operation (a LOST UAV's open sites go back to the pool)."""
+
     READY = "READY"  # connected, its mission not started
     FLYING = "FLYING"  # flying its mission
     LOST = "LOST"  # dropped out of the operation (reason in phase_reason); its open sites went back to the pool

@@ -15,6 +15,8 @@ from gcs_planner.operation.state import UavPhase, UavState
 
 
 class TriggerKind(StrEnum):
+    """What departed from the plan and so asks for a replan."""
+
     UAV_LOST = "UAV_LOST"  # no heartbeat, a failsafe mode, or a refused command
     DELIVERY_MISSED = "DELIVERY_MISSED"  # released farther than ε from the site: the site goes back to the pool
     SITE_ADDED = "SITE_ADDED"
@@ -29,6 +31,18 @@ class TriggerKind(StrEnum):
 
 @dataclass(frozen=True)
 class Trigger:
+    """One reason to replan.
+
+    Attributes
+    ----------
+    kind : TriggerKind
+        What happened; ``reason`` says it in words.
+    time_s : float
+        Operation time (s) at which it happened.
+    uav_id, site_id : str or None
+        The UAV and the site it concerns, where it concerns one.
+    """
+
     kind: TriggerKind
     reason: str
     time_s: float  # operation time

@@ -27,6 +27,8 @@ from gcs_planner.wind.estimate import WindEstimate
 
 
 class WindCheckStatus(StrEnum):
+    """Whether an estimated wind is inside the ambiguity set a plan was made for."""
+
     INSIDE = "INSIDE"
     OUTSIDE = "OUTSIDE"
 
