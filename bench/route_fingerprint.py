@@ -16,17 +16,18 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
+from pathlib import Path
 
-import numpy as np
-
-from gcs_planner.model import Disturbance, Problem, Site, Vehicle, problem_from_scenario
+from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.scenario import load_scenario
 from gcs_planner.trajectory import TrajectoryOptions, plan_route
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from route_instances import TABLE_WIND, random_route_problems, route_of  # noqa: E402
+
 FIVE = ["1", "2", "3", "4", "5"]
-WIND = Disturbance((3.0, 4.0), ((0.6, 0.48), (0.48, 0.6)), (1.0, 2.5), (5.0, 5.5))
+WIND = TABLE_WIND
 
 
 def _record(pb: Problem, uav: str, seq: list[str], opts: TrajectoryOptions) -> dict:
@@ -62,30 +63,7 @@ def _cases() -> list[tuple[str, Problem, str, list[str], TrajectoryOptions]]:
 
 
 def _random_cases(n: int) -> list[tuple[str, Problem, str, list[str], TrajectoryOptions]]:
-    rng = np.random.default_rng(0)
-    out = []
-    for i in range(n):
-        m = int(rng.integers(2, 7))
-        half = float(rng.choice([600.0, 1500.0, 3000.0]))
-        xy = rng.uniform(-half, half, size=(m, 2))
-        sites = tuple(Site(str(j + 1), (float(a), float(b)), "relief", 1.0) for j, (a, b) in enumerate(xy))
-        veh = Vehicle(
-            "uav1",
-            1,
-            (0.0, 0.0),
-            10.0,
-            float(rng.uniform(-math.pi, math.pi)),
-            (10.0, 50.0),
-            (-3.0, 3.0),
-            (-0.1, 0.1),
-            (("relief", 10),),
-            delivery_radius_m=float(rng.choice([50.0, 100.0])),
-        )
-        wind = WIND if rng.random() < 0.5 else Disturbance.calm()
-        terminal = "state" if rng.random() < 0.5 else "position"
-        pb = Problem(f"random-{i}", (0.0, 0.0, 0.0), sites, (veh,), wind, 0.1, terminal)
-        out.append((f"random {i}", pb, "uav1", [s.id for s in sites], TrajectoryOptions()))
-    return out
+    return [(f"random {i}", pb, "uav1", route_of(pb), TrajectoryOptions()) for i, pb in enumerate(random_route_problems(n, 0))]
 
 
 def main() -> None:

@@ -13,15 +13,19 @@ import argparse
 import dataclasses
 import math
 import statistics
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from gcs_planner.model import Disturbance, Problem, Site, Vehicle, problem_from_scenario
+from gcs_planner.model import Disturbance, Problem, problem_from_scenario
 from gcs_planner.scenario import load_scenario
 from gcs_planner.trajectory import DEFAULT_K, TrajectoryOptions, _nlp, check_route, limit_excess, plan_route
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from route_instances import random_route_problems, route_of  # noqa: E402
 
 console = Console()
 wide = Console(width=220)  # the side-by-side tables have many columns
@@ -141,37 +145,11 @@ def speed(repeats: int) -> None:
 
 
 def random_routes(n: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    wind = Disturbance((3.0, 4.0), ((0.6, 0.48), (0.48, 0.6)), (1.0, 2.5), (5.0, 5.5))
     fails, starts, walls, worst = [], [], [], []
-    for i in range(n):
-        m = int(rng.integers(2, 7))
-        half = float(rng.choice([600.0, 1500.0, 3000.0]))
-        xy = rng.uniform(-half, half, size=(m, 2))
-        sites = tuple(Site(str(j + 1), (float(a), float(b)), "relief", 1.0) for j, (a, b) in enumerate(xy))
-        veh = Vehicle(
-            "uav1",
-            1,
-            (0.0, 0.0),
-            10.0,
-            float(rng.uniform(-math.pi, math.pi)),
-            (10.0, 50.0),
-            (-3.0, 3.0),
-            (-0.1, 0.1),
-            (("relief", 10),),
-            delivery_radius_m=float(rng.choice([50.0, 100.0])),
-        )
-        pb = Problem(
-            f"random-{i}",
-            (0.0, 0.0, 0.0),
-            sites,
-            (veh,),
-            wind if rng.random() < 0.5 else Disturbance.calm(),
-            0.1,
-            "state" if rng.random() < 0.5 else "position",
-        )
+    for i, pb in enumerate(random_route_problems(n, seed)):
+        m = len(pb.sites)
         t0 = time.perf_counter()
-        r = plan_route(pb, "uav1", [s.id for s in sites], TrajectoryOptions())
+        r = plan_route(pb, "uav1", route_of(pb), TrajectoryOptions())
         walls.append(time.perf_counter() - t0)
         starts.append(r.solver.starts)
         if not r.ok or check_route(pb, "uav1", r):
