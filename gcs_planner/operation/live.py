@@ -53,6 +53,19 @@ MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
 
 
+PATH_POINTS_MAX = 120  # points of a route's shape in a REPLAN event: smooth at map scale, a few kB per UAV
+
+
+def _path_xy_m(route: RouteResult, max_points: int = PATH_POINTS_MAX) -> list[list[float]]:
+    """The route's nominal path as [[x_m, y_m], …], thinned to ``max_points`` (ends kept), 0.1 m resolution."""
+    tr = route.trajectory
+    if tr is None or len(tr.x_m) == 0:
+        return []
+    n = len(tr.x_m)
+    idx = np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(int))
+    return [[round(float(tr.x_m[i]), 1), round(float(tr.y_m[i]), 1)] for i in idx]
+
+
 @dataclass(frozen=True)
 class VehicleLink:
     """Where one UAV of the plan is reached."""
@@ -593,8 +606,11 @@ class Operation:
                "sequences": {k: list(v) for k, v in result.sequences.items()}, "uploads": uploads, "changed": changed}
         self.replans.append(rec)
         self.plan = plan
+        # the event (stored, replayed to every stream) carries the new routes' shapes, so a page can draw
+        # each replan after a reload; the snapshot's record does not, to keep every GET small
+        paths = {uid: _path_xy_m(plan.vehicle(uid).route) for uid in changed}
         self._emit(EventKind.REPLAN, f"replanned in {latency:.2f} s ({reason}): makespan {before:.1f} → {after:.1f} s",
-                   rec)
+                   {**rec, "paths_xy_m": paths})
 
     def _better(self, plan: Plan, inp: ResidualInput, leads: dict[str, float]) -> bool:
         """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts."""

@@ -119,6 +119,14 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     replan = seen[-1][1]
     assert replan["kind"] == "REPLAN" and replan["data"]["status"] == "REPLANNED", replan
     assert replan["data"]["makespan_before_s"] > 0 and replan["data"]["latency_s"] > 0
+    # the new routes' shapes ride on the event (for the page's map), not on every GET's replan record
+    paths = replan["data"]["paths_xy_m"]
+    assert set(paths) == set(replan["data"]["changed"]) and paths, replan["data"]
+    for uid, path in paths.items():
+        assert 2 <= len(path) <= 120 and all(len(p) == 2 and all(map(math.isfinite, p)) for p in path), (uid, path)
+        home = small_plan["scenario"]["fleet"][int(uid[-1]) - 1]["start"]
+        assert math.dist(path[-1], (home["x_m"], home["y_m"])) < 60, (uid, path[-1])  # it ends back at launch
+    assert all("paths_xy_m" not in r for r in client.get(f"/api/operations/{oid}").json()["replans"])
 
     assert client.patch(f"/api/operations/{oid}/sites/a", json={"value": 5.0}).status_code == 202
     wind = {"disturbance": {"mean_m_s": [0.5, 0], "covariance_m2_s": [[0.6, 0], [0, 0.6]],
