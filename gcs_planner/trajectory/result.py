@@ -43,6 +43,11 @@ class Arrival:
     nominal_xy_m: tuple[float, float]
     fallback: bool = False
     fallback_reason: str = ""
+    # The accumulated times (s from the route's start) the margin rule read to give margin_m, one per
+    # solve that set it: the stage-1 arrival time T̂_i for the single pass, each refinement solve's
+    # arrival time for §4.3 (see RouteResult.margin_basis). Empty on a deterministic route and in
+    # files written before they were recorded.
+    margin_times_s: tuple[float, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -55,6 +60,7 @@ class Arrival:
             "y_m": self.nominal_xy_m[1],
             "fallback": self.fallback,
             "fallback_reason": self.fallback_reason,
+            "margin_times_s": list(self.margin_times_s),
         }
 
     @classmethod
@@ -68,6 +74,61 @@ class Arrival:
             nominal_xy_m=(float(d["x_m"]), float(d["y_m"])),
             fallback=bool(d.get("fallback", False)),
             fallback_reason=str(d.get("fallback_reason", "")),
+            margin_times_s=tuple(float(t) for t in d.get("margin_times_s") or ()),
+        )
+
+
+MARGIN_SCHEMES = ("single-pass", "refine")
+
+
+@dataclass(frozen=True)
+class MarginBasis:
+    """How a robust route's margins γ_i were computed, so that a reader can compute them again.
+
+    With each arrival's :attr:`Arrival.margin_times_s` and the scenario (disturbance, δ, the vehicle's
+    deviation time at the start), this gives every γ_i and fallback flag
+    (:func:`gcs_planner.trajectory.robust.replay_margins`).
+
+    Attributes
+    ----------
+    scheme : str
+        "single-pass" (§4.1–4.2: γ(T̂_i, δ), ε where that reaches ε) or "refine" (§4.3's damped iteration).
+    method_options : tuple of (str, value)
+        The margin method's options (the method itself is :attr:`RouteResult.margin_method`).
+    kappa : float
+        §4.3's damping κ (refine only).
+    caps : (float, float)
+        §4.3's caps on the first and the later margins, as fractions of ε (refine only).
+    tol_margin_m : float
+        The refinement's margin tolerance (m), which decides which sites were held at the cap.
+    """
+
+    scheme: str = "single-pass"
+    method_options: tuple[tuple[str, Any], ...] = ()
+    kappa: float = 0.5
+    caps: tuple[float, float] = (0.9, 0.95)
+    tol_margin_m: float = 0.1
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scheme": self.scheme,
+            "method_options": dict(self.method_options),
+            "kappa": self.kappa,
+            "caps": list(self.caps),
+            "tol_margin_m": self.tol_margin_m,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> MarginBasis:
+        caps = d.get("caps", (0.9, 0.95))
+        if str(d.get("scheme")) not in MARGIN_SCHEMES or len(caps) != 2:
+            raise ValueError(f"margin_basis: scheme must be one of {', '.join(MARGIN_SCHEMES)} with two caps, got {d!r}")
+        return cls(
+            scheme=str(d["scheme"]),
+            method_options=tuple(sorted(dict(d.get("method_options") or {}).items())),
+            kappa=float(d.get("kappa", 0.5)),
+            caps=(float(caps[0]), float(caps[1])),
+            tol_margin_m=float(d.get("tol_margin_m", 0.1)),
         )
 
 
@@ -184,6 +245,8 @@ class RouteResult:
         The dense samples (local east/north m, airspeed m/s, …) and the control grid (node times s).
     robust, delta, margin_method, transcription : bool, float, str, str
         How it was planned ("none" as margin method when deterministic).
+    margin_basis : MarginBasis or None
+        The margin rule and its options, so the margins can be computed again (None: deterministic).
     violations : tuple of str
         The independent check's findings kept for the paper-flat baseline (empty otherwise).
     """
@@ -204,6 +267,8 @@ class RouteResult:
     transcription: str = "unicycle"
     # the independent check's findings, kept (not turned into a failure) for the paper-flat baseline
     violations: tuple[str, ...] = ()
+    # how the margins were computed (None: deterministic, or a file written before it was recorded)
+    margin_basis: MarginBasis | None = None
 
     @property
     def ok(self) -> bool:
@@ -221,6 +286,7 @@ class RouteResult:
             "margin_method": self.margin_method,
             "transcription": self.transcription,
             "violations": list(self.violations),
+            "margin_basis": None if self.margin_basis is None else self.margin_basis.to_dict(),
             "arrivals": [a.to_dict() for a in self.arrivals],
             "solver": self.solver.to_dict(),
         }
@@ -247,4 +313,5 @@ class RouteResult:
             margin_method=str(d.get("margin_method", "exact")),
             transcription=str(d.get("transcription", "unicycle")),
             violations=tuple(str(v) for v in d.get("violations", ())),
+            margin_basis=MarginBasis.from_dict(d["margin_basis"]) if d.get("margin_basis") else None,
         )

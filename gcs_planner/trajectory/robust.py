@@ -8,13 +8,17 @@ Each function returns a :class:`Solved` route or the :class:`StageFailure` that 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from gcs_planner.margins import margin
+from gcs_planner.model import Problem, Vehicle
 from gcs_planner.trajectory._casadi import SolveOutcome
-from gcs_planner.trajectory.result import SolverStats
+from gcs_planner.trajectory.options import TrajectoryOptions
+from gcs_planner.trajectory.result import MarginBasis, SolverStats
 from gcs_planner.trajectory.transcription import RouteSpec, Transcription
 
 
@@ -26,6 +30,8 @@ class Solved:
     gammas_m: np.ndarray
     fallback: np.ndarray  # bool per site: the margin fell back (§4.2) or was held at its cap (§4.3)
     notes: tuple[str, ...]  # why, per site ("" where it did not)
+    # solves × sites: the arrival times the margin rule read (Arrival.margin_times_s); 0 rows if none
+    margin_times_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 @dataclass(frozen=True)
@@ -58,18 +64,98 @@ class StageLog:
 def margins_at(route: RouteSpec, times_s: np.ndarray) -> np.ndarray:
     """γ(T, δ) (m) of the route's margin method at each accumulated time in ``times_s``."""
     opts = route.options
-    kwargs = dict(opts.margin_options)
-    disturbance, delta = route.problem.disturbance, route.problem.delta
+    return margins_for(route.problem, route.vehicle, opts.margin_method, opts.margin_options, times_s)
+
+
+def margins_for(
+    problem: Problem, vehicle: Vehicle, method: str, options: Sequence[tuple[str, Any]], times_s: np.ndarray
+) -> np.ndarray:
+    """γ(T, δ) (m) of ``method`` for ``vehicle`` at each accumulated time (s from its route's start)."""
+    kwargs = dict(options)
     # A start in flight under dead reckoning carries the error grown since the last fix.
-    t0 = route.vehicle.deviation_time_s
-    return np.array([margin(float(T) + t0, delta, disturbance, opts.margin_method, **kwargs) for T in times_s])
+    t0 = vehicle.deviation_time_s
+    return np.array(
+        [margin(float(T) + t0, problem.delta, problem.disturbance, method, **kwargs) for T in times_s], dtype=float
+    )
+
+
+def margin_basis(options: TrajectoryOptions) -> MarginBasis | None:
+    """The margin rule a route planned under ``options`` follows (None when deterministic)."""
+    return None if options.deterministic else _basis_of(options)
+
+
+def _basis_of(options: TrajectoryOptions) -> MarginBasis:
+    return MarginBasis(
+        scheme="refine" if options.refine else "single-pass",
+        method_options=tuple(options.margin_options),
+        kappa=options.kappa,
+        caps=options.caps,
+        tol_margin_m=options.refine_tol_margin_m,
+    )
+
+
+def _single_pass_margins(g_hat: np.ndarray, eps_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """§4.2: γ̂ where ε − γ̂ > 0, else ε (the path passes through the site); and where it fell back."""
+    fallback = eps_m - g_hat <= 0.0
+    return np.where(fallback, eps_m, g_hat), fallback
+
+
+def _damped(gammas: np.ndarray, g_tilde: np.ndarray, basis: MarginBasis, eps_m: float) -> np.ndarray:
+    """§4.3: one step γ ← κ·γ + (1 − κ)·γ(T_k), capped at the later cap × ε."""
+    return np.minimum(basis.kappa * gammas + (1.0 - basis.kappa) * g_tilde, basis.caps[1] * eps_m)
+
+
+def _held(gammas: np.ndarray, g_tilde: np.ndarray, basis: MarginBasis, eps_m: float) -> np.ndarray:
+    """Sites whose margin the cap held below what their final arrival time needs (§4.3)."""
+    cap = min(basis.caps) * eps_m - 1e-9
+    return (g_tilde > gammas + basis.tol_margin_m) & (gammas >= cap)
+
+
+def replay_margins(
+    basis: MarginBasis,
+    eps_m: float,
+    times_s: np.ndarray,
+    final_times_s: np.ndarray,
+    gamma_at: Callable[[np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The margins and fallback flags a route's record gives, by the planner's own rule.
+
+    Parameters
+    ----------
+    basis : MarginBasis
+        The rule (single pass or refinement, κ, caps).
+    eps_m : float
+        The vehicle's delivery radius ε (m).
+    times_s : ndarray, solves × sites
+        The arrival times each margin-setting solve read (s from the route's start).
+    final_times_s : ndarray
+        The route's own arrival times (s); the refinement's held-at-cap test reads them.
+    gamma_at : callable
+        γ(T, δ) (m) at accumulated times from the route's start (:func:`margins_for`).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        γ_i (m) and the fallback flag per site, in sequence order.
+    """
+    if basis.scheme == "single-pass":
+        return _single_pass_margins(gamma_at(times_s[0]), eps_m)
+    gammas = np.minimum(gamma_at(times_s[0]), basis.caps[0] * eps_m)
+    for t_k in times_s[1:]:
+        gammas = _damped(gammas, gamma_at(t_k), basis, eps_m)
+    return gammas, _held(gammas, gamma_at(final_times_s), basis, eps_m)
+
+
+def nominal_stage(tr: Transcription) -> SolveOutcome:
+    """Stage 1: every site within ε (γ = 0), from the cold starts; deterministic, so a reader can repeat it."""
+    return tr.solve(np.full(len(tr.route.sequence), tr.route.eps_m), tr.cold_starts())
 
 
 def solve_route(tr: Transcription, log: StageLog) -> Solved | StageFailure:
     """The nominal stage, then (unless deterministic) the single pass or the refinement."""
     route = tr.route
     n = len(route.sequence)
-    nominal = tr.solve(np.full(n, route.eps_m), tr.cold_starts())
+    nominal = nominal_stage(tr)
     log.record("nominal", nominal)
     if nominal.w is None:
         return StageFailure("nominal stage", nominal)
@@ -86,7 +172,7 @@ def single_pass(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solv
     eps = route.eps_m
     t_hat = tr.arrival_times(nominal_w)
     g_hat = margins_at(route, t_hat)
-    fallback = eps - g_hat <= 0.0
+    gammas, fallback = _single_pass_margins(g_hat, eps)
     notes = tuple(
         (
             f"γ(T̂ = {t_hat[i]:.1f} s) = {g:.1f} m ≥ ε = {eps:g} m: margin set to ε, "
@@ -96,20 +182,20 @@ def single_pass(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solv
         else ""
         for i, g in enumerate(g_hat)
     )
-    gammas = np.where(fallback, eps, g_hat)
     res = tr.solve(eps - gammas, tr.warm_starts(nominal_w))
     log.record("robust", res)
     if res.w is None:
         return StageFailure("robust stage", res)
-    return Solved(res.w, gammas, fallback, notes)
+    return Solved(res.w, gammas, fallback, notes, t_hat[np.newaxis, :])
 
 
 def refine(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solved | StageFailure:
     """§4.3: the damped time–margin iteration from the nominal arrival times, margins capped at ε·caps."""
     route, opts = tr.route, tr.route.options
+    basis = _basis_of(opts)
     eps = route.eps_m
-    cap0, cap1 = opts.caps
-    gammas = np.minimum(margins_at(route, tr.arrival_times(nominal_w)), cap0 * eps)
+    read = [tr.arrival_times(nominal_w)]  # the times the margins of the next solve came from
+    gammas = np.minimum(margins_at(route, read[0]), basis.caps[0] * eps)
     w = nominal_w
     prev_t = None
     for it in range(1, opts.refine_max_iterations + 1):
@@ -120,27 +206,23 @@ def refine(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solved | 
         w = res.w
         t_k = tr.arrival_times(w)
         g_tilde = margins_at(route, t_k)
-        g_next = np.minimum(opts.kappa * gammas + (1.0 - opts.kappa) * g_tilde, cap1 * eps)
+        g_next = _damped(gammas, g_tilde, basis, eps)
         converged = np.max(np.abs(g_next - gammas)) < opts.refine_tol_margin_m and (
             prev_t is not None and np.max(np.abs(t_k - prev_t)) < opts.refine_tol_time_s
         )
         if converged or it == opts.refine_max_iterations:
-            return Solved(w, gammas, *_held_at_cap(route, gammas, g_tilde, t_k))
+            held = _held(gammas, g_tilde, basis, eps)
+            return Solved(w, gammas, held, _held_notes(held, gammas, g_tilde, t_k), np.array(read))
         gammas, prev_t = g_next, t_k
+        read.append(t_k)
     raise AssertionError("unreachable: the last iteration returns")  # refine_max_iterations ≥ 1
 
 
-def _held_at_cap(
-    route: RouteSpec, gammas: np.ndarray, g_tilde: np.ndarray, t_k: np.ndarray
-) -> tuple[np.ndarray, tuple[str, ...]]:
-    """Sites whose margin the cap held below the margin their arrival time needs, and why."""
-    opts = route.options
-    cap = min(opts.caps) * route.eps_m - 1e-9
-    held = (g_tilde > gammas + opts.refine_tol_margin_m) & (gammas >= cap)
-    notes = tuple(
+def _held_notes(held: np.ndarray, gammas: np.ndarray, g_tilde: np.ndarray, t_k: np.ndarray) -> tuple[str, ...]:
+    """Why each held site's margin stayed below the margin its arrival time needs."""
+    return tuple(
         f"γ(T = {t_k[i]:.1f} s) = {g_tilde[i]:.1f} m exceeds the cap; margin held at {gammas[i]:.1f} m (§4.3)"
         if held[i]
         else ""
         for i in range(len(gammas))
     )
-    return held, notes

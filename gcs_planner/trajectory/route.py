@@ -20,7 +20,7 @@ from gcs_planner.model import Problem
 from gcs_planner.trajectory.flat import PaperFlatTranscription
 from gcs_planner.trajectory.options import TRANSCRIPTIONS, TrajectoryOptions
 from gcs_planner.trajectory.result import RouteResult, RouteStatus, SolverStats
-from gcs_planner.trajectory.robust import StageFailure, StageLog, solve_route
+from gcs_planner.trajectory.robust import StageFailure, StageLog, margin_basis, nominal_stage, solve_route
 from gcs_planner.trajectory.transcription import RouteSpec, Transcription
 from gcs_planner.trajectory.unicycle import UnicycleTranscription
 
@@ -121,6 +121,7 @@ class RoutePlanner:
             "delta": self.problem.delta,
             "margin_method": opts.margin_method if robust else "none",
             "transcription": opts.transcription,
+            "margin_basis": margin_basis(opts),
         }
         if not route.sequence:
             reason = "no sites: the UAV stays at its start"
@@ -131,7 +132,7 @@ class RoutePlanner:
         stats = log.stats(opts.k)
         if isinstance(solved, StageFailure):
             return _failure(solved, opts, base, stats)
-        result = tr.result(solved.w, solved.gammas_m, solved.fallback, solved.notes, base, stats)
+        result = tr.result(solved.w, solved.gammas_m, solved.fallback, solved.notes, base, stats, solved.margin_times_s)
         broken = step_limit_finding(opts, result.steps.node_t_s) if result.ok and result.steps is not None else ""
         if broken:
             # the margins were computed under an assumption this grid does not meet: not a valid plan
@@ -200,3 +201,39 @@ def plan_route(
         An unknown UAV or site, a repeated site, a site the UAV cannot serve, or an option out of range.
     """
     return RoutePlanner(problem, options).plan(vehicle_id, sequence)
+
+
+def nominal_arrival_times(
+    problem: Problem, vehicle_id: str, sequence: Sequence[str], options: TrajectoryOptions
+) -> np.ndarray | None:
+    """The stage-1 arrival times T̂_i (s) of a route: its nominal solve (γ = 0) from the cold starts.
+
+    The single pass and the refinement both start from this solve, so it is what a reader of a plan
+    solves again to check the times the margins were computed from (:attr:`Arrival.margin_times_s`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem the route belongs to.
+    vehicle_id : str
+        The UAV that flies it.
+    sequence : sequence of str
+        Its sites in order (not empty).
+    options : TrajectoryOptions
+        The route's options (K, transcription and margin method: the method's step bound limits the
+        nominal solve's steps as well).
+
+    Returns
+    -------
+    ndarray or None
+        T̂_i per site in sequence order; None when the nominal solve finds no solution.
+
+    Raises
+    ------
+    InputError
+        See :func:`route_spec`.
+    """
+    check_options(options)
+    tr = TRANSCRIPTION_CLASSES[options.transcription](route_spec(problem, vehicle_id, sequence, options))
+    nominal = nominal_stage(tr)
+    return None if nominal.w is None else tr.arrival_times(nominal.w)

@@ -133,10 +133,23 @@ class Transcription(ABC):
         notes: Sequence[str],
         base: dict[str, Any],
         stats: SolverStats,
+        margin_times_s: np.ndarray | None = None,
     ) -> RouteResult:
-        """The solution as a RouteResult that has been through the independent check."""
+        """The solution as a RouteResult that has been through the independent check.
+
+        ``margin_times_s`` (solves × sites) are the arrival times the margins were computed from,
+        kept in each arrival so that a reader of the plan can compute the margins again.
+        """
         node_t, traj, node_idx = self.sample(w)
         out = assemble_result(self.route, self.k, node_t, traj, node_idx, gammas, fallback, notes, base, stats)
+        if margin_times_s is not None and margin_times_s.size:
+            read = np.asarray(margin_times_s, dtype=float)
+            out = replace(
+                out,
+                arrivals=tuple(
+                    replace(a, margin_times_s=tuple(float(t) for t in read[:, i])) for i, a in enumerate(out.arrivals)
+                ),
+            )
         options = self.route.options
         findings = check_route(self.route.problem, self.route.vehicle.id, out, rel_tol=options.check_rel_tol)
         if not findings:

@@ -12,10 +12,14 @@ from typing import Any
 
 import numpy as np
 
+from gcs_planner.errors import GcsPlannerError
 from gcs_planner.model import Problem, problem_from_scenario
-from gcs_planner.plan import Plan
+from gcs_planner.plan import Plan, VehiclePlan
 from gcs_planner.scenario import Scenario
-from gcs_planner.trajectory import check_route
+from gcs_planner.trajectory import TrajectoryOptions, check_route
+from gcs_planner.trajectory.result import MarginBasis
+from gcs_planner.trajectory.robust import margins_for, replay_margins
+from gcs_planner.trajectory.route import nominal_arrival_times
 
 
 def route_findings(plan: Plan) -> dict[str, list[str]]:
@@ -69,25 +73,118 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
 
 
+# A margin is recomputed by the same function from the same numbers, so only float noise separates
+# them; a stage-1 time solved again may differ by the solver's tolerance (or another build's rounding):
+# 0.1 % of T moves γ ∝ √T by 0.05 %, far below any edit that matters.
+_MARGIN_REL_TOL = 1e-5
+_STAGE1_REL_TOL, _STAGE1_ABS_TOL_S = 1e-3, 0.01
+_MAX_MARGIN_SOLVES = 100  # rows of margin_times_s: one per solve that set the margins
+
+
 def _margin_findings(plan: Plan, problem: Problem) -> list[str]:
     found: list[str] = []
-    for v in plan.vehicles:
+    for k, v in enumerate(plan.vehicles):
         route = v.route
         if route.robust and route.delta != problem.delta:
-            found.append(f"{v.vehicle_id}: planned for δ = {route.delta:g}, the scenario's δ is {problem.delta:g}")
-        for a in route.arrivals:
+            found.append(f"vehicles[{k}].delta: {v.vehicle_id} planned for δ = {route.delta:g}, the scenario's δ is {problem.delta:g}")
+        bad = False
+        for j, a in enumerate(route.arrivals):
+            where = f"vehicles[{k}].arrivals[{j}].margin_m"
             if not math.isfinite(a.margin_m) or a.margin_m < 0:
-                found.append(f"{v.vehicle_id}: site {a.site} has margin γ = {a.margin_m:g} m; a margin is never negative")
+                found.append(f"{where}: {v.vehicle_id}: site {a.site} has margin γ = {a.margin_m:g} m; a margin is never negative")
+                bad = True
             elif not route.robust and a.margin_m != 0:
-                found.append(f"{v.vehicle_id}: site {a.site} has margin {a.margin_m:g} m on a deterministic route")
+                found.append(f"{where}: {v.vehicle_id}: site {a.site} has margin {a.margin_m:g} m on a deterministic route")
+                bad = True
+        if route.robust and route.arrivals and not bad:
+            found += _recomputed_margin_findings(k, v, problem)
     return found
+
+
+def _margin_record(k: int, v: VehiclePlan) -> tuple[MarginBasis, np.ndarray] | str:
+    """The route's margin rule and its solves × sites times, or why the file does not give them."""
+    route = v.route
+    basis = route.margin_basis
+    rows = {len(a.margin_times_s) for a in route.arrivals}
+    if basis is None or rows == {0}:
+        return (
+            f"vehicles[{k}].margin_basis: {v.vehicle_id}'s route does not record how its margins were computed "
+            "(margin_basis and each arrival's margin_times_s; files written before they were recorded lack them), "
+            "so its margins cannot be checked: plan it again"
+        )
+    if len(rows) != 1 or (basis.scheme == "single-pass" and rows != {1}) or max(rows) > _MAX_MARGIN_SOLVES:
+        return (
+            f"vehicles[{k}].arrivals[*].margin_times_s: {v.vehicle_id} records {sorted(rows)} time(s) per site; "
+            f"the {basis.scheme} rule needs {'1' if basis.scheme == 'single-pass' else f'the same 1…{_MAX_MARGIN_SOLVES}'} at every site"
+        )
+    times = np.array([a.margin_times_s for a in route.arrivals], dtype=float).T
+    if not np.all(np.isfinite(times)) or np.any(times < 0):
+        return f"vehicles[{k}].arrivals[*].margin_times_s: {v.vehicle_id} records a negative or non-finite time"
+    return basis, times
+
+
+def _recomputed_margin_findings(k: int, v: VehiclePlan, problem: Problem) -> list[str]:
+    """γ_i and the fallback flags computed again from the route's record and the stored scenario."""
+    record = _margin_record(k, v)
+    if isinstance(record, str):
+        return [record]
+    basis, times = record
+    route, vehicle = v.route, problem.vehicle(v.vehicle_id)
+    eps = vehicle.delivery_radius_m
+    final = np.array([a.time_s for a in route.arrivals], dtype=float)
+    try:
+        gammas, fallback = replay_margins(
+            basis, eps, times, final,
+            lambda t: margins_for(problem, vehicle, route.margin_method, basis.method_options, t),
+        )
+    except GcsPlannerError as exc:
+        return [f"vehicles[{k}].margin_method: {v.vehicle_id}'s margins cannot be computed again: {exc}"]
+    found: list[str] = []
+    for j, a in enumerate(route.arrivals):
+        if abs(a.margin_m - gammas[j]) > _MARGIN_REL_TOL * max(1.0, gammas[j]):
+            found.append(
+                f"vehicles[{k}].arrivals[{j}].margin_m is {a.margin_m:.4f} m; {route.margin_method} γ(T = "
+                f"{times[-1, j] + vehicle.deviation_time_s:.2f} s, δ = {problem.delta:g}) by the {basis.scheme} "
+                f"rule gives {gammas[j]:.4f} m ({v.vehicle_id}, site {a.site})"
+            )
+        elif a.fallback != bool(fallback[j]):
+            found.append(f"vehicles[{k}].arrivals[{j}].fallback is {a.fallback}; the margin rule gives {bool(fallback[j])}")
+    if not found and route.ok:
+        found += _stage1_findings(k, v, problem, basis, times[0])
+    return found
+
+
+def _stage1_findings(k: int, v: VehiclePlan, problem: Problem, basis: MarginBasis, t_hat: np.ndarray) -> list[str]:
+    """The recorded stage-1 times against the nominal solve done again (a fraction of a second per route)."""
+    route = v.route
+    options = TrajectoryOptions(
+        K=route.solver.segments_k or None,
+        margin_method=route.margin_method,
+        margin_options=basis.method_options,
+        transcription=route.transcription,
+    )
+    try:
+        solved = nominal_arrival_times(problem, v.vehicle_id, route.sequence, options)
+    except GcsPlannerError as exc:
+        return [f"vehicles[{k}]: {v.vehicle_id}'s stage-1 solve cannot be repeated: {exc}"]
+    if solved is None:
+        return [f"vehicles[{k}]: {v.vehicle_id}'s stage-1 solve, repeated, finds no route, so its margin times are unfounded"]
+    tol = _STAGE1_ABS_TOL_S + _STAGE1_REL_TOL * solved
+    off = np.flatnonzero(np.abs(t_hat - solved) > tol)
+    return [
+        f"vehicles[{k}].arrivals[{j}].margin_times_s[0] is {t_hat[j]:.3f} s; the stage-1 solve repeated "
+        f"reaches site {route.sequence[j]} at {solved[j]:.3f} s"
+        for j in off[:3]
+    ]
 
 
 def summary_lies(plan: Plan, scenario: Scenario) -> list[str]:
     """Every figure of ``plan`` that its routes do not give under ``scenario``; [] when it is honest.
 
     Recomputed from the routes alone, against ``scenario`` (the one the service holds, not the
-    copy inside the file): each flyable route's independent check and its margins, the makespan, the
+    copy inside the file): each flyable route's independent check; its margins γ_i, from the times
+    the route records they were computed at and the scenario's disturbance and δ by the route's
+    margin method and rule, with the stage-1 times solved again; the makespan, the
     demand fulfilled and required, and the status — a plan stated OPTIMAL or FEASIBLE must have every
     route flyable, every site served once within capacity, every UAV within its endurance and the
     demand rule met.

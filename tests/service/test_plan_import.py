@@ -7,6 +7,10 @@ import copy
 
 import httpx
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from gcs_planner.scenario import Scenario, parse_scenario
 
 
 def _lie(plan: dict, how: str) -> dict:
@@ -72,3 +76,89 @@ def test_the_honest_plan_is_stored_against_its_scenario(client: httpx.Client, tw
     renamed["scenario"]["name"] = "nowhere-stored"
     r = client.post("/api/plans", json=renamed)
     assert r.status_code == 422 and "POST /api/scenarios" in r.json()["detail"]
+
+
+# --- the margins γ_i, computed again from each route's record and the stored scenario --------------
+
+
+def _edit_margin(plan: dict, k: int, j: int, new_margin_m: float) -> dict:
+    """The plan with one margin changed and its radius ε − γ kept consistent, as a careful forger would."""
+    p = copy.deepcopy(plan)
+    a = p["vehicles"][k]["arrivals"][j]
+    eps = a["radius_m"] + a["margin_m"]
+    a["margin_m"], a["radius_m"] = new_margin_m, max(eps - new_margin_m, 0.0)
+    return p
+
+
+def _margin_of_another_delta(plan: dict, k: int, j: int, delta: float) -> float:
+    from gcs_planner.margins import margin
+    from gcs_planner.model import problem_from_scenario
+
+    problem = problem_from_scenario(parse_scenario(plan["scenario"]))
+    [t_hat] = plan["vehicles"][k]["arrivals"][j]["margin_times_s"]
+    return margin(t_hat, delta, problem.disturbance)
+
+
+@pytest.mark.parametrize("how", ["up 3 %", "down 3 %", "the value of δ = 0.05"])
+def test_a_margin_edited_is_refused_naming_it(client: httpx.Client, two_uav_plan: dict, how: str) -> None:
+    k, j = 1, 2
+    old = two_uav_plan["vehicles"][k]["arrivals"][j]["margin_m"]
+    new = {"up 3 %": old * 1.03, "down 3 %": old * 0.97}.get(how) or _margin_of_another_delta(two_uav_plan, k, j, 0.05)
+    assert abs(new - old) > 0.1, (how, new, old)
+    r = client.post("/api/plans", json=_edit_margin(two_uav_plan, k, j, new))
+    assert r.status_code == 422, (how, r.text)
+    assert f"vehicles[{k}].arrivals[{j}].margin_m is {new:.4f} m" in r.json()["detail"], r.json()["detail"]
+    assert f"gives {old:.4f} m" in r.json()["detail"]
+
+
+def test_a_margin_edited_with_its_time_is_caught_by_the_stage1_solve(client: httpx.Client, two_uav_plan: dict) -> None:
+    # the record made to agree with the forged margin: γ ∝ √T, so T̂ scaled by 0.9² gives 0.9 γ
+    k, j = 0, 3
+    p = _edit_margin(two_uav_plan, k, j, 0.9 * two_uav_plan["vehicles"][k]["arrivals"][j]["margin_m"])
+    a = p["vehicles"][k]["arrivals"][j]
+    a["margin_times_s"] = [0.81 * t for t in a["margin_times_s"]]
+    r = client.post("/api/plans", json=p)
+    assert r.status_code == 422, r.text
+    assert f"vehicles[{k}].arrivals[{j}].margin_times_s[0] is" in r.json()["detail"], r.json()["detail"]
+
+
+def test_a_file_without_the_margin_record_loads_but_is_not_imported(client: httpx.Client, two_uav_plan: dict) -> None:
+    from gcs_planner.plan import Plan
+
+    old = copy.deepcopy(two_uav_plan)
+    for v in old["vehicles"]:
+        del v["margin_basis"]
+        for a in v["arrivals"]:
+            del a["margin_times_s"]
+    assert Plan.from_dict(old).ok  # an old file still loads (export, check, validate read it)
+    r = client.post("/api/plans", json=old)
+    assert r.status_code == 422 and "vehicles[0].margin_basis" in r.json()["detail"], r.text
+    assert "plan it again" in r.json()["detail"]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(k=st.integers(0, 1), j=st.integers(0, 5), factor=st.floats(0.2, 3.0), keep_radius=st.booleans())
+def test_any_margin_edit_is_found(two_uav_plan: dict, k: int, j: int, factor: float, keep_radius: bool) -> None:
+    from gcs_planner.plan import Plan
+    from gcs_planner.validation.audit import summary_lies
+
+    old = two_uav_plan["vehicles"][k]["arrivals"][j]["margin_m"]
+    assume(abs(factor - 1.0) > 1e-4)
+    edited = copy.deepcopy(two_uav_plan) if keep_radius else _edit_margin(two_uav_plan, k, j, old * factor)
+    if keep_radius:
+        edited["vehicles"][k]["arrivals"][j]["margin_m"] = old * factor
+    lies = summary_lies(Plan.from_dict(edited), _scenario(two_uav_plan))
+    assert any(f"vehicles[{k}].arrivals[{j}].margin_m" in x for x in lies), lies
+
+
+def _scenario(plan: dict) -> Scenario:
+    return parse_scenario(plan["scenario"])
+
+
+def test_the_untouched_plan_passes_the_margin_checks(two_uav_plan: dict) -> None:
+    from gcs_planner.plan import Plan
+    from gcs_planner.validation.audit import summary_lies
+
+    plan = Plan.from_dict(two_uav_plan)
+    assert all(len(a.margin_times_s) == 1 for v in plan.vehicles for a in v.route.arrivals)
+    assert summary_lies(plan, _scenario(two_uav_plan)) == []
