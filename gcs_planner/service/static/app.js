@@ -72,6 +72,7 @@ async function api(method, path, body, contentType) {
 
 // Server-sent events over fetch (EventSource cannot send the key header). Reconnects after a
 // dropped connection until close() is called; handlers maps event names to functions of the data.
+// path may be a function, asked again at each reconnection (to resume after the last event seen).
 function openStream(path, handlers) {
   const ctl = { closed: false, abort: null, close() { this.closed = true; if (this.abort) this.abort.abort(); } };
   const run = async () => {
@@ -79,7 +80,8 @@ function openStream(path, handlers) {
       ctl.abort = new AbortController();
       try {
         const silence = setTimeout(() => { if (handlers.error) handlers.error("silent"); }, STREAM_SILENCE_MS);
-        const r = await fetch(path, { headers: keyHeaders(), signal: ctl.abort.signal }).finally(() => clearTimeout(silence));
+        const url = typeof path === "function" ? path() : path;
+        const r = await fetch(url, { headers: keyHeaders(), signal: ctl.abort.signal }).finally(() => clearTimeout(silence));
         if (!r.ok) {
           if (handlers.error) handlers.error(r.status);
           if (r.status === 401 || r.status === 404) return;
@@ -116,6 +118,23 @@ function openStream(path, handlers) {
   return ctl;
 }
 
+// One parameter of the address's #fragment set (or removed with null), the others kept.
+function setHashParam(name, value) {
+  const h = new URLSearchParams(location.hash.slice(1));
+  if (value == null) h.delete(name); else h.set(name, value);
+  const text = h.toString();
+  history.replaceState(null, "", location.pathname + location.search + (text ? `#${text}` : ""));
+}
+
+// An API error as a person can act on it: each refused field by its name, else the service's sentence.
+function errorText(e) {
+  const b = e.body || {};
+  if (Array.isArray(b.problems) && b.problems.length) {
+    return b.problems.map((p) => (p.path ? `${p.path}: ${p.message}` : p.message)).join("\n");
+  }
+  return b.path && String(b.path).startsWith("body") ? `${b.path}: ${e.message}` : e.message;
+}
+
 function say(id, msg, isError) {
   const el = $(id);
   el.textContent = msg;
@@ -147,11 +166,13 @@ async function loadTemplate() {
 
 // Another scenario on the map: the plan, job and exports of the old one go with it.
 function clearPlan() {
+  closeOperation();
   state.plan = null;
   say("plan-summary", "");
   $("upload").disabled = true;
   renderUavTable();
   renderExports();
+  renderOpStart();
 }
 
 function scenarioBody() {
@@ -182,6 +203,7 @@ async function startPlan() {
     say("scenario-status", probs, true);
     return;
   }
+  closeOperation();  // the map shows the scenario being planned now
   state.scenario = stored.body;
   state.plan = null;
   renderMap();
@@ -257,6 +279,7 @@ async function showPlan(planId) {
   renderMap();
   renderUavTable();
   renderExports();
+  renderOpStart();
 }
 
 // ---- the map (local metres: x east, y north; the SVG's y axis points down, so y is negated) ----
@@ -281,6 +304,7 @@ function epsilonFor(uavId) {
 }
 
 function renderMap() {
+  renderWind();  // its planned wind is the scenario's
   const svg = $("map");
   svg.innerHTML = "";
   const sc = state.scenario;
@@ -290,6 +314,7 @@ function renderMap() {
   for (const v of sc.fleet) { xs.push(v.start.x_m); ys.push(v.start.y_m); }
   const plan = state.plan;
   if (plan) for (const v of plan.vehicles) if (v.trajectory) { xs.push(...v.trajectory.x_m); ys.push(...v.trajectory.y_m); }
+  for (const [x, y] of opExtentPoints()) { xs.push(x); ys.push(y); }
   const pad = 2 * sc.delivery_radius_m + 40;
   const x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad;
   const y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
@@ -319,7 +344,7 @@ function renderMap() {
     el("rect", { x: v.start.x_m - 5 * px, y: -v.start.y_m - 5 * px, width: 10 * px, height: 10 * px, fill: c }, g);
     el("text", { x: v.start.x_m + 8 * px, y: -v.start.y_m + 14 * px, "font-size": 11 * px, fill: c }, g).textContent = v.id;
   }
-  if (plan) {
+  if (plan && !opShowing()) {  // an operation draws its own routes, each replan's over the last
     const pg = el("g", { id: "layer-plan" }, svg);
     for (const v of plan.vehicles) {
       const c = uavColour(v.id);
@@ -336,12 +361,15 @@ function renderMap() {
       }
     }
   }
+  el("g", { id: "layer-op" }, svg);
   el("g", { id: "layer-live" }, svg);
+  renderOpLayer();
   renderLive();
   drawScaleAndNorth(svg, x0, x1, y0, y1, px);
   const legend = $("legend");
   legend.innerHTML = types.map((t, i) => `<span style="background:${TYPE_COLOURS[i % TYPE_COLOURS.length]}"></span>${t}`).join("") +
-    " · dashed: ε · solid: ε−γ · line: planned path · dotted with ring: flown (live)";
+    (opShowing() ? " · dashed: ε · solid line: route flown now · faded: replaced by a replan · ✓/✗ delivered within ε / missed · triangle: UAV"
+      : " · dashed: ε · solid: ε−γ · line: planned path · dotted with ring: flown (live)");
 }
 
 // A scale bar of a round length (about a fifth of the width) and a north arrow, in screen-sized symbols.
@@ -381,6 +409,7 @@ function renderLive() {
       el("polyline", { points: pts, fill: "none", stroke: c, "stroke-dasharray": `0 ${4 * px}`, "stroke-linecap": "round",
         "stroke-width": 3 * px, class: "live-trail", "data-vehicle": id }, layer);
     }
+    if (opVehicleIds().has(id)) continue;  // the operation's layer marks its UAVs, with their course
     el("circle", { cx: v.last.x_m, cy: -v.last.y_m, r: 6 * px, fill: "#fff", stroke: c, "stroke-width": 3 * px,
       class: "vehicle-marker", "data-vehicle": id }, layer);
   }
@@ -444,7 +473,7 @@ async function refreshHistory() {
   const pl = $("plan-list"), jl = $("job-list");
   pl.replaceChildren(...plans.map((p) => historyItem(
     `${p.created_at.slice(0, 19).replace("T", " ")} ${p.scenario_name}: ${p.status}` +
-    (p.makespan_s != null ? `, ${p.makespan_s.toFixed(1)} s` : ""), () => showPlan(p.id), { plan: p.id })));
+    (p.makespan_s != null ? `, ${p.makespan_s.toFixed(1)} s` : ""), () => { closeOperation(); return showPlan(p.id); }, { plan: p.id })));
   jl.replaceChildren(...jobs.map((j) => historyItem(
     `${j.created_at.slice(0, 19).replace("T", " ")} ${j.state}` + (j.state === "succeeded" ? "" : ` at ${(100 * j.progress).toFixed(0)} %`),
     async () => { showJob(j); if (j.plan_id && j.state === "succeeded") await showPlan(j.plan_id); }, { job: j.id })));
@@ -464,6 +493,7 @@ async function refreshVehicles() {
     }
   }
   renderVehicles();
+  renderOpStart();
 }
 
 function watchVehicle(id, v) {
@@ -536,7 +566,7 @@ async function main() {
   const hash = new URLSearchParams(location.hash.slice(1));
   const key = hash.get("key") || localStorage.getItem("gcs-api-key") || "";
   $("api-key").value = key;
-  if (hash.get("key")) history.replaceState(null, "", location.pathname);  // keep the key out of the address bar
+  if (hash.get("key")) setHashParam("key", null);  // keep the key out of the address bar
   if (key) localStorage.setItem("gcs-api-key", key);
   const health = await api("GET", "/api/health");
   const keyed = new Promise((resolve) => {
@@ -559,14 +589,19 @@ async function main() {
   $("veh-add").addEventListener("click", addVehicle);
   $("upload").addEventListener("click", upload);
   $("history-refresh").addEventListener("click", () => refreshHistory().catch((e) => say("api-status", e.message, true)));
+  initOperations();
+  initWind();
   await loadTemplates();
   await loadTemplate();
   await refreshVehicles();
   await refreshHistory();
-  const planId = hash.get("plan");
-  if (planId) await showPlan(planId);
+  await refreshOperations();
+  const planId = hash.get("plan"), opId = hash.get("op");
+  if (opId) await selectOperation(opId);
+  else if (planId) await showPlan(planId);
   setInterval(() => refreshVehicles().catch(() => {}), 5000);
   window.addEventListener("resize", () => renderMap());
 }
 
-main().catch((e) => say("job-status", e.message, true));
+// after operation.js and wind.js, which add the operation view and the wind inset, have loaded
+document.addEventListener("DOMContentLoaded", () => main().catch((e) => say("job-status", e.message, true)));

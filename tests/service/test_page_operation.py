@@ -1,0 +1,208 @@
+"""The operator page's operation view and wind inset in Debian's headless Chromium, over a real service
+and emulated vehicles: start an operation, watch it fly and deliver, add a site on the map, see the
+replan drawn (old route faded, new one solid), reload, abort — all at 900 px wide."""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sim import setup_from_scenario
+
+from .conftest import API_KEY, CHROMIUM, launch_chromium, start_service
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "operation"))
+from ops_helpers import small_scenario  # noqa: E402
+
+ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(shutil.which(CHROMIUM) is None, reason="needs Debian's chromium at /usr/bin/chromium"),
+]
+
+
+@pytest.fixture(scope="module")
+def small_plan() -> dict:
+    """The two-UAV, four-site plan of the operation tests, its sequences fixed so that it takes a second."""
+    from gcs_planner.assignment import PlannerOptions, plan_problem
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.scenario import parse_scenario
+
+    sc = parse_scenario(small_scenario())
+    seqs = {"uav1": ("a", "b"), "uav2": ("c", "d")}
+    plan = plan_problem(problem_from_scenario(sc), PlannerOptions(executor="inline", fixed_sequences=seqs), scenario=sc)
+    assert plan.ok, plan.reason
+    return plan.to_dict()
+
+
+def _click_map_at(page: Any, x_m: float, y_m: float) -> None:
+    """Click the map where the local point (x_m east, y_m north) is drawn."""
+    box = page.evaluate(
+        """([x, y]) => { const svg = document.getElementById('map'); const p = svg.createSVGPoint();
+             p.x = x; p.y = -y; const s = p.matrixTransform(svg.getScreenCTM()); return [s.x, s.y]; }""",
+        [x_m, y_m],
+    )
+    page.mouse.click(box[0], box[1])
+
+
+def _no_horizontal_overflow(page: Any) -> None:
+    """Nothing wider than the window, and the map, wind inset and operation view side by side or stacked."""
+    found = page.evaluate(
+        """() => {
+          const W = document.documentElement.clientWidth, out = [];
+          if (document.documentElement.scrollWidth > W) out.push(`page ${document.documentElement.scrollWidth} > ${W}`);
+          for (const e of document.querySelectorAll('main *')) {
+            const r = e.getBoundingClientRect();
+            if (r.width && r.right > W + 0.5 && !e.closest('svg')) out.push(`${e.tagName}#${e.id}.${e.className} right ${r.right}`);
+          }
+          const box = (id) => document.getElementById(id).getBoundingClientRect();
+          const hit = (a, b) => a.left < b.right && b.left < a.right && a.top < b.bottom && b.top < a.bottom;
+          const ids = ['map-wrap', 'wind-panel', 'op-view', 'left'];
+          for (let i = 0; i < ids.length; i++) for (let j = i + 1; j < ids.length; j++)
+            if (hit(box(ids[i]), box(ids[j]))) out.push(`${ids[i]} overlaps ${ids[j]}`);
+          return out; }"""
+    )
+    assert not found, found
+
+
+def _wind_inset(page: Any, expect: Any) -> None:
+    """The planned wind drawn, and each vehicle's estimate or the reason it has none yet."""
+    # the wind inset: the planned arrow and ellipse, and each standing vehicle's reason for no estimate
+    expect(page.locator("#wind-inset .wind-planned .wind-arrow")).to_have_count(1)
+    expect(page.locator("#wind-inset .wind-planned ellipse.wind-ellipse")).to_have_count(1)
+    expect(page.locator("#wind-inset .wind-scale").first).to_contain_text("m/s")
+    notes = page.locator("#wind-notes .wind-note.no-estimate, #wind-notes .wind-note.estimate")
+    expect(notes).to_have_count(2, timeout=15_000)
+    first_note = notes.first.text_content() or ""
+    assert "no estimate yet: " in first_note or "samples" in first_note, first_note
+
+
+def _start_and_fly(page: Any, expect: Any) -> str:
+    """Start an operation from the plan shown; its UAVs move and a delivery is marked. Its id."""
+    # start: the view follows it, and the address names it
+    page.fill("#op-lost", "2.5")
+    page.fill("#op-budget", "3")
+    page.click("#op-start")
+    expect(page.locator("#op-view")).to_be_visible(timeout=20_000)
+    assert re.search(r"#op=\w+", page.url), page.url
+    op_id = page.url.split("#op=")[1].split("&")[0]
+    expect(page.locator("#op-list li[data-op]")).to_have_count(1)
+    markers = page.locator("g.op-vehicle")
+    expect(markers).to_have_count(2, timeout=20_000)
+    expect(page.locator("#op-uavs tbody tr")).to_have_count(2)
+    expect(page.locator("#op-uavs tbody tr").first).to_contain_text("FLYING", timeout=20_000)
+    before = [markers.nth(i).get_attribute("transform") for i in range(2)]
+    time.sleep(1.0)
+    after = [markers.nth(i).get_attribute("transform") for i in range(2)]
+    assert all(a != b for a, b in zip(before, after, strict=True)), (before, after)
+    expect(page.locator("#op-uavs tbody tr").first).to_contain_text("relief")  # capacity left
+    expect(page.locator("polyline.op-route.current")).to_have_count(2)
+    expect(page.locator("polyline.op-route.old")).to_have_count(0)
+    # a delivery is marked on the map (within ε or missed, with its miss) and in the table
+    expect(page.locator("circle.delivered-site").first).to_be_attached(timeout=30_000)
+    miss = float(page.locator("circle.delivered-site").first.get_attribute("data-miss-m") or "nan")
+    assert math.isfinite(miss) and miss >= 0
+    expect(page.locator("#op-deliveries tbody tr").first).to_be_visible()
+    return op_id
+
+
+def _add_site_and_replan(page: Any, expect: Any) -> None:
+    """Add a site picked on the map; the replan it causes is drawn, listed and logged."""
+    # a site picked on the map; a taken id is refused by its field name, then a new one is added
+    page.click("#op-site-pick")
+    _click_map_at(page, -600.0, 700.0)
+    assert abs(float(page.input_value("#op-site-x")) + 600) < 3, page.input_value("#op-site-x")
+    assert abs(float(page.input_value("#op-site-y")) - 700) < 3, page.input_value("#op-site-y")
+    page.fill("#op-site-id", "a")
+    page.click("#op-site-add")
+    expect(page.locator("#op-status")).to_contain_text("body.id", timeout=10_000)
+    page.fill("#op-site-id", "e")
+    page.fill("#op-site-value", "2")
+    page.click("#op-site-add")
+    expect(page.locator("#op-status")).to_contain_text("site e added", timeout=10_000)
+    expect(page.locator("circle.site.op-added[data-site='e']")).to_have_count(1, timeout=10_000)
+    # the replan it causes: drawn (the replaced route faded, the new one solid), listed, logged
+    expect(page.locator("polyline.op-route.old").first).to_be_attached(timeout=30_000)
+    expect(page.locator("polyline.op-route.current")).to_have_count(2)
+    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED", timeout=10_000)
+    expect(page.locator("#op-replans tbody")).to_contain_text("→")
+    log = page.locator("#op-log li")
+    assert log.count() >= 4
+    seqs = [int(log.nth(i).get_attribute("data-seq") or "-1") for i in range(log.count())]
+    assert seqs == sorted(seqs, reverse=True) and seqs[-1] == 0, seqs  # newest first, from the start
+    assert "REPLAN" in [log.nth(i).get_attribute("data-kind") for i in range(log.count())]
+    _no_horizontal_overflow(page)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "service-page-operation.png"), full_page=True)
+
+
+def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
+    """The view after a reload, then an abort to the end of the operation."""
+    # a reload brings the same view back: the replayed log redraws every replan
+    old_routes = page.locator("polyline.op-route.old").count()
+    page.reload()
+    expect(page.locator("#op-view")).to_be_visible(timeout=20_000)
+    assert op_id in page.url
+    expect(page.locator("polyline.op-route.old")).to_have_count(old_routes, timeout=20_000)
+    expect(page.locator("#op-log li[data-seq='0']")).to_have_count(1)
+    # abort needs a second click; the view then shows the operation ended
+    page.click("#op-abort")
+    expect(page.locator("#op-abort")).to_contain_text("Confirm")
+    page.click("#op-abort")
+    expect(page.locator("#op-log li[data-kind='ABORTED']")).to_have_count(1, timeout=20_000)
+    expect(page.locator("#op-title")).to_contain_text("finished", timeout=30_000)
+    expect(page.locator("#op-abort")).to_be_disabled()
+
+
+def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
+    from playwright.sync_api import expect, sync_playwright
+
+    from gcs_planner.service import Settings
+
+    setup = setup_from_scenario(small_plan["scenario"])
+    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=6.0, seed=3)
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'op.db'}", api_keys=(API_KEY,), executor="inline")
+    svc = start_service(settings)
+    try:
+        with svc.client() as c:
+            for vid, (host, port) in emu.endpoints.items():
+                r = c.post("/api/vehicles", json={"name": vid, "connection": f"udpout:{host}:{port}",
+                                                  "system_id": emu.vehicle(vid).config.system_id})
+                assert r.status_code == 201, r.text
+            sid = c.post("/api/scenarios", json=small_plan["scenario"]).json()["id"]
+            r = c.post("/api/plans", json=small_plan, params={"scenario_id": sid})
+            assert r.status_code == 201, r.text
+            pid = r.json()["id"]
+        with sync_playwright() as p:
+            browser = launch_chromium(p)
+            page = browser.new_page(viewport={"width": 900, "height": 1000})
+            errors: list[str] = []
+            refused: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
+            page.on("response", lambda r: refused.append(f"{r.status} {r.request.method} {r.url}") if r.status >= 400 else None)
+            page.goto(f"{svc.base_url}/#key={API_KEY}&plan={pid}")
+            expect(page.locator("polyline.trajectory")).to_have_count(2)
+            expect(page.locator("#vehicles tbody .alive")).to_have_count(2, timeout=20_000)
+
+            _wind_inset(page, expect)
+            op_id = _start_and_fly(page, expect)
+            _add_site_and_replan(page, expect)
+            _reload_and_abort(page, expect, op_id)
+            browser.close()
+        assert not errors, errors
+        # the only refusals: the taken site id, and the wind estimates a standing vehicle cannot give yet
+        unexpected = [r for r in refused if not (r.startswith("409 GET") and r.endswith("/wind"))
+                      and not r.startswith("422 POST")]
+        assert not unexpected, refused
+        assert sum(r.startswith("422 POST") for r in refused) == 1, refused
+    finally:
+        svc.stop()
