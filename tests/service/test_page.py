@@ -44,7 +44,9 @@ def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
-            page.on("response", lambda r: errors.append(f"{r.status} {r.url}") if r.status >= 400 else None)
+            # a 409 from a vehicle's wind estimate is its "no estimate yet" (the wind inset shows the reason)
+            page.on("response", lambda r: errors.append(f"{r.status} {r.url}")
+                    if r.status >= 400 and not (r.status == 409 and r.url.endswith("/wind")) else None)
             page.goto(f"{svc.base_url}/#key={API_KEY}")
             expect(page.locator("#scenario-status")).to_contain_text("paper-two-uav-12-sites")
             assert "key=" not in page.url  # the key is taken out of the address bar
