@@ -499,7 +499,9 @@ class Operation:
 
     def _apply_abort(self, reason: str) -> None:
         for u in self._uavs.values():
-            if u.monitor is None or not u.state.active:
+            # a UAV done with its route may still be in the air, loitering at its last item: it goes home too
+            airborne_done = u.state.phase == UavPhase.DONE and u.state.armed
+            if u.monitor is None or not (u.state.active or airborne_done):
                 continue
             try:
                 res = u.monitor.command_long(MAV_CMD_NAV_RETURN_TO_LAUNCH)
@@ -508,8 +510,8 @@ class Operation:
             except LinkError as exc:
                 ok, detail = False, str(exc)
             with self._lock:
-                u.state.phase = UavPhase.ABORTED if ok else u.state.phase
-                u.state.phase_reason = reason if ok else u.state.phase_reason
+                if ok and not airborne_done:
+                    u.state.phase, u.state.phase_reason = UavPhase.ABORTED, reason
             if not ok:
                 self._emit(EventKind.ERROR, f"{u.state.uav_id} did not accept RTL: {detail}", {"uav_id": u.state.uav_id})
         self._pending = []

@@ -95,7 +95,8 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     assert first["deliveries"][0]["site_id"] in {"a", "b", "c", "d"}
 
     # operator changes: a good site, then a duplicate id and a type no UAV carries, each named
-    site = {"id": "e", "x_m": -600.0, "y_m": 700.0, "type": "relief", "value": 2.0}
+    # far out, so that the operation is still flying when the later steps (wind, abort) reach it under load
+    site = {"id": "e", "x_m": -1800.0, "y_m": 700.0, "type": "relief", "value": 2.0}
     r = client.post(f"/api/operations/{oid}/sites", json=site)
     assert r.status_code == 201 and r.json()["id"] == "e", r.text
     r = client.post(f"/api/operations/{oid}/sites", json={**site, "id": "a"})
