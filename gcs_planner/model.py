@@ -318,15 +318,24 @@ def scenario_dict_from_problem(problem: Problem) -> dict[str, Any]:
     if problem.required_demand > 0:
         out["min_demand"] = {"value": problem.required_demand}
     if not d.is_calm:
-        out["disturbance"] = {
-            "mean_m_s": list(d.mean_m_s),
-            "covariance_m2_s": [list(r) for r in d.covariance_m2_s],
-            "support_m_s": {
-                "x": [d.support_lo_m_s[0], d.support_hi_m_s[0]],
-                "y": [d.support_lo_m_s[1], d.support_hi_m_s[1]],
-            },
-            "correlation_time_s": d.correlation_time_s,
-        }
-        if np.any(d.mean_uncertainty):
-            out["disturbance"]["mean_uncertainty_m2_s2"] = [list(r) for r in d.mean_uncertainty_m2_s2]
+        out["disturbance"] = disturbance_block(d)
+    return out
+
+
+def disturbance_block(d: Disturbance) -> dict[str, Any]:
+    """A disturbance as a scenario's ``disturbance`` block (the inverse of :func:`disturbance_from_spec`).
+
+    ``mean_uncertainty_m2_s2`` is written only when it is not zero.
+    """
+    out: dict[str, Any] = {
+        "mean_m_s": list(d.mean_m_s),
+        "covariance_m2_s": [list(r) for r in d.covariance_m2_s],
+        "support_m_s": {
+            "x": [d.support_lo_m_s[0], d.support_hi_m_s[0]],
+            "y": [d.support_lo_m_s[1], d.support_hi_m_s[1]],
+        },
+        "correlation_time_s": d.correlation_time_s,
+    }
+    if np.any(d.mean_uncertainty):
+        out["mean_uncertainty_m2_s2"] = [list(r) for r in d.mean_uncertainty_m2_s2]
     return out

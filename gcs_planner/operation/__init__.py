@@ -19,7 +19,7 @@ from gcs_planner.operation.replan import (
     residual_problem,
 )
 from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
-from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason, wind_outside_reason
+from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 
 __all__ = [
     "ActiveRoute",
@@ -42,5 +42,4 @@ __all__ = [
     "replan",
     "residual_problem",
     "uav_lost_reason",
-    "wind_outside_reason",
 ]

@@ -14,7 +14,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -25,7 +25,7 @@ from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
 from gcs_planner.mission import Mission, MissionOptions, build_mission
 from gcs_planner.mission._items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
-from gcs_planner.model import Disturbance, Problem, Site
+from gcs_planner.model import Disturbance, Problem, Site, disturbance_block
 from gcs_planner.operation.events import EventKind, OperationEvent
 from gcs_planner.operation.replan import (
     Navigation,
@@ -39,15 +39,10 @@ from gcs_planner.operation.replan import (
     with_sites,
 )
 from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
-from gcs_planner.operation.triggers import (
-    Trigger,
-    TriggerKind,
-    WindEstimate,
-    uav_lost_reason,
-    wind_outside_reason,
-)
+from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import RouteResult
+from gcs_planner.wind.live import WindReading, WindWatch, WindWatchOptions
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
@@ -84,7 +79,9 @@ class OperationOptions:
     time a replan is expected to take from trigger to new missions in effect; the new routes start
     where each UAV will be by then (scaled by the vehicle clock's rate, and learnt from the replans
     done). ``navigation``: "gnss" restarts the margins at each new start, "dead-reckoning" carries
-    the time flown since the last fix (see docs/operations.md).
+    the time flown since the last fix (see docs/operations.md). ``wind``: how the operation learns
+    the wind from its vehicles' telemetry and when that replans (on by default; see
+    :class:`~gcs_planner.wind.WindWatchOptions` and docs/wind.md).
     """
 
     lost_after_s: float = 5.0
@@ -95,15 +92,14 @@ class OperationOptions:
     upload_timeout_s: float = 20.0
     heartbeat_timeout_s: float = 10.0
     poll_s: float = 0.05
-    wind_estimate: WindEstimate | None = None
-    wind_check_s: float = 5.0
+    wind: WindWatchOptions = field(default_factory=WindWatchOptions)
     mission: MissionOptions | None = None
     improve: bool = True  # after a quick repair, search (within replan.budget_s) and switch again if clearly better
     replanning: bool = True  # False: triggers are logged only, the plan is flown as it is (the static baseline)
 
     def __post_init__(self) -> None:
         problems = []
-        for name in ("lost_after_s", "lead_s", "upload_timeout_s", "heartbeat_timeout_s", "poll_s", "wind_check_s"):
+        for name in ("lost_after_s", "lead_s", "upload_timeout_s", "heartbeat_timeout_s", "poll_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be a positive number of seconds, got {v!r}")
@@ -187,7 +183,12 @@ class Operation:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._latencies: list[float] = []
-        self._last_wind_check = 0.0
+        self._wind_watch = WindWatch(self.options.wind)
+        self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
+        self._wind_future: Future[WindReading] | None = None
+        self._wind_reading: WindReading | None = None
+        self._wind_checks = 0
+        self._last_wind_check_s = -math.inf
         self._improve_due = False
         self._known_deliveries = 0  # deliveries the last replan's residual already counted
         self.finished = threading.Event()
@@ -224,6 +225,9 @@ class Operation:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=30.0)
+        if self._wind_pool is not None:
+            self._wind_pool.shutdown(wait=True, cancel_futures=True)
+            self._wind_pool = None
         for u in self._uavs.values():
             if u.monitor is not None:
                 u.monitor.stop()
@@ -457,21 +461,80 @@ class Operation:
         self._trigger(TriggerKind.UAV_LOST, f"{u.state.uav_id}: {reason}", uav_id=u.state.uav_id)
 
     def _check_wind(self) -> None:
-        est = self.options.wind_estimate
-        now = time.monotonic()
-        if est is None or now - self._last_wind_check < self.options.wind_check_s:
+        """Take a finished wind check in, and start the next one when due.
+
+        The estimate runs on a worker (a 120 s window costs about a second of compute), so the loop
+        keeps reading deliveries and heartbeats meanwhile; due every ``wind.check_s`` of operation time.
+        """
+        w = self.options.wind
+        if not w.enabled:
             return
-        self._last_wind_check = now
-        d = est()
-        if d is None:
+        if self._wind_future is not None:
+            if not self._wind_future.done():
+                return
+            fut, self._wind_future = self._wind_future, None
+            try:
+                self._take_wind(fut.result())
+            except GcsPlannerError as exc:
+                self._emit(EventKind.ERROR, f"wind check failed: {exc}")
+        now = self.time_s
+        sources = {uid: u.monitor for uid, u in self._uavs.items() if u.state.phase == UavPhase.FLYING and u.monitor is not None}
+        if not sources or now - self._last_wind_check_s < w.check_s:
             return
-        reason = wind_outside_reason(self.problem.disturbance, d)
-        if reason is not None:
-            self._apply_wind(d, TriggerKind.WIND_ESTIMATE, reason)
+        self._last_wind_check_s = now
+        if self._wind_pool is None:
+            self._wind_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="wind")
+        # the margins of the plan in force cover accumulated times up to its makespan
+        horizon = max(self.plan.makespan_s if math.isfinite(self.plan.makespan_s) else 0.0, w.check_s)
+        self._wind_future = self._wind_pool.submit(
+            self._wind_watch.read, sources, self.problem.disturbance, time_s=now, horizon_s=horizon)
+
+    def _take_wind(self, reading: WindReading) -> None:
+        """Keep the reading; when it fires against the set still in force, replan with the estimate's set."""
+        with self._lock:
+            self._wind_reading = reading
+            self._wind_checks += 1
+        est = reading.estimate
+        if not reading.fire or est is None:
+            return
+        if reading.planned != self.problem.disturbance:
+            return  # the wind changed while it was estimated (the operator's): the verdict was against the old set
+        new = est.disturbance()
+        detail = {**reading.to_dict(), "new": disturbance_block(new)}
+        detail.pop("vehicles")
+        self._apply_wind(new, TriggerKind.WIND_ESTIMATE, f"{reading.used}'s {est.duration_s:.0f} s window: {reading.reason}",
+                         detail=detail)
+
+    def wind_report(self) -> dict[str, Any]:
+        """The wind in force and what the vehicles say of it, JSON-ready (``GET …/wind`` answers it).
+
+        ``planned``: the disturbance block in force; ``status`` INSIDE, OUTSIDE or NO_ESTIMATE (or
+        NOT_CHECKED before the first check, DISABLED without estimation); ``reason``; ``check``: the
+        verdict with the estimate checked; ``vehicles``: each vehicle's estimate or refusal.
+        """
+        w = self.options.wind
+        with self._lock:
+            reading, checks = self._wind_reading, self._wind_checks
+            planned = self.problem.disturbance
+            fired = sum(1 for e in self.events if e.kind == EventKind.TRIGGER and e.data.get("kind") == TriggerKind.WIND_ESTIMATE)
+        base: dict[str, Any] = {
+            "enabled": w.enabled, "window_s": w.window_s, "confidence": w.confidence, "check_s": w.check_s,
+            "confirm": w.confirm, "checks": checks, "planned": disturbance_block(planned), "wind_triggers": fired,
+        }
+        if reading is None:
+            status = "NOT_CHECKED" if w.enabled else "DISABLED"
+            why = "wind estimation is off for this operation" if not w.enabled else "no wind check has run yet (no UAV flying long enough)"
+            return {**base, "status": status, "reason": why, "checked_at_s": None, "check": None, "vehicle_used": None,
+                    "outside_in_row": 0, "vehicles": {}, "checked_against": None}
+        r = reading.to_dict()
+        return {**base, "status": r["status"], "reason": r["reason"], "checked_at_s": r["time_s"], "check": r["check"],
+                "vehicle_used": r["vehicle_used"], "outside_in_row": r["outside_in_row"], "vehicles": r["vehicles"],
+                "checked_against": r["planned"]}
 
     # -- operator requests, applied on the operation's thread ---------------------------------------
-    def _trigger(self, kind: TriggerKind, reason: str, *, uav_id: str | None = None, site_id: str | None = None) -> None:
-        trig = Trigger(kind, reason, self.time_s, uav_id, site_id)
+    def _trigger(self, kind: TriggerKind, reason: str, *, uav_id: str | None = None, site_id: str | None = None,
+                 detail: dict[str, Any] | None = None) -> None:
+        trig = Trigger(kind, reason, self.time_s, uav_id, site_id, detail)
         self._pending.append(trig)
         self._emit(EventKind.TRIGGER, f"{kind.value}: {reason}", trig.to_dict())
 
@@ -493,9 +556,11 @@ class Operation:
         self.problem = with_sites(self.problem, [replace(s, value=value) if s.id == site_id else s for s in self.problem.sites])
         self._trigger(TriggerKind.SITE_VALUE_CHANGED, f"site {site_id}: value now {value:g}", site_id=site_id)
 
-    def _apply_wind(self, disturbance: Disturbance, kind: TriggerKind, reason: str) -> None:
-        self.problem = with_disturbance(self.problem, disturbance)
-        self._trigger(kind, reason)
+    def _apply_wind(self, disturbance: Disturbance, kind: TriggerKind, reason: str,
+                    detail: dict[str, Any] | None = None) -> None:
+        with self._lock:
+            self.problem = with_disturbance(self.problem, disturbance)
+        self._trigger(kind, reason, detail=detail)
 
     def _apply_abort(self, reason: str) -> None:
         for u in self._uavs.values():
@@ -763,5 +828,6 @@ class Operation:
                            "cancelled": s.id in self.cancelled} for s in self.problem.sites],
                 "deliveries": [d.to_dict() for d in self.deliveries],
                 "replans": list(self.replans),
+                "wind": self.wind_report(),
                 **self._summary(),
             }

@@ -3,22 +3,26 @@
 ``live_trial`` starts fresh emulated vehicles (sim/) for a plan, schedules the events (a UAV lost, three
 urgent sites, a wind shift), runs an :class:`~gcs_planner.operation.Operation` with replanning on
 (closed loop) or off (static: the same telemetry and judging, the plan flown as it is), and returns
-the record ``gcs-plan demo --live --json`` prints per mode.
+the record ``gcs-plan demo --live --json`` prints per mode. The wind shift is found by the operation's
+own wind trigger from its vehicles' telemetry, not told (``TrialEvents.wind_from``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from gcs_planner.errors import InputError
 from gcs_planner.model import Disturbance, Site
 from gcs_planner.operation.live import Operation, OperationOptions, VehicleLink
 from gcs_planner.operation.replan import ReplanOptions
 from gcs_planner.plan import Plan
+from gcs_planner.wind.live import WindWatchOptions
 
 EVENTS: tuple[str, ...] = ("uav-loss", "new-sites", "wind-shift")
+# position telemetry per vehicle second in the emulated trials (at any speed-up)
+TELEMETRY_VEHICLE_HZ = 2.0
 
 
 @dataclass(frozen=True)
@@ -31,11 +35,14 @@ class TrialEvents:
     sites_at_s: float = 20.0
     wind_at_s: float = 20.0
     wind_mean_m_s: tuple[float, float] = (3.0, -2.0)
+    wind_from: Literal["estimate", "operator"] = "estimate"  # who tells the operation of the shift
 
     def __post_init__(self) -> None:
         bad = [k for k in self.kinds if k not in EVENTS]
         if bad:
             raise InputError(f"unknown event(s) {', '.join(bad)}; choose from {', '.join(EVENTS)}")
+        if self.wind_from not in ("estimate", "operator"):
+            raise InputError(f"wind_from must be estimate or operator, got {self.wind_from!r}")
 
 
 def urgent_sites(plan: Plan, n: int = 3) -> list[Site]:
@@ -51,12 +58,20 @@ def urgent_sites(plan: Plan, n: int = 3) -> list[Site]:
     ]
 
 
-def live_trial(
+def fly_trial(
     plan: Plan, events: TrialEvents, *, seed: int, closed_loop: bool, speedup: float = 8.0,
-    navigation: str = "gnss", lost_after_s: float = 3.0, budget_s: float = 5.0,
-) -> dict[str, Any]:
-    """Fly once; ``{"deliveries", "replans", "makespan_s", "sites_total"}`` (sites added by an event count)."""
-    from sim import Emulator, NavigationConfig, ScheduledEvent, setup_from_scenario
+    navigation: str = "gnss", lost_after_s: float = 3.0, budget_s: float = 5.0, wind: WindWatchOptions | None = None,
+) -> Operation:
+    """Fly once on fresh emulated vehicles; the operation, stopped, with its events and deliveries.
+
+    The wind shift is the emulator's (``ScheduledEvent("wind-shift")``): with ``events.wind_from``
+    "estimate" (the default) nobody tells the operation, which learns it from its vehicles'
+    telemetry (``wind``, its wind trigger's options); with "operator" it is told at the shift, the
+    shifted mean with the planned spread (an oracle to compare the estimate against). The emulator
+    streams position telemetry at 2 Hz of vehicle time (a real autopilot's rate is 2–10 Hz), so an
+    estimate sees the same number of samples whatever the speed-up.
+    """
+    from sim import Emulator, NavigationConfig, Rates, ScheduledEvent, setup_from_scenario
 
     lost = events.lost_uav or plan.vehicles[-1].vehicle_id
     scheduled = []
@@ -66,14 +81,22 @@ def live_trial(
         scheduled.append(ScheduledEvent("wind-shift", events.wind_at_s, mean_m_s=events.wind_mean_m_s))
     setup = setup_from_scenario(plan.scenario)
     options = OperationOptions(lost_after_s=lost_after_s, replanning=closed_loop, navigation=navigation,  # type: ignore[arg-type]
-                               replan=ReplanOptions(budget_s=budget_s))
-    with Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed,
+                               replan=ReplanOptions(budget_s=budget_s), wind=wind or WindWatchOptions())
+    rates = Rates(position_hz=max(Rates().position_hz, TELEMETRY_VEHICLE_HZ * speedup))
+    with Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed, rates=rates,
                   navigation=NavigationConfig(mode=navigation), events=scheduled) as emu:  # type: ignore[arg-type]
         links = [VehicleLink(u, f"udpout:{h}:{p}", emu.vehicle(u).config.system_id) for u, (h, p) in emu.endpoints.items()]
         op = Operation(plan, links, options)
         op.start()
-        _drive(op, plan, events, speedup)
-        op.stop()
+        try:
+            _drive(op, plan, events, speedup)
+        finally:
+            op.stop()
+    return op
+
+
+def trial_record(op: Operation) -> dict[str, Any]:
+    """``{"deliveries", "replans", "makespan_s", "sites_total"}`` of a flown operation (the demo's per-mode record)."""
     snap = op.snapshot()
     return {
         "deliveries": [{"site_id": d.site_id, "uav_id": d.uav_id, "within_eps": d.within_eps, "miss_m": d.miss_m}
@@ -85,12 +108,21 @@ def live_trial(
     }
 
 
+def live_trial(
+    plan: Plan, events: TrialEvents, *, seed: int, closed_loop: bool, speedup: float = 8.0,
+    navigation: str = "gnss", lost_after_s: float = 3.0, budget_s: float = 5.0, wind: WindWatchOptions | None = None,
+) -> dict[str, Any]:
+    """Fly once; ``{"deliveries", "replans", "makespan_s", "sites_total"}`` (sites added by an event count)."""
+    return trial_record(fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup, navigation=navigation,
+                                  lost_after_s=lost_after_s, budget_s=budget_s, wind=wind))
+
+
 def _drive(op: Operation, plan: Plan, events: TrialEvents, speedup: float) -> None:
     """Feed the operator's events at their times and wait for the end (bounded)."""
     longest_s = max(v.route.total_time_s for v in plan.vehicles if v.route.ok)
     wall_limit_s = 5.0 * longest_s / speedup + 60.0
     sites_due = "new-sites" in events.kinds
-    wind_due = "wind-shift" in events.kinds
+    wind_due = "wind-shift" in events.kinds and events.wind_from == "operator"
     waited = 0.0
     while waited < wall_limit_s:
         if sites_due and op.time_s >= events.sites_at_s:
@@ -98,7 +130,7 @@ def _drive(op: Operation, plan: Plan, events: TrialEvents, speedup: float) -> No
                 op.add_site(s)
             sites_due = False
         if wind_due and op.time_s >= events.wind_at_s:
-            # the operator learns of the shift (the online estimate's hook would report it instead)
+            # the oracle: the operator is told of the shift as it happens
             d = op.problem.disturbance
             shift = (events.wind_mean_m_s[0] - d.mean_m_s[0], events.wind_mean_m_s[1] - d.mean_m_s[1])
             op.set_wind(Disturbance(

@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from enum import StrEnum
 from typing import Any
 
-import numpy as np
-
-from gcs_planner.model import Disturbance
 from gcs_planner.operation.state import UavPhase, UavState
 
 
@@ -23,7 +19,7 @@ class TriggerKind(StrEnum):
     SITE_CANCELLED = "SITE_CANCELLED"
     SITE_VALUE_CHANGED = "SITE_VALUE_CHANGED"
     WIND_CHANGED = "WIND_CHANGED"  # the operator gave a new disturbance description
-    WIND_ESTIMATE = "WIND_ESTIMATE"  # the online estimate left the planned ambiguity set
+    WIND_ESTIMATE = "WIND_ESTIMATE"  # the vehicles' wind estimate lies outside the planned set (gcs_planner.wind.WindWatch)
     UPLOAD_REFUSED = "UPLOAD_REFUSED"  # a vehicle kept its old mission: plan the others around it
     OPERATOR = "OPERATOR"  # asked for a replan
     IMPROVE = "IMPROVE"  # after a quick repair: the search may find a clearly better plan
@@ -41,6 +37,9 @@ class Trigger:
         Operation time (s) at which it happened.
     uav_id, site_id : str or None
         The UAV and the site it concerns, where it concerns one.
+    detail : dict or None
+        What the trigger rests on, where there is more than the reason: for ``WIND_ESTIMATE`` the
+        wind check's verdict (status, reasons, the estimate, the set it was held against).
     """
 
     kind: TriggerKind
@@ -48,21 +47,19 @@ class Trigger:
     time_s: float  # operation time
     uav_id: str | None = None
     site_id: str | None = None
+    detail: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "kind": self.kind.value}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Trigger:
-        return cls(TriggerKind(d["kind"]), str(d["reason"]), float(d["time_s"]), d.get("uav_id"), d.get("site_id"))
+        return cls(TriggerKind(d["kind"]), str(d["reason"]), float(d["time_s"]), d.get("uav_id"), d.get("site_id"),
+                   d.get("detail"))
 
 
 # Modes an autopilot enters by itself when something failed (GCS or battery failsafe, geofence).
 FAILSAFE_MODES = frozenset({"RTL", "LAND", "LOITER"})
-
-# A hook for the online wind estimate: returns the current estimate as a disturbance, or None.
-WindEstimate = Callable[[], Disturbance | None]
-
 
 def uav_lost_reason(uav: UavState, *, lost_after_s: float) -> str | None:
     """Why a flying UAV counts as lost (None: it does not): silent link or a mode it took by itself."""
@@ -73,23 +70,4 @@ def uav_lost_reason(uav: UavState, *, lost_after_s: float) -> str | None:
         return f"no heartbeat for {age} (limit {lost_after_s:g} s)"
     if uav.mode in FAILSAFE_MODES:
         return f"failsafe: the vehicle switched to {uav.mode} by itself"
-    return None
-
-
-def wind_outside_reason(planned: Disturbance, estimate: Disturbance, *, tolerance: float = 1.0) -> str | None:
-    """Why an estimated wind falls outside what the plan's margins were sized for (None: inside).
-
-    The mean must lie in the planned support box Λ, and the gust intensity tr Σc may not exceed the
-    planned one by more than ``tolerance`` × (so a noisy estimate of the same wind does not replan).
-    """
-    mu = estimate.mu
-    lo, hi = np.array(planned.support_lo_m_s), np.array(planned.support_hi_m_s)
-    if np.any(mu < lo - 1e-9) or np.any(mu > hi + 1e-9):
-        return (
-            f"estimated mean wind ({mu[0]:.2f}, {mu[1]:.2f}) m/s lies outside the planned support "
-            f"x∈[{lo[0]:g}, {hi[0]:g}], y∈[{lo[1]:g}, {hi[1]:g}] m/s"
-        )
-    tr_est, tr_plan = float(np.trace(estimate.sigma)), float(np.trace(planned.sigma))
-    if tr_est > (1.0 + tolerance) * tr_plan + 1e-9:
-        return f"estimated gust intensity tr Σc = {tr_est:.3g} m²/s exceeds the planned {tr_plan:.3g} m²/s"
     return None

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +47,16 @@ class WindCheck:
     @property
     def outside(self) -> bool:
         return self.status is WindCheckStatus.OUTSIDE
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``status``, ``reason``, ``reasons``, ``worst_spread_ratio`` and the estimate's summary."""
+        return {
+            "status": self.status.value,
+            "reason": self.reason,
+            "reasons": list(self.reasons),
+            "worst_spread_ratio": self.worst_spread_ratio if math.isfinite(self.worst_spread_ratio) else None,
+            "estimate": self.estimate.summary(),
+        }
 
 
 def _support_radius(u: np.ndarray, m: np.ndarray) -> float:

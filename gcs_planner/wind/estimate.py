@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from gcs_planner.errors import InputError
-from gcs_planner.model import Disturbance, gauss_markov_time_s
+from gcs_planner.model import Disturbance, disturbance_block, gauss_markov_time_s
 from gcs_planner.wind import _wishart
 from gcs_planner.wind.samples import InsufficientWindData, WindSamples
 
@@ -92,7 +92,12 @@ class WindEstimate:
         return 2.0 * self.sigma_w * self.correlation_time_s
 
     def accumulated_covariance_m2(self, time_s: float, *, bound: str = "upper") -> np.ndarray:
-        """Σ(T) = 2Σ_w·τ·(T − τ(1 − e^{−T/τ})) at the point estimate, the upper or the lower confidence bound."""
+        """Σ(T) = 2Σ_w·τ·(T − τ(1 − e^{−T/τ})) at the point estimate, the upper or the lower confidence bound.
+
+        Where the τ used is 0 the samples look white at their spacing h and each stands for h seconds:
+        Σ·h·T. (For the lower bound that assumes the gusts hold at least h — true when the telemetry is
+        faster than the gusts, as at 2 Hz and more; sparse telemetry of fast gusts overstates it.)
+        """
         if bound == "point":
             sw, tau = self.sigma_w, self.correlation_time_s
         elif bound == "upper":
@@ -131,18 +136,10 @@ class WindEstimate:
         )
 
     def disturbance_block(self) -> dict[str, Any]:
-        """The ``disturbance`` block of a scenario (what ``gcs-plan wind estimate`` prints)."""
-        d = self.disturbance()
-        return {
-            "mean_m_s": [_r(x) for x in d.mean_m_s],
-            "covariance_m2_s": [[_r(x) for x in row] for row in d.covariance_m2_s],
-            "support_m_s": {
-                "x": [_r(d.support_lo_m_s[0]), _r(d.support_hi_m_s[0])],
-                "y": [_r(d.support_lo_m_s[1]), _r(d.support_hi_m_s[1])],
-            },
-            "correlation_time_s": _r(d.correlation_time_s),
-            "mean_uncertainty_m2_s2": [[_r(x) for x in row] for row in d.mean_uncertainty_m2_s2],
-        }
+        """The ``disturbance`` block of a scenario (what ``gcs-plan wind estimate`` prints), to 6 digits."""
+        block = disturbance_block(self.disturbance())
+        block.setdefault("mean_uncertainty_m2_s2", [[0.0, 0.0], [0.0, 0.0]])
+        return _rounded(block)
 
     def summary(self) -> dict[str, Any]:
         """The point estimate in the shape the demo reports (``mean_m_s``, ``covariance_m2_s``, ``tau_s``, …).
@@ -164,6 +161,14 @@ class WindEstimate:
 
 def _r(x: float) -> float:
     return float(f"{x:.6g}")
+
+
+def _rounded(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    return _r(value) if isinstance(value, float) else value
 
 
 def _pair(m: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:

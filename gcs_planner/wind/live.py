@@ -1,20 +1,30 @@
-"""The live loop's wind hook: the operation asks, the vehicles' recent telemetry answers.
+"""The live loop's wind trigger: the operation asks, its vehicles' recent telemetry answers.
 
-:func:`wind_trigger_source` makes the zero-argument callable an operation's wind trigger polls
-(``Callable[[], Disturbance | None]``): it estimates the wind from the longest recent window among
-the vehicles and returns the estimate's ambiguity set only when :func:`~gcs_planner.wind.check_wind`
-finds the flown wind *outside* the planned set at the estimate's confidence — so that noise never
-replans, and a replan is sized by the set the data support, not by a point estimate.
+:class:`WindWatch` is the one home of "is the flown wind outside the planned set": each
+:meth:`WindWatch.read` estimates the wind from every vehicle's recent window
+(:meth:`~gcs_planner.link.VehicleMonitor.wind_log`), checks the estimate with the most effective
+samples against the disturbance in force (:func:`~gcs_planner.wind.check_wind`, at the estimate's
+confidence) and says whether the trigger fires — only after ``confirm`` OUTSIDE verdicts in a row,
+so that one unlucky window among the many a flight gives does not replan. The replan then takes the
+estimate's ambiguity set as its disturbance, and the next checks compare against that set: a new
+window of the same wind lies inside it (both sets hold the truth at their confidence), so a shifted
+wind replans once, not at every poll. docs/wind.md and docs/operations.md say why and what it costs.
+
+:func:`wind_trigger_source` wraps one watch as the zero-argument hook
+(``Callable[[], Disturbance | None]``) for callers that only want the set when it fires.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from gcs_planner.model import Disturbance
+from gcs_planner.errors import InputError
+from gcs_planner.model import Disturbance, disturbance_block
 from gcs_planner.wind.check import WindCheck, check_wind
-from gcs_planner.wind.estimate import estimate_wind
+from gcs_planner.wind.estimate import MIN_SAMPLES, WindEstimate, estimate_wind
 from gcs_planner.wind.samples import InsufficientWindData, samples_from_flight_log
 
 
@@ -22,6 +32,179 @@ class WindLogSource(Protocol):
     """Anything that keeps a vehicle's recent wind telemetry (the link's VehicleMonitor does)."""
 
     def wind_log(self, window_s: float | None = None) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class WindWatchOptions:
+    """How an operation learns the wind from its vehicles.
+
+    Attributes
+    ----------
+    enabled : bool
+        Estimate and check at all (False: only the operator's ``set_wind`` changes the wind).
+    window_s : float
+        The last this many vehicle seconds of each vehicle's telemetry make one estimate. Longer
+        windows give tighter sets, shorter ones see a change sooner.
+    min_window_s : float
+        When the full window is refused (typically: it straddles a change of the wind, which reads
+        as a drift whose correlation time no window bounds), the recent half is tried, then its
+        half, down to this length; the longest window that supports an estimate is the one used.
+    confidence : float
+        1 − β of every estimate's ambiguity set, in [0.5, 1).
+    check_s : float
+        Operation (vehicle) seconds between two checks; a check still running when the next is due
+        is not doubled (an estimate of a 120 s window takes about a second of compute).
+    confirm : int
+        OUTSIDE verdicts in a row, on windows at least ``check_s`` apart, before the trigger fires.
+    tau_max_s : float or None
+        An outside bound on the gusts' correlation time (s); None: the data must bound it.
+    """
+
+    enabled: bool = True
+    window_s: float = 120.0
+    min_window_s: float = 15.0
+    confidence: float = 0.95
+    check_s: float = 5.0
+    confirm: int = 2
+    tau_max_s: float | None = None
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("window_s", "min_window_s", "check_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                problems.append(f"{name} must be a positive number of seconds, got {v!r}")
+        if not (isinstance(self.confidence, int | float) and 0.5 <= self.confidence < 1.0):
+            problems.append(f"confidence must lie in [0.5, 1), got {self.confidence!r}")
+        if not (isinstance(self.confirm, int) and not isinstance(self.confirm, bool) and self.confirm >= 1):
+            problems.append(f"confirm must be a whole number >= 1, got {self.confirm!r}")
+        t = self.tau_max_s
+        if t is not None and not (isinstance(t, int | float) and math.isfinite(t) and t > 0):
+            problems.append(f"tau_max_s must be a positive number of seconds, got {t!r}")
+        if not problems and self.min_window_s > self.window_s:
+            problems.append(f"min_window_s ({self.min_window_s:g} s) must not exceed window_s ({self.window_s:g} s)")
+        if problems:
+            raise InputError("wind options: " + "; ".join(problems))
+
+    @property
+    def windows_s(self) -> tuple[float, ...]:
+        """The windows tried, longest first: ``window_s`` halved down to ``min_window_s``."""
+        out, w = [self.window_s], self.window_s / 2.0
+        while w >= self.min_window_s - 1e-9:
+            out.append(w)
+            w /= 2.0
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class VehicleWind:
+    """One vehicle's estimate over the window, or why there is none (``refusal``)."""
+
+    estimate: WindEstimate | None
+    refusal: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.estimate is None:
+            return {"estimate": None, "refusal": self.refusal}
+        return {"estimate": self.estimate.summary(), "refusal": None}
+
+
+@dataclass(frozen=True)
+class WindReading:
+    """One check: the disturbance it was held against, every vehicle's estimate, the verdict.
+
+    ``check`` is None when no vehicle's window supports an estimate (``reason`` says why);
+    ``fire`` says the trigger fires now (``confirm`` OUTSIDE verdicts in a row), ``outside_in_row``
+    how many there have been.
+    """
+
+    time_s: float
+    planned: Disturbance
+    vehicles: Mapping[str, VehicleWind]
+    check: WindCheck | None
+    reason: str
+    used: str | None = None  # the vehicle whose estimate was checked
+    outside_in_row: int = 0
+    fire: bool = False
+
+    @property
+    def estimate(self) -> WindEstimate | None:
+        return self.check.estimate if self.check is not None else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the planned block, the verdict (status, reason, reasons), the estimate used, per vehicle."""
+        return {
+            "time_s": self.time_s,
+            "planned": disturbance_block(self.planned),
+            "status": self.check.status.value if self.check is not None else "NO_ESTIMATE",
+            "reason": self.reason,
+            "check": self.check.to_dict() if self.check is not None else None,
+            "vehicle_used": self.used,
+            "outside_in_row": self.outside_in_row,
+            "fired": self.fire,
+            "vehicles": {uid: v.to_dict() for uid, v in self.vehicles.items()},
+        }
+
+
+def estimate_from_source(source: WindLogSource, options: WindWatchOptions) -> VehicleWind:
+    """One vehicle's estimate over the longest of the options' windows that supports one, or why none does."""
+    log = source.wind_log(options.window_s)
+    if not log.get("gnss_fix", True):
+        return VehicleWind(None, "no 3D GNSS fix reported: the ground velocity is not measured")
+    rows = log.get("telemetry") or []
+    if not rows:
+        return VehicleWind(None, "no wind telemetry recorded yet (position, attitude and airspeed)")
+    first_refusal = None
+    for w in options.windows_s:
+        recent = [r for r in rows if r["time_s"] >= rows[-1]["time_s"] - w]
+        try:
+            est = estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
+                                tau_max_s=options.tau_max_s)
+        except InsufficientWindData as exc:
+            first_refusal = first_refusal or f"{w:g} s window: {exc}"
+            if len(recent) < MIN_SAMPLES:
+                break  # shorter windows hold fewer still
+            continue
+        return VehicleWind(est)
+    return VehicleWind(None, first_refusal)
+
+
+@dataclass
+class WindWatch:
+    """The wind trigger's state across checks (see the module docstring).
+
+    ``read`` is safe to call from a worker thread; the caller keeps the readings it wants to show.
+    """
+
+    options: WindWatchOptions = field(default_factory=WindWatchOptions)
+    _outside_in_row: int = 0
+    _last_planned: Disturbance | None = None
+
+    def read(
+        self, sources: Mapping[str, WindLogSource], planned: Disturbance, *, time_s: float = math.nan,
+        horizon_s: float = 600.0,
+    ) -> WindReading:
+        """Estimate from every source, check the best-supported estimate against ``planned``.
+
+        The estimate with the most effective samples (n_Σ) is the one checked: the vehicles fly in
+        one wind, and checking each would test the same hypothesis several times over.
+        """
+        if planned != self._last_planned:
+            self._outside_in_row = 0  # a new set: earlier verdicts were against another one
+            self._last_planned = planned
+        per = {uid: estimate_from_source(src, self.options) for uid, src in sources.items()}
+        usable = {uid: v.estimate for uid, v in per.items() if v.estimate is not None}
+        if not usable:
+            self._outside_in_row = 0
+            why = "; ".join(f"{uid}: {v.refusal}" for uid, v in per.items()) or "no vehicle is flying"
+            return WindReading(time_s, planned, per, None, f"no wind estimate yet ({why})")
+        used = max(usable, key=lambda uid: usable[uid].effective_samples_covariance)
+        verdict = check_wind(usable[used], planned, horizon_s=horizon_s)
+        self._outside_in_row = self._outside_in_row + 1 if verdict.outside else 0
+        fire = self._outside_in_row >= self.options.confirm
+        if fire:
+            self._outside_in_row = 0
+        return WindReading(time_s, planned, per, verdict, verdict.reason, used, self._outside_in_row, fire)
 
 
 def wind_trigger_source(
@@ -32,28 +215,25 @@ def wind_trigger_source(
     confidence: float = 0.95,
     tau_max_s: float | None = None,
     horizon_s: float = 600.0,
+    confirm: int = 1,
+    min_window_s: float | None = None,
     on_check: Callable[[WindCheck], None] | None = None,
 ) -> Callable[[], Disturbance | None]:
     """A hook returning the estimated ambiguity set when the wind is outside ``planned()``, else None.
 
     ``planned`` is called each time (the plan's disturbance changes after a replan). Windows that
     cannot support an estimate (too short, no GNSS fix, a vehicle parked) give None; ``on_check``
-    sees every verdict with its reason.
+    sees every verdict with its reason; ``min_window_s`` (default: ``window_s``, one window only) as
+    in :class:`WindWatchOptions`. A thin caller of :class:`WindWatch`.
     """
+    watch = WindWatch(WindWatchOptions(window_s=window_s, confidence=confidence, tau_max_s=tau_max_s, confirm=confirm,
+                                       min_window_s=window_s if min_window_s is None else min_window_s))
+    named = {f"source {i}": s for i, s in enumerate(sources)}
 
     def hook() -> Disturbance | None:
-        logs = [s.wind_log(window_s) for s in sources]
-        logs = [log for log in logs if log.get("gnss_fix", True) and log.get("telemetry")]
-        if not logs:
-            return None
-        log = max(logs, key=lambda lg: len(lg["telemetry"]))
-        try:
-            est = estimate_wind(samples_from_flight_log(log), confidence=confidence, tau_max_s=tau_max_s)
-        except InsufficientWindData:
-            return None
-        verdict = check_wind(est, planned(), horizon_s=horizon_s)
-        if on_check is not None:
-            on_check(verdict)
-        return est.disturbance() if verdict.outside else None
+        reading = watch.read(named, planned(), horizon_s=horizon_s)
+        if reading.check is not None and on_check is not None:
+            on_check(reading.check)
+        return reading.estimate.disturbance() if reading.fire and reading.estimate is not None else None
 
     return hook

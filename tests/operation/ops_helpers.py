@@ -57,8 +57,8 @@ class Flight:
     def __init__(self, plan: Plan, *, speedup: float = 8.0, seed: int = 1, options: OperationOptions | None = None,
                  **emu_kw: Any) -> None:
         setup = setup_from_scenario(plan.scenario)
-        self.emu = Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed,
-                            **emu_kw).start()
+        emu_kw.setdefault("wind", setup.wind)  # a test may fly another wind than the plan's
+        self.emu = Emulator(list(setup.vehicles), origin=setup.origin, speedup=speedup, seed=seed, **emu_kw).start()
         links = [VehicleLink(u, f"udpout:{h}:{p}", self.emu.vehicle(u).config.system_id) for u, (h, p) in self.emu.endpoints.items()]
         self.op = Operation(plan, links, options or OperationOptions(lost_after_s=2.5, replan=_fast()))
 

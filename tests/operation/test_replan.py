@@ -19,7 +19,6 @@ from gcs_planner.operation import (
     replan,
     residual_problem,
     uav_lost_reason,
-    wind_outside_reason,
 )
 from gcs_planner.operation.state import UavPhase, UavState
 from gcs_planner.trajectory import check_route, plan_route
@@ -100,16 +99,6 @@ def test_lost_reasons():
     assert "failsafe" in uav_lost_reason(u, lost_after_s=5.0)
     u.phase = UavPhase.DONE
     assert uav_lost_reason(u, lost_after_s=5.0) is None
-
-
-def test_wind_outside_the_planned_set():
-    planned = Disturbance((0.0, 0.0), ((0.6, 0.0), (0.0, 0.6)), (-2.0, -2.0), (2.0, 2.0))
-    same = Disturbance((0.5, -0.5), ((0.7, 0.0), (0.0, 0.7)), (-2.0, -2.0), (2.0, 2.0))
-    assert wind_outside_reason(planned, same) is None
-    shifted = Disturbance((3.0, -2.0), ((0.6, 0.0), (0.0, 0.6)), (1.0, -4.0), (5.0, 0.0))
-    assert "outside the planned support" in wind_outside_reason(planned, shifted)
-    gusty = Disturbance((0.0, 0.0), ((3.0, 0.0), (0.0, 3.0)), (-2.0, -2.0), (2.0, 2.0))
-    assert "gust intensity" in wind_outside_reason(planned, gusty)
 
 
 def test_operate_site_specs():
