@@ -53,6 +53,12 @@ def _click_map_at(page: Any, x_m: float, y_m: float) -> None:
     page.mouse.click(box[0], box[1])
 
 
+def _drop_connections(svc: Any) -> None:
+    """Cut every open HTTP connection of the service, as a flaky network would (the page must reconnect)."""
+    for conn in list(svc.server.server_state.connections):
+        conn.loop.call_soon_threadsafe(conn.transport.abort)
+
+
 def _no_horizontal_overflow(page: Any) -> None:
     """Nothing wider than the window, and the map, wind inset and operation view side by side or stacked."""
     found = page.evaluate(
@@ -137,7 +143,7 @@ def _add_site_and_replan(page: Any, expect: Any) -> None:
     log = page.locator("#op-log li")
     assert log.count() >= 4
     seqs = [int(log.nth(i).get_attribute("data-seq") or "-1") for i in range(log.count())]
-    assert seqs == sorted(seqs, reverse=True) and seqs[-1] == 0, seqs  # newest first, from the start
+    assert seqs == sorted(set(seqs), reverse=True) and seqs[-1] == 0, seqs  # newest first, from the start, once each
     assert "REPLAN" in [log.nth(i).get_attribute("data-kind") for i in range(log.count())]
     _no_horizontal_overflow(page)
     ARTIFACTS.mkdir(exist_ok=True)
@@ -188,6 +194,8 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
             refused: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
+            streams: list[str] = []
+            page.on("request", lambda r: streams.append(r.url) if "/events?after=" in r.url else None)
             page.on("response", lambda r: refused.append(f"{r.status} {r.request.method} {r.url}") if r.status >= 400 else None)
             page.goto(f"{svc.base_url}/#key={API_KEY}&plan={pid}")
             expect(page.locator("polyline.trajectory")).to_have_count(2)
@@ -195,7 +203,12 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
 
             _wind_inset(page, expect)
             op_id = _start_and_fly(page, expect)
+            # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
+            resumed = len(streams)
+            _drop_connections(svc)
             _add_site_and_replan(page, expect)
+            afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
+            assert afters and afters[0] >= 0, streams
             _reload_and_abort(page, expect, op_id)
             browser.close()
         assert not errors, errors

@@ -73,17 +73,19 @@ async function api(method, path, body, contentType) {
 // Server-sent events over fetch (EventSource cannot send the key header). Reconnects after a
 // dropped connection until close() is called; handlers maps event names to functions of the data.
 // path may be a function, asked again at each reconnection (to resume after the last event seen).
-function openStream(path, handlers) {
+// onTrouble(why) hears of a silent ("silent"), refused (the status) or dropped (0) connection: apart
+// from the handlers, since a stream may have events of any name (an operation's log has "error").
+function openStream(path, handlers, onTrouble) {
   const ctl = { closed: false, abort: null, close() { this.closed = true; if (this.abort) this.abort.abort(); } };
   const run = async () => {
     while (!ctl.closed) {
       ctl.abort = new AbortController();
       try {
-        const silence = setTimeout(() => { if (handlers.error) handlers.error("silent"); }, STREAM_SILENCE_MS);
+        const silence = setTimeout(() => { if (onTrouble) onTrouble("silent"); }, STREAM_SILENCE_MS);
         const url = typeof path === "function" ? path() : path;
         const r = await fetch(url, { headers: keyHeaders(), signal: ctl.abort.signal }).finally(() => clearTimeout(silence));
         if (!r.ok) {
-          if (handlers.error) handlers.error(r.status);
+          if (onTrouble) onTrouble(r.status);
           if (r.status === 401 || r.status === 404) return;
         } else {
           const reader = r.body.getReader();
@@ -109,7 +111,7 @@ function openStream(path, handlers) {
         }
       } catch (e) {
         if (ctl.closed) return;
-        if (handlers.error) handlers.error(0);
+        if (onTrouble) onTrouble(0);
       }
       await new Promise((res) => setTimeout(res, 2000));
     }
@@ -498,14 +500,13 @@ async function refreshVehicles() {
 
 function watchVehicle(id, v) {
   v.stream = openStream(`/api/vehicles/${id}/telemetry`, {
-    error: (why) => { v.silent = why; renderVehicles(); },
     state: (s) => { v.silent = null; onVehicleState(v, s); },
     delivery: (d) => {
       state.deliveries.set(d.id, d);
       renderDeliveries();
       renderLive();
     },
-  });
+  }, (why) => { v.silent = why; renderVehicles(); });
 }
 
 function onVehicleState(v, s) {

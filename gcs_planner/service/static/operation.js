@@ -102,7 +102,7 @@ async function startOperation() {
   }
   say("op-start-status", "starting…");
   const op = await api("POST", "/api/operations", body);
-  say("op-start-status", `operation ${op.id}: ${op.state}`);
+  say("op-start-status", `operation ${op.id} started; its view is below the map`);
   await refreshOperations();
   await selectOperation(op.id);
 }
@@ -124,6 +124,7 @@ function closeOperation() {
   Object.assign(opv, { id: null, row: null, plan: null, routes: new Map(), log: [], lastSeq: -1, stream: null, poll: null,
     pending: null, streamTrouble: false });
   setPicking(false);
+  say("op-stream", "");
   $("op-view").hidden = true;
   setHashParam("op", null);
   renderOpStart();
@@ -154,12 +155,12 @@ async function selectOperation(id) {
   for (const li of $("op-list").children) li.classList.toggle("selected", li.dataset.op === row.id);
   // the whole log from the start (the service replays it from its store), then whatever follows
   opv.stream = openStream(() => `/api/operations/${encodeURIComponent(row.id)}/events?after=${opv.lastSeq}`, {
-    error: (why) => {
-      opv.streamTrouble = true;
-      say("op-status", why === "silent" ? "the event stream is silent; reconnecting" : `event stream error ${why || ""}; reconnecting`, true);
-    },
     done: (d) => { onOpEnded(d); },
     ...Object.fromEntries(OP_EVENT_NAMES.map((n) => [n, (d) => onOpEvent(n, d)])),
+  }, (why) => {
+    opv.streamTrouble = true;
+    say("op-stream", why === "silent" ? "event stream silent; reconnecting"
+      : `event stream ${why ? `error ${why}` : "dropped"}; reconnecting after event ${opv.lastSeq}`, true);
   });
   if (OP_LIVE_STATES.includes(row.state)) opv.poll = setInterval(() => pollOperation().catch(() => {}), OP_POLL_MS);
   renderOpStart();
@@ -174,7 +175,7 @@ const OP_EVENT_NAMES = ["started", "attached", "delivery", "trigger", "replan", 
 function onOpEvent(name, d) {
   if (d.seq <= opv.lastSeq) return;  // a resumed stream never repeats, but a replay after reselect could
   opv.lastSeq = d.seq;
-  if (opv.streamTrouble) { opv.streamTrouble = false; say("op-status", ""); }
+  if (opv.streamTrouble) { opv.streamTrouble = false; say("op-stream", ""); }
   opv.log.unshift(d);
   if (opv.log.length > OP_LOG_MAX) opv.log.length = OP_LOG_MAX;
   if (name === "replan" && d.data && d.data.paths_xy_m) {
