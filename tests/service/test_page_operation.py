@@ -1,6 +1,9 @@
 """The operator page's operation view and wind inset in Debian's headless Chromium, over a real service
 and emulated vehicles: start an operation, watch it fly and deliver, add a site on the map, see the
-replan drawn (old route faded, new one solid), reload, abort — all at 900 px wide."""
+replan drawn (old route faded, new one solid), reload, abort — all at 900 px wide. Then the wind
+inset's geometry for any wind: the arrow ends at the mean, the ellipse is the 2σ contour of Σc (its
+axes' ends satisfy (p − μ)ᵀ Σc⁻¹ (p − μ) = 4, whatever the correlation's sign: the SVG's y axis points
+down), and the scale's outer ring holds the arrow, ellipse and support box."""
 
 from __future__ import annotations
 
@@ -9,10 +12,14 @@ import re
 import shutil
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from sim import setup_from_scenario
 
@@ -22,11 +29,23 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "operation"))
 from ops_helpers import small_scenario  # noqa: E402
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+STATIC = Path(__file__).resolve().parents[2] / "gcs_planner" / "service" / "static"
 
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(shutil.which(CHROMIUM) is None, reason="needs Debian's chromium at /usr/bin/chromium"),
 ]
+
+
+@pytest.fixture(scope="module")
+def chromium() -> Iterator[Any]:
+    """One headless Chromium for this module's tests (a launch costs seconds on a loaded machine)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = launch_chromium(p)
+        yield browser
+        browser.close()
 
 
 @pytest.fixture(scope="module")
@@ -168,8 +187,8 @@ def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
     expect(page.locator("#op-abort")).to_be_disabled()
 
 
-def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
-    from playwright.sync_api import expect, sync_playwright
+def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan, chromium):
+    from playwright.sync_api import expect
 
     from gcs_planner.service import Settings
 
@@ -187,30 +206,28 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
             r = c.post("/api/plans", json=small_plan, params={"scenario_id": sid})
             assert r.status_code == 201, r.text
             pid = r.json()["id"]
-        with sync_playwright() as p:
-            browser = launch_chromium(p)
-            page = browser.new_page(viewport={"width": 900, "height": 1000})
-            errors: list[str] = []
-            refused: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
-            streams: list[str] = []
-            page.on("request", lambda r: streams.append(r.url) if "/events?after=" in r.url else None)
-            page.on("response", lambda r: refused.append(f"{r.status} {r.request.method} {r.url}") if r.status >= 400 else None)
-            page.goto(f"{svc.base_url}/#key={API_KEY}&plan={pid}")
-            expect(page.locator("polyline.trajectory")).to_have_count(2)
-            expect(page.locator("#vehicles tbody .alive")).to_have_count(2, timeout=20_000)
+        page = chromium.new_page(viewport={"width": 900, "height": 1000})
+        errors: list[str] = []
+        refused: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("request", lambda r: None if r.url.startswith(svc.base_url) else errors.append(f"offsite {r.url}"))
+        streams: list[str] = []
+        page.on("request", lambda r: streams.append(r.url) if "/events?after=" in r.url else None)
+        page.on("response", lambda r: refused.append(f"{r.status} {r.request.method} {r.url}") if r.status >= 400 else None)
+        page.goto(f"{svc.base_url}/#key={API_KEY}&plan={pid}")
+        expect(page.locator("polyline.trajectory")).to_have_count(2)
+        expect(page.locator("#vehicles tbody .alive")).to_have_count(2, timeout=20_000)
 
-            _wind_inset(page, expect)
-            op_id = _start_and_fly(page, expect)
-            # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
-            resumed = len(streams)
-            _drop_connections(svc)
-            _add_site_and_replan(page, expect)
-            afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
-            assert afters and afters[0] >= 0, streams
-            _reload_and_abort(page, expect, op_id)
-            browser.close()
+        _wind_inset(page, expect)
+        op_id = _start_and_fly(page, expect)
+        # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
+        resumed = len(streams)
+        _drop_connections(svc)
+        _add_site_and_replan(page, expect)
+        afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
+        assert afters and afters[0] >= 0, streams
+        _reload_and_abort(page, expect, op_id)
+        page.close()
         assert not errors, errors
         # the only refusals: the taken site id, and the wind estimates a standing vehicle cannot give yet
         unexpected = [r for r in refused if not (r.startswith("409 GET") and r.endswith("/wind"))
@@ -219,3 +236,69 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan):
         assert sum(r.startswith("422 POST") for r in refused) == 1, refused
     finally:
         svc.stop()
+
+
+# The inset alone: app.js's helpers and state, then wind.js (app.js's start waits for a DOMContentLoaded
+# that has already fired, so nothing asks a service).
+DRAW = """(d) => {
+  state.scenario = { disturbance: d, fleet: [] };
+  renderWind();
+  const svg = document.getElementById('wind-inset');
+  const R = Number(svg.dataset.scaleMS), k = 82 / R, c = 100;
+  const back = (x, y) => [(x - c) / k, (c - y) / k];  // inset pixels -> m/s east/north
+  const e = svg.querySelector('.wind-planned ellipse');
+  const m = e.transform.baseVal.consolidate().matrix;
+  const at = (x, y) => back(m.a * x + m.c * y + m.e, m.b * x + m.d * y + m.f);
+  const cx = +e.getAttribute('cx'), cy = +e.getAttribute('cy'), rx = +e.getAttribute('rx'), ry = +e.getAttribute('ry');
+  const arrow = svg.querySelector('.wind-planned .wind-arrow');
+  let tip = null;
+  if (arrow.tagName === 'path') { const p = arrow.getAttribute('d').match(/L([-\\d.e]+),([-\\d.e]+)/); tip = back(+p[1], +p[2]); }
+  else tip = back(+arrow.getAttribute('cx'), +arrow.getAttribute('cy'));
+  const rect = svg.querySelector('.wind-planned .wind-support').getBBox();
+  return { R, ends: [at(cx + rx, cy), at(cx - rx, cy), at(cx, cy + ry), at(cx, cy - ry)], tip,
+           support: [back(rect.x, rect.y + rect.height), back(rect.x + rect.width, rect.y)],
+           note: document.querySelector('#wind-notes .wind-note.planned').textContent };
+}"""
+
+
+@pytest.fixture(scope="module")
+def inset_page(chromium: Any) -> Iterator[Any]:
+    page = chromium.new_page()
+    page.set_content('<svg id="wind-inset" viewBox="0 0 200 200"></svg><div id="wind-notes"></div>'
+                     '<svg id="map"></svg><div id="legend"></div>')
+    for name in ("app.js", "wind.js"):
+        page.add_script_tag(content=(STATIC / name).read_text())
+    yield page
+    page.close()
+
+
+@st.composite
+def winds(draw: Any) -> dict[str, Any]:
+    sx, sy = draw(st.floats(0.05, 3.0)), draw(st.floats(0.05, 3.0))
+    rho = draw(st.floats(-0.95, 0.95))
+    mx, my = draw(st.floats(-6, 6)), draw(st.floats(-6, 6))
+    hx, hy = draw(st.floats(0.1, 4)), draw(st.floats(0.1, 4))
+    cov = [[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]]
+    return {"mean_m_s": [mx, my], "covariance_m2_s": cov,
+            "support_m_s": {"x": {"min": mx - hx, "max": mx + hx}, "y": [my - hy, my + hy]}}
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(d=winds())
+def test_the_wind_inset_draws_the_mean_the_2_sigma_contour_and_a_scale_that_holds_them(inset_page, d):
+    got = inset_page.evaluate(DRAW, d)
+    mean = np.array(d["mean_m_s"])
+    inv = np.linalg.inv(np.array(d["covariance_m2_s"]))
+    for end in got["ends"]:
+        v = np.array(end) - mean
+        assert v @ inv @ v == pytest.approx(4.0, rel=1e-3, abs=1e-6), (end, d)
+    if np.hypot(*mean) * 82 / got["R"] >= 1:  # a calm mean is drawn as a dot at the centre
+        assert np.allclose(got["tip"], mean, atol=1e-3), (got["tip"], d)
+    (x0, y0), (x1, y1) = got["support"]
+    assert np.allclose([x0, x1, y0, y1], [d["support_m_s"]["x"]["min"], d["support_m_s"]["x"]["max"],
+                                          d["support_m_s"]["y"][0], d["support_m_s"]["y"][1]], atol=1e-3)
+    # the outer ring (R m/s) holds every support corner and every end of the ellipse's axes
+    assert max(np.hypot(*p) for p in [*got["ends"], (x0, y0), (x1, y1), (x0, y1), (x1, y0)]) <= got["R"] * (1 + 1e-9)
+    mantissa = got["R"] / 10 ** np.floor(np.log10(got["R"]))
+    assert round(mantissa, 9) in (1.0, 2.0, 5.0), got["R"]
+    assert f"({d['mean_m_s'][0]:.1f}, {d['mean_m_s'][1]:.1f}) m/s" in got["note"], got["note"]
