@@ -301,4 +301,6 @@ def test_the_wind_inset_draws_the_mean_the_2_sigma_contour_and_a_scale_that_hold
     assert max(np.hypot(*p) for p in [*got["ends"], (x0, y0), (x1, y1), (x0, y1), (x1, y0)]) <= got["R"] * (1 + 1e-9)
     mantissa = got["R"] / 10 ** np.floor(np.log10(got["R"]))
     assert round(mantissa, 9) in (1.0, 2.0, 5.0), got["R"]
-    assert f"({d['mean_m_s'][0]:.1f}, {d['mean_m_s'][1]:.1f}) m/s" in got["note"], got["note"]
+    said = re.search(r"mean \((-?[\d.]+), (-?[\d.]+)\) m/s", got["note"])
+    assert said and "-0.0" not in got["note"], got["note"]
+    assert np.allclose([float(said[1]), float(said[2])], mean, atol=0.05 + 1e-9), (got["note"], mean)

@@ -140,7 +140,7 @@ function drawWindArrow(g, x0, y0, x1, y1, colour) {
 }
 
 function renderWindNotes(sources) {
-  const f = (v) => v.toFixed(1);
+  const f = (v) => v.toFixed(1).replace(/^-(0\.0)$/, "$1");  // a calm axis is 0.0, not -0.0
   const lines = [];
   for (const s of sources) {
     if (s.kind !== "planned") continue;
