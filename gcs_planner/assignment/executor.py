@@ -24,7 +24,13 @@ from dataclasses import dataclass
 
 from gcs_planner.errors import InputError, SolverError
 from gcs_planner.model import Problem
-from gcs_planner.trajectory import RouteResult, TrajectoryOptions, plan_route
+from gcs_planner.trajectory import (
+    RouteResult,
+    TrajectoryOptions,
+    deadline_or_cancel,
+    plan_route,
+    stop_solves_when,
+)
 
 ExecutorSpec = str | Executor | None
 
@@ -287,9 +293,13 @@ class RouteEvaluator:
         if todo:
             self._check_cancel()
             if self.executor is None:
-                for key in todo:
-                    self._check_cancel()
-                    self._store(key, solve_route(self.problem, *key))
+                # in this thread, so a cancel or the hard deadline can stop a solve in progress
+                with stop_solves_when(deadline_or_cancel(self.cancel, self.hard_deadline)):
+                    for key in todo:
+                        self._check_cancel()
+                        result = solve_route(self.problem, *key)
+                        self._check_cancel()  # a solve stopped half-way is no answer: never cached
+                        self._store(key, result)
             else:
                 futures: list[Future[RouteResult]] = [self.executor.submit(solve_route, self.problem, *k) for k in todo]
                 try:

@@ -1,5 +1,6 @@
 """Lower level: minimum-time robust trajectories for one UAV and one site sequence."""
 
+from gcs_planner.trajectory._casadi import StopCondition, deadline_or_cancel, stop_solves_when
 from gcs_planner.trajectory.check import check_route
 from gcs_planner.trajectory.flat import limit_excess
 from gcs_planner.trajectory.options import DEFAULT_K, TRANSCRIPTIONS, TrajectoryOptions
@@ -14,10 +15,13 @@ __all__ = [
     "RouteStatus",
     "SolverStats",
     "StepGrid",
+    "StopCondition",
     "TRANSCRIPTIONS",
     "Trajectory",
     "TrajectoryOptions",
     "check_route",
+    "deadline_or_cancel",
     "limit_excess",
     "plan_route",
+    "stop_solves_when",
 ]

@@ -1,19 +1,27 @@
 """The CasADi/IPOPT adapter of the lower level: solver options, the per-process solver cache, the
 multi-start loop and the one map from IPOPT's return codes to :class:`RouteStatus`.
 
-Every transcription builds its own ``nlpsol`` (its structure is its own business) but solves it
-through :func:`solve_from_starts`, so a new transcription inherits the statuses, the time limit and
-the start-by-start fallback without copying them.
+Every transcription builds its own ``nlpsol`` through :func:`build_nlpsol` (its structure is its
+own business) and solves it through :func:`solve_from_starts`, so a new transcription inherits the
+statuses, the time limit, the stop from outside and the start-by-start fallback without copying them.
+
+A solve in progress can be stopped from its own thread's :func:`stop_solves_when` condition (a
+cancel event, a deadline): every compiled solver carries an IPOPT intermediate callback that asks the
+condition at each iteration and ends the solve with ``User_Requested_Stop``. IPOPT's own
+``max_wall_time`` cannot do this: it is fixed when the solver is compiled (and is part of the solver
+cache key), while the time left and the cancel belong to each call.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+import casadi as ca
 import numpy as np
 
 from gcs_planner.trajectory.options import TrajectoryOptions
@@ -26,6 +34,7 @@ _V = TypeVar("_V")
 _OK = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 _TIME = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
 _INFEASIBLE = frozenset({"Infeasible_Problem_Detected"})
+_STOPPED = "User_Requested_Stop"  # what IPOPT answers when the intermediate callback asks it to stop
 
 Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # lbx, ubx, lbg, ubg
 Guess = Callable[[], np.ndarray]  # an initial guess, made only if the starts before it failed
@@ -94,6 +103,91 @@ class SolverCache(Generic[_K, _V]):
         return len(self._built)
 
 
+StopCondition = Callable[[], str | None]  # why the current solve must stop now, or None to go on
+
+_STOP = threading.local()  # .condition: this thread's StopCondition; .reason: why it last stopped
+
+
+@contextmanager
+def stop_solves_when(condition: StopCondition | None) -> Iterator[None]:
+    """Within the block, every IPOPT solve of this thread stops at the iteration ``condition`` gives a reason.
+
+    The solve then ends as a TIME_LIMIT outcome whose ``ipopt_status`` carries that reason, and no
+    further start is tried. Solves in other threads (and other processes) are not affected.
+    """
+    previous = getattr(_STOP, "condition", None)
+    _STOP.condition = condition
+    try:
+        yield
+    finally:
+        _STOP.condition = previous
+
+
+def stop_requested() -> str | None:
+    """Why this thread's solves must stop now (its :func:`stop_solves_when` condition), or None.
+
+    Long work between IPOPT iterations (building an initial guess) asks this too, so a stop is not
+    held up by it.
+    """
+    condition = getattr(_STOP, "condition", None)
+    why = condition() if condition is not None else None
+    if why is not None:
+        _STOP.reason = why
+    return why
+
+
+def deadline_or_cancel(cancel: threading.Event | None, deadline_perf_s: float | None) -> StopCondition:
+    """A :data:`StopCondition`: ``cancel`` set, or ``time.perf_counter()`` past ``deadline_perf_s``."""
+
+    def condition() -> str | None:
+        if cancel is not None and cancel.is_set():
+            return "cancelled"
+        if deadline_perf_s is not None and time.perf_counter() > deadline_perf_s:
+            return "the time budget ran out"
+        return None
+
+    return condition
+
+
+class _StopCheck(ca.Callback):  # type: ignore[misc]  # casadi has no type stubs
+    """IPOPT's intermediate callback: a nonzero answer ends the solve (``User_Requested_Stop``)."""
+
+    def __init__(self, name: str, n_x: int, n_g: int, n_p: int):
+        ca.Callback.__init__(self)
+        self._sizes = {"x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "f": 1, "lam_p": n_p}
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> Any:
+        return ca.Sparsity.dense(self._sizes[str(ca.nlpsol_out(i))], 1)
+
+    def eval(self, arg: Any) -> list[int]:
+        return [0 if stop_requested() is None else 1]
+
+
+# the callbacks must outlive their solvers, which hold them only as C++ references
+_STOP_CHECKS: list[_StopCheck] = []
+
+
+def build_nlpsol(name: str, nlp: dict[str, Any], solver_options: tuple[tuple[str, Any], ...]) -> Any:
+    """``nlpsol(name, "ipopt", nlp)`` quiet (:func:`quiet_options`) and stoppable (:func:`stop_solves_when`)."""
+    sizes = {k: int(nlp[k].numel()) if k in nlp else 0 for k in ("x", "g", "p")}
+    check = _StopCheck(f"{name}_stop_{len(_STOP_CHECKS)}", sizes["x"], sizes["g"], sizes["p"])
+    _STOP_CHECKS.append(check)
+    return ca.nlpsol(name, "ipopt", nlp, {**quiet_options(solver_options), "iteration_callback": check})
+
+
 def solver_args(w0: np.ndarray, p: np.ndarray, bounds: Bounds) -> dict[str, Any]:
     """IPOPT's arguments for one start: the guess clipped into the bounds."""
     lbx, ubx, lbg, ubg = bounds
@@ -103,14 +197,18 @@ def solver_args(w0: np.ndarray, p: np.ndarray, bounds: Bounds) -> dict[str, Any]
 def solve_from_starts(solver: Any, starts: Sequence[SolverArgs]) -> SolveOutcome:
     """IPOPT from each start in turn until one converges; IPOPT's return codes mapped to our statuses.
 
-    A time limit ends the loop (the budget is spent); every other failure tries the next start.
-    INFEASIBLE only when every start reported local infeasibility, SOLVER_FAILED otherwise.
+    A time limit or a stop from :func:`stop_solves_when` ends the loop (the budget is spent, or the
+    caller gave up); every other failure tries the next start. INFEASIBLE only when every start
+    reported local infeasibility, SOLVER_FAILED otherwise.
     """
     statuses: list[str] = []
     iters = 0
     wall = 0.0
     for n, make_args in enumerate(starts, start=1):
         args = make_args()
+        why = stop_requested()  # asked after the guess: building it may be what took the time
+        if why is not None:
+            return SolveOutcome(RouteStatus.TIME_LIMIT, f"{_STOPPED} ({why})", None, iters, wall, n - 1)
         t0 = time.perf_counter()
         try:
             sol = solver(**args)
@@ -127,6 +225,9 @@ def solve_from_starts(solver: Any, starts: Sequence[SolverArgs]) -> SolveOutcome
             return SolveOutcome(RouteStatus.OPTIMAL, status, np.asarray(sol["x"]).ravel(), iters, wall, n)
         if status in _TIME:
             return SolveOutcome(RouteStatus.TIME_LIMIT, status, None, iters, wall, n)
+        if status == _STOPPED:
+            why = getattr(_STOP, "reason", "stopped")
+            return SolveOutcome(RouteStatus.TIME_LIMIT, f"{status} ({why})", None, iters, wall, n)
     final = (
         RouteStatus.INFEASIBLE
         if statuses and all(s in _INFEASIBLE for s in statuses)

@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from gcs_planner.trajectory._casadi import SolverCache, quiet_options
+from gcs_planner.trajectory._casadi import SolverCache, build_nlpsol
 
 NX = 4  # x, y, v, θ
 NU = 2  # a, ω
@@ -149,7 +149,7 @@ def _build(st: Structure) -> BuiltNlp:
     # The terminal state's heading is a bound θ0 + 2πn on the last node (n from the initial guess),
     # not cos/sin equalities: those two rows depend on one variable and break IPOPT's LICQ.
     g = ca.vertcat(g_dyn, *g_off, *g_rad)
-    solver = ca.nlpsol("route", "ipopt", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, quiet_options(st.solver_options))
+    solver = build_nlpsol("route", {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}, st.solver_options)
     return BuiltNlp(st, lay, solver, int(g_dyn.shape[0]), 2 * n_sites, n_sites)
 
 

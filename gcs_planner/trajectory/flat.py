@@ -40,7 +40,7 @@ from gcs_planner.trajectory._casadi import (
     SolveOutcome,
     SolverArgs,
     SolverCache,
-    quiet_options,
+    build_nlpsol,
     solve_from_starts,
     solver_args,
 )
@@ -117,7 +117,7 @@ def _build(st: FlatStructure) -> BuiltFlatNlp:
     g_turn = ca.vertcat((cross - w_max * s2).T, (cross - w_min * s2).T)
     g = ca.vertcat(g_dyn, *g_off, *g_rad, g_speed, g_acc, g_turn)
     nlp = {"x": w, "p": p, "f": ca.sum1(seg_t), "g": g}
-    solver = ca.nlpsol("route_flat", "ipopt", nlp, quiet_options(st.solver_options))
+    solver = build_nlpsol("route_flat", nlp, st.solver_options)
     return BuiltFlatNlp(
         st,
         solver,

@@ -145,7 +145,9 @@ def _failure(failure: StageFailure, opts: TrajectoryOptions, base: dict[str, Any
     stage, res = failure.stage, failure.outcome
     reason = {
         RouteStatus.INFEASIBLE: f"{stage}: IPOPT found the route locally infeasible from every start ({res.ipopt_status})",
-        RouteStatus.TIME_LIMIT: f"{stage}: stopped by the solver time limit of {opts.max_wall_time_s} s",
+        RouteStatus.TIME_LIMIT: f"{stage}: stopped during the solve: {res.ipopt_status}"
+        if res.ipopt_status.startswith("User_Requested_Stop")
+        else f"{stage}: stopped by the solver time limit of {opts.max_wall_time_s} s",
     }.get(res.status, f"{stage}: IPOPT failed from every start ({res.ipopt_status})")
     if opts.max_step_s is not None and res.status != RouteStatus.TIME_LIMIT:
         reason += (

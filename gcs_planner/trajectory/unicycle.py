@@ -24,6 +24,7 @@ from gcs_planner.trajectory._casadi import (
     ipopt_options,
     solve_from_starts,
     solver_args,
+    stop_requested,
 )
 from gcs_planner.trajectory.result import Trajectory
 from gcs_planner.trajectory.sampling import sample_trajectory
@@ -270,9 +271,12 @@ def _fly_pursuit(
         float(np.hypot(*(b - a))) for a, b in zip([targets[-1], *targets[:-1]], targets, strict=True)
     )
     limit_s = 20.0 * (polygon_m / v + 2 * math.pi / w_turn) + 60.0
+    steps = 0
     for target, tol in zip(targets, tols, strict=True):
         while math.hypot(target[0] - x, target[1] - y) > tol:
-            if t > limit_s:
+            steps += 1
+            # a far site makes this loop long (10⁵–10⁶ steps at 500 km): a stop must not wait for it
+            if t > limit_s or (steps % 20_000 == 0 and stop_requested() is not None):
                 return None
             bearing = math.atan2(target[1] - y, target[0] - x)
             err = math.remainder(bearing - th, 2 * math.pi)

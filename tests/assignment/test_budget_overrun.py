@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import threading
+import warnings
+
 from gcs_planner.assignment import PlannerOptions, plan_problem
 from gcs_planner.assignment.executor import BudgetOverrun, Cancelled, RouteEvaluator
-from gcs_planner.model import problem_from_scenario
-from gcs_planner.scenario import load_scenario
+from gcs_planner.model import Problem, problem_from_scenario
+from gcs_planner.scenario import load_scenario, parse_scenario
+from gcs_planner.trajectory import TrajectoryOptions
 
 
 def test_past_the_hard_deadline_no_solve_is_started_or_waited_for() -> None:
@@ -28,3 +33,53 @@ def test_an_overrun_is_a_kind_of_cancel_for_the_search() -> None:
     else:  # pragma: no cover
         raise AssertionError("a solve was started past the hard deadline")
     assert ev.stats.solves == {}
+
+
+class _CancelAfterPolls(threading.Event):
+    """A cancel that reads as set from its ``n``-th poll on: the search polls it between solves and
+    the solver once per IPOPT iteration, so a small ``n`` lands inside the first solve, on any machine."""
+
+    def __init__(self, n: int):
+        super().__init__()
+        self.n, self.polls = n, 0
+
+    def is_set(self) -> bool:
+        self.polls += 1
+        return self.polls >= self.n
+
+
+def _one_long_route() -> tuple[Problem, PlannerOptions]:
+    """One UAV through all 12 sites at K = 40: a single solve of several seconds."""
+    d = load_scenario("paper-two-uav-12-sites").model_dump(mode="json")
+    d["fleet"] = d["fleet"][:1]
+    d["fleet"][0]["capacity"]["relief"] = 12
+    d["min_demand"] = {"value": None, "fraction": 0.5}
+    seq = tuple(str(i) for i in range(1, 13))
+    return problem_from_scenario(parse_scenario(d)), PlannerOptions(
+        executor="inline", fixed_sequences={"uav1": seq}, trajectory=TrajectoryOptions(K=40), budget_s=600
+    )
+
+
+def test_inline_a_cancel_stops_the_solve_in_progress() -> None:
+    problem, options = _one_long_route()
+    cancel = _CancelAfterPolls(6)
+    plan = plan_problem(problem, options, cancel=cancel)
+    assert plan.search["stop_reason"] == "cancelled" and not plan.ok, plan.reason
+    assert plan.reason == "cancelled before an admissible plan was found"
+    assert plan.search["exact_solves"] == 0  # the stopped solve is no answer, so it is not counted or cached
+    # polled a handful of times: the solve stopped within its first iterations, not after its ~100
+    assert cancel.polls <= 8, cancel.polls
+
+
+def test_inline_the_hard_deadline_stops_a_solve_whatever_the_input() -> None:
+    # a site at 1e308 m (the schema refuses it; a Problem built in code does not): before, the guess
+    # and the solve ran without end; now the hard deadline stops them and the search says why
+    sc = load_scenario("paper-two-uav-12-sites")
+    problem = problem_from_scenario(sc)
+    far = dataclasses.replace(problem.sites[0], xy_m=(1e308, 0.0))
+    problem = dataclasses.replace(problem, sites=(far, *problem.sites[1:]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the surrogate's overflow on 1e308
+        plan = plan_problem(problem, PlannerOptions(budget_s=0.5, overrun_s=0.5, executor="inline"))
+    assert plan.search["stop_reason"] == "budget" and not plan.ok
+    assert "overran the time budget by 0.5 s and was abandoned" in plan.reason, plan.reason
