@@ -55,7 +55,7 @@ class UnicycleTranscription(Transcription):
         dt_s = (
             longest_leg_m / max(0.5 * sum(veh.speed_bounds_m_s), 1e-3) + math.pi / max(w_max, 1e-6)
         ) / self.route.options.k
-        return int(np.clip(math.ceil(w_max * dt_s / 0.2), 1, 16))
+        return _substep_rung(math.ceil(w_max * dt_s / 0.2))
 
     def params(self) -> np.ndarray:
         """The NLP's parameters: site positions, then μ."""
@@ -247,6 +247,17 @@ class UnicycleTranscription(Transcription):
             idx = np.minimum((mids * k_from).astype(int), k_from - 1)
             us_new[:, j * k : (j + 1) * k] = us[:, j * k_from + idx]
         return dst.join(t, xs_new, us_new, d)
+
+
+# The substep counts a route may get: the least rung at or above what it needs. Substeps are part of
+# the compiled NLP's structure, so every distinct count is another nlpsol to build (0.3–4 s each);
+# a 96-site search met 36 structures in 60 solves, most of its time, with counts 4…16 all in use.
+# More substeps only integrate more finely; the ladder costs at most a third more per evaluation.
+SUBSTEP_RUNGS = (1, 2, 3, 4, 6, 8, 12, 16)
+
+
+def _substep_rung(needed: int) -> int:
+    return next((r for r in SUBSTEP_RUNGS if r >= needed), SUBSTEP_RUNGS[-1])
 
 
 def _fly_pursuit(
