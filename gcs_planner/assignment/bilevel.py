@@ -23,7 +23,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,6 +42,7 @@ from gcs_planner.assignment.search import (
     local_search,
     random_assignment,
     regret_insertion,
+    scored_neighbours,
     solution_key,
 )
 
@@ -58,6 +59,16 @@ class BilevelSettings:
     exhaustive_limit: int = 400  # enumerate when there are at most this many (assignment, order) solutions
     full_neighbourhood_batches: int = 6  # neighbourhoods of at most this many batches are solved whole
     kicks: int = 8  # destroy-and-repair perturbations in a row without improvement that end the search
+    # A neighbour whose corrected surrogate makespan (SearchContext.anchored) exceeds the incumbent's
+    # by more than this fraction is not solved; None solves every neighbour the batches reach (the
+    # search as it was, kept as the baseline). Most neighbours are far worse than the incumbent (the
+    # median 1.8x on the 12-site template), and solving them was most of the search's time.
+    screen_tol: float | None = 0.10
+    first_screen_tol: float | None = 0.20  # the same for the first descent, from the seeds
+    # Only coarse solutions within this fraction of the best coarse makespan are re-solved at the
+    # default K (coarse and default K agree within about 0.3 %); None: the best final_candidates.
+    final_gap: float | None = 0.01
+    redraws: int = 4  # perturbations drawn again when every solution they give was solved already
 
 
 @dataclass
@@ -87,7 +98,11 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     rounds = 0
     stop = "no admissible seed"
     if best is not None:
-        best, stop, rounds = _descend(ctx, settings, nb, best, seen)
+        # The first descent screens more loosely: its solves teach the corrected surrogate the routes
+        # around the seeds, which the repairs of every later perturbation rely on (instance 1016 of
+        # the optima set: reached on seeds 1 and 2 this way, missed by 4 % with 0.10 throughout).
+        first = settings.screen_tol if settings.screen_tol is None else settings.first_screen_tol
+        best, stop, rounds = _descend(ctx, replace(settings, screen_tol=first), nb, best, seen)
     kicks = idle = 0
     # Iterated local search: a local optimum of the coarse descent is destroyed (a few related sites
     # taken out) and repaired (regret insertion and a descent on the surrogate corrected by every
@@ -98,8 +113,13 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
             stop = "budget"
             break
         kicks += 1
-        starts = _perturb(ctx, best.routes, rng, nb)
-        fresh = [r for r in starts if r not in seen]
+        # A perturbation whose repairs were all solved already teaches the search nothing: draw again
+        # (the surrogate often leads a repair straight back to a solution it has seen).
+        for _ in range(1 + settings.redraws):
+            starts = _perturb(ctx, best.routes, rng, nb)
+            fresh = [r for r in starts if r not in seen]
+            if fresh:
+                break
         if fresh:
             seen.update({e.routes: e for e in ctx.evaluate(fresh, coarse)})
         ev = min((seen[r] for r in starts), key=lambda e: (e.key, e.routes))
@@ -139,20 +159,13 @@ def _descend(
     ``batch_size`` unseen ones are solved; the best improvement is taken; ``patience`` batches
     without one end the descent.
     """
-    inst = ctx.inst
     coarse = ctx.coarse_options
     rounds = 0
     while True:
         if ctx.out_of_budget:
             return incumbent, "budget", rounds
         rounds += 1
-        cost = ctx.calibrated(coarse)
-        ranked: list[tuple[tuple[float, float, float], Routes]] = []
-        for move in dict.fromkeys(nb.moves(incumbent.routes)):
-            if move in seen or assignment_problems(inst, move):
-                continue
-            ranked.append((solution_key(inst, move, cost), move))
-        ranked.sort(key=lambda e: (e[0], e[1]))
+        ranked = _ranked_neighbours(ctx, settings, nb, incumbent, seen)
         improved = False
         # A small neighbourhood is solved whole before the descent calls it a local optimum: the
         # surrogate's ranking alone can hide the one improving move (it misranks by a few percent).
@@ -171,6 +184,25 @@ def _descend(
                 break
         if not improved:
             return incumbent, ("budget" if ctx.out_of_budget else "local optimum"), rounds
+
+
+def _ranked_neighbours(
+    ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood, incumbent: Evaluated, seen: dict[Routes, Evaluated]
+) -> list[tuple[tuple[float, float, float], Routes]]:
+    """The unseen admissible neighbours of ``incumbent``, best predicted first, screened by ``screen_tol``."""
+    inst = ctx.inst
+    coarse = ctx.coarse_options
+    screened = settings.screen_tol is not None
+    cost = ctx.anchored(coarse, incumbent.routes) if screened else ctx.calibrated(coarse)
+    limit = incumbent.makespan_s * (1.0 + settings.screen_tol) if settings.screen_tol is not None else math.inf
+    ranked: dict[Routes, tuple[float, float, float]] = {}
+    for key, admissible, move in scored_neighbours(inst, incumbent.routes, cost, nb):
+        if not admissible or move in seen or move in ranked:
+            continue
+        if screened and (key[0] > 1e-9 or key[1] > limit):
+            continue  # predicted infeasible or far slower: solving it would only confirm that
+        ranked[move] = key
+    return sorted(((k, r) for r, k in ranked.items()), key=lambda e: (e[0], e[1]))
 
 
 def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
@@ -219,7 +251,14 @@ def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSett
     start = 0
     while start < len(ranked):
         chunk = [e.routes for e in ranked[start : start + settings.final_candidates]]
-        start += settings.final_candidates
+        if start == 0 and settings.final_gap is not None:
+            # the coarse solve is within about 0.3 % of the default K's: a solution further behind
+            # the best than final_gap cannot overtake it there
+            limit = ranked[0].makespan_s * (1.0 + settings.final_gap)
+            chunk = [e.routes for e in ranked[: settings.final_candidates] if e.makespan_s <= limit]
+            start = len(chunk)
+        else:
+            start += settings.final_candidates
         ctx.report(f"re-solving {len(chunk)} best at K = {ctx.final_options.k}")
         results = ctx.evaluate(chunk, ctx.final_options)
         outcome.candidates.extend(results)

@@ -154,6 +154,34 @@ class SearchContext:
 
         return cost
 
+    def anchored(self, options: TrajectoryOptions, anchor: Routes) -> Callable[[int, tuple[str, ...]], float]:
+        """Route time at ``options`` predicted from ``anchor``'s solved routes (a neighbour's cost).
+
+        A neighbour changes one or two routes of ``anchor``; the surrogate's error on a route is
+        largely shared with the route it was made from, so an unsolved route of UAV m costs its
+        surrogate time scaled by the ratio (solved / surrogate) of ``anchor``'s route of m, where that
+        one is solved, else :meth:`calibrated`'s per-UAV ratio. On the 12-site template's descents
+        (144 neighbours, docs/assignment.md) the six that solved within 3 % of the incumbent were
+        predicted within 5 % this way, against up to 17 % off by the per-UAV ratio.
+        """
+        base = self.calibrated(options)
+        local: dict[int, float] = {}
+        for m, r in enumerate(anchor):
+            res = self.known(m, r, options)
+            if r and res is not None and res.ok:
+                local[m] = res.total_time_s / max(self.surrogate(m, r), 1e-9)
+
+        def cost(m: int, seq: tuple[str, ...]) -> float:
+            res = self.known(m, seq, options)
+            if res is not None:
+                return res.total_time_s if res.ok else math.inf
+            ratio = local.get(m)
+            if ratio is None or not seq:
+                return base(m, seq)
+            return self.surrogate(m, seq) * ratio
+
+        return cost
+
 
 def coarse_options_for(final: TrajectoryOptions, coarse_k: int) -> TrajectoryOptions:
     # Refinement is skipped while screening: it moves times by well under the surrogate's error.

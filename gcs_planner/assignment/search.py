@@ -233,6 +233,22 @@ def local_search(
     return LocalSearchResult(current, state.key, it)
 
 
+def scored_neighbours(
+    inst: Instance, routes: Routes, cost: RouteCost, nb: Neighbourhood
+) -> Iterator[tuple[Key, bool, Routes]]:
+    """Every neighbour of ``routes`` with its key and whether it is admissible (capacity, V_min).
+
+    Each is scored from the one or two routes it changes, as in :func:`local_search`: at 96 sites
+    scoring every neighbour as a whole solution (16 routes, a demand count each) was 48 s of a
+    descent's ranking (profiled), against the solves it chose between.
+    """
+    rp = RouteParts(inst, cost)
+    state = _Totals(rp, [rp(m, r) for m, r in enumerate(routes)])
+    for change in nb.changes(routes):
+        parts = {m: rp(m, r) for m, r in change.items()}
+        yield state.key_after(parts), state.admissible_after(parts), _replace(routes, change)
+
+
 class _Totals:
     """A solution's summed key components, so a move is scored in O(routes it changes)."""
 
@@ -251,6 +267,12 @@ class _Totals:
     def critical(self) -> int:
         """The UAV flying the makespan: only moves that change its route can shorten it."""
         return self.by_time[0] if self.by_time else -1
+
+    def admissible_after(self, new: dict[int, tuple[float, float, float, float]]) -> bool:
+        """No capacity exceeded and V_min met once ``new`` replaces its routes (endurance aside)."""
+        cap = self.cap + sum(p[1] - self.parts[m][1] for m, p in new.items())
+        dem = self.dem + sum(p[2] - self.parts[m][2] for m, p in new.items())
+        return cap <= 0.0 and dem + DEMAND_TOL >= self.rp.inst.required_demand
 
     def key_after(self, new: dict[int, tuple[float, float, float, float]]) -> Key:
         old = self.parts
