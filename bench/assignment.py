@@ -2,6 +2,7 @@
 
     python bench/assignment.py [--repeats 3] [--large] [--dask]
     python bench/assignment.py --vs-ortools 12,48,96      # ours vs OR-Tools at equal wall time
+    python bench/assignment.py --search-cost 12 [--executor inline]   # screened vs unscreened search
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
     python bench/assignment.py --dask-deployment 96       # dask scheduler + 1 vs 2 dask worker processes
 
@@ -21,16 +22,18 @@ except the paper's numbers printed beside ours.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
+import psutil
 from rich.console import Console
 from rich.table import Table
 
-from gcs_planner.assignment import GASettings, PlannerOptions, plan_problem
+from gcs_planner.assignment import BilevelSettings, GASettings, PlannerOptions, plan_problem
 from gcs_planner.assignment.executor import local_pool, solve_route
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario, parse_scenario
@@ -58,13 +61,36 @@ def _scenario(name: str, *, add_demand_rule: bool = False):
     return sc
 
 
+def cpu_s() -> float:
+    """CPU seconds (user + system) of this process, its reaped children and its live ones so far.
+
+    The pool's workers live on between plans and are never reaped, so ``resource.getrusage`` with
+    RUSAGE_CHILDREN would miss them; psutil reads each live worker's own counters.
+    """
+    me = psutil.Process()
+    t = me.cpu_times()
+    total = t.user + t.system + t.children_user + t.children_system
+    for child in me.children(recursive=True):
+        try:
+            c = child.cpu_times()
+        except psutil.NoSuchProcess:  # ended between the listing and the read
+            continue
+        total += c.user + c.system
+    return total
+
+
+LAST_CPU_S: list[float] = []  # CPU seconds of each plan of the last _run, beside its wall times
+
+
 def _run(sc, options: PlannerOptions, repeats: int):
     pb = problem_from_scenario(sc)
     walls, plans = [], []
+    LAST_CPU_S.clear()
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), cpu_s()
         plans.append(plan_problem(pb, options, scenario=sc))
         walls.append(time.perf_counter() - t)
+        LAST_CPU_S.append(cpu_s() - c)
     return statistics.median(walls), plans
 
 
@@ -94,12 +120,16 @@ def main() -> None:
     ap.add_argument("--vs-ortools", metavar="CASES", help="e.g. 12,48,96: ours vs OR-Tools at equal wall time")
     ap.add_argument("--scaling", metavar="CASES", help="e.g. 24x4,48x8,96x16: cost against N and M")
     ap.add_argument("--plot", help="with --scaling: write the figure here")
+    ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
+    ap.add_argument("--executor", help="with --search-cost: inline, local, dask://HOST:PORT (default: the planner's)")
     ap.add_argument("--dask-deployment", metavar="CASE", help="e.g. 96: dask scheduler + 1 vs 2 dask worker processes")
     args = ap.parse_args()
     console = Console(width=220)
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
     if args.vs_ortools:
         return vs_ortools(console, args.vs_ortools.split(","))
+    if args.search_cost:
+        return search_cost(console, args.search_cost.split(","), args.executor)
     if args.scaling:
         return scaling(console, args.scaling.split(","), args.plot)
     if args.dask_deployment:
@@ -171,31 +201,62 @@ def _case(label: str):
 
 
 def vs_ortools(console: Console, labels: list[str]) -> None:
-    table = Table("case", "sites / UAVs", "bilevel wall s", "bilevel makespan s", "stop", "ortools wall s", "ortools makespan s", "ortools / bilevel")
+    table = Table(
+        "case", "sites / UAVs", "bilevel wall s", "bilevel CPU s", "bilevel makespan s", "stop",
+        "ortools wall s", "ortools CPU s", "ortools makespan s", "ortools / bilevel",
+    )
     for label in labels:
         sc = _case(label)
         ours_wall, [ours] = _run(sc, PlannerOptions(), 1)
+        ours_cpu = LAST_CPU_S[0]
         theirs_wall, [theirs] = _run(sc, PlannerOptions(method="ortools", budget_s=max(ours_wall, 2.0)), 1)
         ratio = theirs.makespan_s / ours.makespan_s if ours.ok and theirs.ok else float("nan")
         table.add_row(
-            sc.name, f"{len(sc.sites)} / {len(sc.fleet)}", f"{ours_wall:.1f}", f"{ours.makespan_s:.2f}", str(ours.search.get("stop_reason")),
-            f"{theirs_wall:.1f}", f"{theirs.makespan_s:.2f}", f"{ratio:.3f}",
+            sc.name, f"{len(sc.sites)} / {len(sc.fleet)}", f"{ours_wall:.1f}", f"{ours_cpu:.1f}", f"{ours.makespan_s:.2f}",
+            str(ours.search.get("stop_reason")), f"{theirs_wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{theirs.makespan_s:.2f}", f"{ratio:.3f}",
         )
         console.print(f"{sc.name}: ours {ours.makespan_s:.2f} s in {ours_wall:.1f} s; OR-Tools {theirs.makespan_s:.2f} s in {theirs_wall:.1f} s; ratio {ratio:.3f}")
     console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+
+
+# The search as it was before the screening (every neighbour the batches reach solved, the best three
+# coarse solutions re-solved, no redraws): the baseline the screening's saving is measured against.
+UNSCREENED = BilevelSettings(screen_tol=None, first_screen_tol=None, final_gap=None, redraws=0)
+
+
+def search_cost(console: Console, labels: list[str], executor: str | None) -> None:
+    """The screened search against the unscreened one, same case, same process, one after the other."""
+    table = Table("case", "search", "wall s", "CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
+    for label in labels:
+        sc = _case(label)
+        for name, settings in (("unscreened (before)", UNSCREENED), ("screened (default)", BilevelSettings())):
+            wall, [plan] = _run(sc, PlannerOptions(executor=executor, bilevel=settings), 1)
+            s = plan.search
+            table.add_row(
+                sc.name, name, f"{wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{plan.makespan_s:.2f}", str(s["coarse_solves"]),
+                str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]),
+            )
+            console.print(f"{label} {name}: {wall:.1f} s wall, {LAST_CPU_S[0]:.1f} s CPU, makespan {plan.makespan_s:.2f} s")
+    console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 
 
 def scaling(console: Console, labels: list[str], plot: str | None) -> None:
     rows = []
-    table = Table("sites", "UAVs", "wall s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
+    table = Table("sites", "UAVs", "wall s", "CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
     for label in labels:
         sc = _case(label)
         wall, [plan] = _run(sc, PlannerOptions(), 1)
         s = plan.search
         rows.append((len(sc.sites), len(sc.fleet), wall, s["coarse_solves"], s["exact_solves"]))
-        table.add_row(str(len(sc.sites)), str(len(sc.fleet)), f"{wall:.1f}", f"{plan.makespan_s:.2f}", str(s["coarse_solves"]), str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]))
+        table.add_row(
+            str(len(sc.sites)), str(len(sc.fleet)), f"{wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{plan.makespan_s:.2f}",
+            str(s["coarse_solves"]), str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]),
+        )
         console.print(f"{label}: {wall:.1f} s, makespan {plan.makespan_s:.2f} s")
     console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
     if plot:
         import matplotlib
 
