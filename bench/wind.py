@@ -3,6 +3,7 @@
     python bench/wind.py --only margins   [--samples 100000]   # per-T and 5-site-plan success, τ ∈ {0, 5, 20, 60} s
     python bench/wind.py --only coverage  [--windows 100]      # estimator vs known truth, synthetic windows
     python bench/wind.py --only emulator  [--seeds 100] [--window-s 60]   # estimate vs the emulator's true wind
+    python bench/wind.py --only live-shift [--flights 10] [--speedup 8] [--shift-at 20]   # shift → wind replan
 
 Margins: Table 4 set 3 (Σc, tr = 1.2 m²/s, box [1, 5] × [2.5, 5.5]), δ = 0.1. The gust is the
 validation module's ``correlated`` (Ornstein–Uhlenbeck) family, stationary covariance Σc/(2τ), so
@@ -13,7 +14,14 @@ its long-run intensity is Σc for every τ; τ = 0 is the paper's white Gaussian
   telemetry interval, Σc = Σ_w·1 s (what the white model makes of measured wind);
 - ``correlated``: Σc·(T − τ(1 − e^{−T/τ})).
 
-Timings are not the point here; the machine is shared, so none are quoted.
+Live shift: the paper's two-UAV 12-site plan (each UAV able to carry all 12, no demand floor: bench/live.py's),
+flown as a live operation (:func:`gcs_planner.operation.trial.fly_trial`, GNSS, emulator at ``--speedup``,
+position telemetry at 2 Hz of vehicle time); the true mean wind shifts to ``--shift`` at ``--shift-at``
+mission seconds and nobody tells the operation. Per flight: the vehicle seconds from the shift to the
+check that fired (the end of the window it estimated) and to the trigger, the wall seconds from the
+trigger to the new missions in effect, the WIND_ESTIMATE triggers before and after the shift, the
+window the firing estimate used. The margin timings elsewhere are not the point; the shift's wall
+times are on a shared 2-core machine, so pessimistic.
 """
 
 from __future__ import annotations
@@ -228,9 +236,59 @@ def _fly_square(Emulator: Any, VehicleConfig: Any, Origin: Any, uav: Any, wind: 
         return dict(v.flight_log)
 
 
+def live_shift(flights: int, speedup: float, shift_at_s: float, shift_m_s: tuple[float, float]) -> None:
+    import statistics
+    import tempfile
+    from pathlib import Path
+
+    from live import spare_capacity_plan  # bench/live.py: the plan its UAV-loss runs fly
+
+    from gcs_planner.operation.trial import TrialEvents, fly_trial
+
+    plan = spare_capacity_plan(40.0, Path(tempfile.gettempdir()) / "gcs-planner-bench-live-spare-capacity-plan.json")
+    events = TrialEvents(kinds=("wind-shift",), wind_at_s=shift_at_s, wind_mean_m_s=shift_m_s)
+    rows: list[dict[str, Any]] = []
+    print(f"### Wind shift to {shift_m_s} m/s at {shift_at_s:g} s → WIND_ESTIMATE replan ({flights} flights, "
+          f"speed-up {speedup:g})\n")
+    print("| seed | checked at − shift s | trigger − shift s | window s | replan | trigger → missions wall s "
+          "| wind triggers before / after | sites within ε |")
+    print("|---|---|---|---|---|---|---|---|")
+    for seed in range(flights):
+        op = fly_trial(plan, events, seed=seed, closed_loop=True, speedup=speedup)
+        trig = [e for e in op.events if e.kind.value == "TRIGGER" and e.data["kind"] == "WIND_ESTIMATE"]
+        before = [t for t in trig if t.time_s < shift_at_s]
+        after = [t for t in trig if t.time_s >= shift_at_s]
+        rec: dict[str, Any] = {"seed": seed, "before": len(before), "after": len(after),
+                               "hits": len({d.site_id for d in op.deliveries if d.within_eps})}
+        if after:
+            first = after[0]
+            rec["checked_s"] = first.data["detail"]["time_s"] - shift_at_s
+            rec["trigger_s"] = first.time_s - shift_at_s
+            rec["window_s"] = round(first.data["detail"]["window_s"])
+            dur = [e for e in op.events if e.kind.value in ("REPLAN", "INFEASIBLE") and "WIND_ESTIMATE" in e.data.get("reason", "")]
+            rec["status"] = dur[0].data.get("status", dur[0].kind.value) if dur else "-"
+            rec["latency_s"] = dur[0].data.get("latency_s") if dur else None
+        rows.append(rec)
+        lat = rec.get("latency_s")
+        print(f"| {seed} | {rec.get('checked_s', math.nan):.1f} | {rec.get('trigger_s', math.nan):.1f} | "
+              f"{rec.get('window_s') or '-'} | {rec.get('status', 'none')} | {'-' if lat is None else f'{lat:.2f}'} | "
+              f"{rec['before']} / {rec['after']} | {rec['hits']}/{len(plan.problem().sites)} |", flush=True)
+    fired = [r for r in rows if "trigger_s" in r]
+    if fired:
+        lats = [r["latency_s"] for r in fired if r.get("latency_s") is not None]
+        print(f"\nfired in {len(fired)}/{flights}; median shift → check {statistics.median(r['checked_s'] for r in fired):.1f} s, "
+              f"→ trigger {statistics.median(r['trigger_s'] for r in fired):.1f} s (vehicle); trigger → missions "
+              f"{statistics.median(lats) if lats else math.nan:.2f} s wall; flights with more than one wind trigger: "
+              f"{sum(r['after'] > 1 for r in rows)}; false alarms before the shift: {sum(r['before'] for r in rows)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("margins", "coverage", "emulator"), default=None)
+    ap.add_argument("--only", choices=("margins", "coverage", "emulator", "live-shift"), default=None)
+    ap.add_argument("--flights", type=int, default=10)
+    ap.add_argument("--speedup", type=float, default=8.0)
+    ap.add_argument("--shift-at", type=float, default=20.0)
+    ap.add_argument("--shift", type=lambda v: tuple(float(x) for x in v.split(",")), default=(3.0, -2.0))
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--window-s", type=float, default=60.0)
     ap.add_argument("--samples", type=int, default=100_000)
@@ -243,6 +301,8 @@ def main() -> None:
         coverage(args.windows)
     if args.only in (None, "emulator"):
         emulator(args.seeds, args.window_s)
+    if args.only == "live-shift":  # flies the emulator for minutes: asked for by name only
+        live_shift(args.flights, args.speedup, args.shift_at, args.shift)
 
 
 if __name__ == "__main__":

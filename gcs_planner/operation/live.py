@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -186,7 +186,8 @@ class Operation:
         self._wind_watch = WindWatch(self.options.wind)
         self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
         self._wind_future: Future[WindReading] | None = None
-        self._wind_reading: WindReading | None = None
+        self._wind_reading: WindReading | None = None  # the last check
+        self._wind_estimated: WindReading | None = None  # the last check that had an estimate
         self._wind_checks = 0
         self._last_wind_check_s = -math.inf
         self._improve_due = False
@@ -494,6 +495,8 @@ class Operation:
         with self._lock:
             self._wind_reading = reading
             self._wind_checks += 1
+            if reading.check is not None:
+                self._wind_estimated = reading
         est = reading.estimate
         if not reading.fire or est is None:
             return
@@ -508,28 +511,43 @@ class Operation:
     def wind_report(self) -> dict[str, Any]:
         """The wind in force and what the vehicles say of it, JSON-ready (``GET …/wind`` answers it).
 
-        ``planned``: the disturbance block in force; ``status`` INSIDE, OUTSIDE or NO_ESTIMATE (or
-        NOT_CHECKED before the first check, DISABLED without estimation); ``reason``; ``check``: the
-        verdict with the estimate checked; ``vehicles``: each vehicle's estimate or refusal.
+        Returns
+        -------
+        dict
+            ``planned``: the disturbance block in force (after a wind replan, the estimate's set);
+            ``status`` and ``reason`` of the last check (``INSIDE``, ``OUTSIDE``, ``NO_ESTIMATE``;
+            ``NOT_CHECKED`` before the first, ``DISABLED`` without estimation) and ``checked_at_s``;
+            ``estimate``: the latest estimate that was checked (None before any) — its summary (n, τ,
+            confidence, …), ``vehicle_id``, ``time_s``, its ambiguity set ``disturbance``, the
+            ``verdict`` (status, reason, reasons) and the block it was ``checked_against``;
+            ``vehicles``: each vehicle's estimate or refusal at the last check; ``checks``,
+            ``wind_triggers`` and the trigger's ``options``.
         """
         w = self.options.wind
         with self._lock:
-            reading, checks = self._wind_reading, self._wind_checks
+            last, estimated, checks = self._wind_reading, self._wind_estimated, self._wind_checks
             planned = self.problem.disturbance
             fired = sum(1 for e in self.events if e.kind == EventKind.TRIGGER and e.data.get("kind") == TriggerKind.WIND_ESTIMATE)
-        base: dict[str, Any] = {
-            "enabled": w.enabled, "window_s": w.window_s, "confidence": w.confidence, "check_s": w.check_s,
-            "confirm": w.confirm, "checks": checks, "planned": disturbance_block(planned), "wind_triggers": fired,
+        out: dict[str, Any] = {
+            "enabled": w.enabled, "options": asdict(w), "planned": disturbance_block(planned), "checks": checks,
+            "wind_triggers": fired, "estimate": None, "vehicles": {},
         }
-        if reading is None:
-            status = "NOT_CHECKED" if w.enabled else "DISABLED"
-            why = "wind estimation is off for this operation" if not w.enabled else "no wind check has run yet (no UAV flying long enough)"
-            return {**base, "status": status, "reason": why, "checked_at_s": None, "check": None, "vehicle_used": None,
-                    "outside_in_row": 0, "vehicles": {}, "checked_against": None}
-        r = reading.to_dict()
-        return {**base, "status": r["status"], "reason": r["reason"], "checked_at_s": r["time_s"], "check": r["check"],
-                "vehicle_used": r["vehicle_used"], "outside_in_row": r["outside_in_row"], "vehicles": r["vehicles"],
-                "checked_against": r["planned"]}
+        if last is None:
+            out.update(status="NOT_CHECKED" if w.enabled else "DISABLED", checked_at_s=None,
+                       reason="no wind check has run yet (no UAV flying long enough)" if w.enabled
+                       else "wind estimation is off for this operation")
+        else:
+            r = last.to_dict()
+            out.update(status=r["status"], reason=r["reason"], checked_at_s=r["time_s"], vehicles=r["vehicles"])
+        if estimated is not None and estimated.estimate is not None and estimated.check is not None:
+            est = estimated.estimate
+            out["estimate"] = {
+                "vehicle_id": estimated.used, "time_s": estimated.time_s, **est.summary(),
+                "disturbance": est.disturbance_block(), "verdict": estimated.check.to_dict(),
+                "checked_against": disturbance_block(estimated.planned),
+            }
+            del out["estimate"]["verdict"]["estimate"]  # it is the summary beside it
+        return out
 
     # -- operator requests, applied on the operation's thread ---------------------------------------
     def _trigger(self, kind: TriggerKind, reason: str, *, uav_id: str | None = None, site_id: str | None = None,

@@ -1,9 +1,8 @@
 """The live loop's wind trigger: the operation asks, its vehicles' recent telemetry answers.
 
 :class:`WindWatch` is the one home of "is the flown wind outside the planned set": each
-:meth:`WindWatch.read` estimates the wind from every vehicle's recent window
-(:meth:`~gcs_planner.link.VehicleMonitor.wind_log`), checks the estimate with the most effective
-samples against the disturbance in force (:func:`~gcs_planner.wind.check_wind`, at the estimate's
+:meth:`WindWatch.read` estimates the wind from the recent window of the vehicle with the most
+telemetry (:meth:`~gcs_planner.link.VehicleMonitor.wind_log`), checks it against the disturbance in force (:func:`~gcs_planner.wind.check_wind`, at the estimate's
 confidence) and says whether the trigger fires — only after ``confirm`` OUTSIDE verdicts in a row,
 so that one unlucky window among the many a flight gives does not replan. The replan then takes the
 estimate's ambiguity set as its disturbance, and the next checks compare against that set: a new
@@ -111,7 +110,10 @@ class VehicleWind:
 
 @dataclass(frozen=True)
 class WindReading:
-    """One check: the disturbance it was held against, every vehicle's estimate, the verdict.
+    """One check: the disturbance it was held against, the vehicles estimated, the verdict.
+
+    ``vehicles`` holds the vehicle checked (``used``) and any tried before it whose window could
+    not support an estimate (with the refusal).
 
     ``check`` is None when no vehicle's window supports an estimate (``reason`` says why);
     ``fire`` says the trigger fires now (``confirm`` OUTSIDE verdicts in a row), ``outside_in_row``
@@ -140,6 +142,7 @@ class WindReading:
             "reason": self.reason,
             "check": self.check.to_dict() if self.check is not None else None,
             "vehicle_used": self.used,
+            "window_s": self.estimate.duration_s if self.estimate is not None else None,
             "outside_in_row": self.outside_in_row,
             "fired": self.fire,
             "vehicles": {uid: v.to_dict() for uid, v in self.vehicles.items()},
@@ -148,20 +151,25 @@ class WindReading:
 
 def estimate_from_source(source: WindLogSource, options: WindWatchOptions) -> VehicleWind:
     """One vehicle's estimate over the longest of the options' windows that supports one, or why none does."""
-    log = source.wind_log(options.window_s)
+    return estimate_from_log(source.wind_log(options.window_s), options)
+
+
+def estimate_from_log(log: dict[str, Any], options: WindWatchOptions) -> VehicleWind:
+    """:func:`estimate_from_source` on a recorded telemetry log (``VehicleMonitor.wind_log``'s shape)."""
     if not log.get("gnss_fix", True):
         return VehicleWind(None, "no 3D GNSS fix reported: the ground velocity is not measured")
     rows = log.get("telemetry") or []
     if not rows:
         return VehicleWind(None, "no wind telemetry recorded yet (position, attitude and airspeed)")
     first_refusal = None
-    for w in options.windows_s:
+    windows = options.windows_s
+    for w in windows:
         recent = [r for r in rows if r["time_s"] >= rows[-1]["time_s"] - w]
         try:
             est = estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
                                 tau_max_s=options.tau_max_s)
         except InsufficientWindData as exc:
-            first_refusal = first_refusal or f"{w:g} s window: {exc}"
+            first_refusal = first_refusal or (f"{w:g} s window: {exc}" if len(windows) > 1 else str(exc))
             if len(recent) < MIN_SAMPLES:
                 break  # shorter windows hold fewer still
             continue
@@ -184,22 +192,31 @@ class WindWatch:
         self, sources: Mapping[str, WindLogSource], planned: Disturbance, *, time_s: float = math.nan,
         horizon_s: float = 600.0,
     ) -> WindReading:
-        """Estimate from every source, check the best-supported estimate against ``planned``.
+        """Estimate from the source with the longest recent telemetry, check it against ``planned``.
 
-        The estimate with the most effective samples (n_Σ) is the one checked: the vehicles fly in
-        one wind, and checking each would test the same hypothesis several times over.
+        The vehicles fly in one wind: checking each would test the same hypothesis several times
+        over (more false alarms) and cost one estimate each (about a second apiece), so the vehicle
+        with the most recent samples is estimated, and the next ones only when it cannot be.
         """
         if planned != self._last_planned:
             self._outside_in_row = 0  # a new set: earlier verdicts were against another one
             self._last_planned = planned
-        per = {uid: estimate_from_source(src, self.options) for uid, src in sources.items()}
-        usable = {uid: v.estimate for uid, v in per.items() if v.estimate is not None}
-        if not usable:
+        logs = {uid: src.wind_log(self.options.window_s) for uid, src in sources.items()}
+        order = sorted(logs, key=lambda uid: -len(logs[uid].get("telemetry") or []))
+        per: dict[str, VehicleWind] = {}
+        used = None
+        for uid in order:
+            per[uid] = estimate_from_log(logs[uid], self.options)
+            if per[uid].estimate is not None:
+                used = uid
+                break
+        if used is None:
             self._outside_in_row = 0
             why = "; ".join(f"{uid}: {v.refusal}" for uid, v in per.items()) or "no vehicle is flying"
             return WindReading(time_s, planned, per, None, f"no wind estimate yet ({why})")
-        used = max(usable, key=lambda uid: usable[uid].effective_samples_covariance)
-        verdict = check_wind(usable[used], planned, horizon_s=horizon_s)
+        est = per[used].estimate
+        assert est is not None
+        verdict = check_wind(est, planned, horizon_s=horizon_s)
         self._outside_in_row = self._outside_in_row + 1 if verdict.outside else 0
         fire = self._outside_in_row >= self.options.confirm
         if fire:

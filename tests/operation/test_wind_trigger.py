@@ -23,38 +23,44 @@ def _wind_triggers(op):
     return [e for e in op.events if e.kind.value == "TRIGGER" and e.data["kind"] == "WIND_ESTIMATE"]
 
 
-def test_a_constant_wind_outside_the_planned_set_replans_exactly_once(small_plan, flight):
+def test_a_wind_outside_the_planned_set_replans_once_and_the_planned_wind_never(small_plan, flight):
+    # both flown at once (two emulators, two operations): the test takes one flight's time
     planned = setup_from_scenario(small_plan.scenario).wind
     dx, dy = SHIFT_M_S
     shifted = replace(planned, mean_m_s=SHIFT_M_S,
                       support_lo_m_s=(planned.support_lo_m_s[0] + dx, planned.support_lo_m_s[1] + dy),
                       support_hi_m_s=(planned.support_hi_m_s[0] + dx, planned.support_hi_m_s[1] + dy))
-    f = flight(small_plan, wind=shifted, rates=RATES, options=_options())
-    f.op.start()
-    assert f.op.wait(90), f.kinds()
-    [trig] = _wind_triggers(f.op)  # exactly one, however many checks followed
+    out = flight(small_plan, wind=shifted, rates=RATES, options=_options())
+    calm = flight(small_plan, rates=RATES, options=_options(), seed=3)
+    out.op.start()
+    calm.op.start()
+    assert out.op.wait(90) and calm.op.wait(90), (out.kinds(), calm.kinds())
+
+    # a constant wind 3.6 m/s off the plan's: exactly one WIND_ESTIMATE, however many checks followed
+    [trig] = _wind_triggers(out.op)
     verdict = trig.data["detail"]
     assert verdict["status"] == "OUTSIDE" and "mean wind" in verdict["reason"], verdict
     assert verdict["check"]["estimate"]["mean_m_s"] == pytest.approx(list(SHIFT_M_S), abs=0.6)
     assert verdict["planned"]["mean_m_s"] == [0.0, 0.0]  # held against the plan's own wind
     # the replan flew under the estimate's ambiguity set, and the checks after it compare against that
-    wind = f.op.snapshot()["wind"]
+    wind = out.op.snapshot()["wind"]
     assert wind["planned"] == verdict["new"] and wind["wind_triggers"] == 1
-    assert wind["checks"] >= 2 and wind["checked_against"] == verdict["new"], wind
-    assert wind["status"] in ("INSIDE", "NO_ESTIMATE"), wind["reason"]
-    [rec] = [r for r in f.op.replans if "WIND_ESTIMATE" in r["reason"]]
-    [t] = [t for t in rec["triggers"] if t["kind"] == "WIND_ESTIMATE"]
-    assert t["detail"]["status"] == "OUTSIDE" and t["detail"]["fired"]
+    assert wind["checks"] >= 2 and wind["estimate"]["checked_against"] == verdict["new"], wind
+    assert wind["estimate"]["verdict"]["status"] == "INSIDE", wind["estimate"]["verdict"]["reason"]
+    assert any(e.kind.value in ("REPLAN", "INFEASIBLE") and "WIND_ESTIMATE" in e.data.get("reason", "")
+               for e in out.op.events), out.kinds()
 
-
-def test_the_planned_wind_never_replans_and_says_inside(small_plan, flight):
-    f = flight(small_plan, rates=RATES, options=_options())
-    f.op.start()
-    assert f.op.wait(90), f.kinds()
-    assert _wind_triggers(f.op) == [], [e.message for e in _wind_triggers(f.op)]
-    wind = f.op.snapshot()["wind"]
-    assert wind["checks"] >= 3 and wind["status"] == "INSIDE", wind["reason"]
-    est = wind["check"]["estimate"]
+    # the planned wind: checked, inside every time, never a replan
+    assert _wind_triggers(calm.op) == [], [e.message for e in _wind_triggers(calm.op)]
+    wind = calm.op.snapshot()["wind"]
+    est = wind["estimate"]
+    assert wind["checks"] >= 3 and est["verdict"]["status"] == "INSIDE", est["verdict"]["reason"]
     assert est["samples"] >= 20 and est["confidence"] == 0.95 and abs(est["mean_m_s"][0]) < 1.0
-    assert set(wind["vehicles"]) == {"uav1", "uav2"}
+    assert est["checked_against"] == wind["planned"] and est["vehicle_id"] in ("uav1", "uav2")
+    assert set(wind["vehicles"]) <= {"uav1", "uav2"} and wind["status"] in ("INSIDE", "NO_ESTIMATE")
 
+
+def test_estimation_off_checks_nothing(small_plan, flight):
+    f = flight(small_plan, rates=RATES, options=_options(enabled=False))
+    wind = f.op.wind_report()
+    assert wind["status"] == "DISABLED" and wind["estimate"] is None and "off" in wind["reason"]

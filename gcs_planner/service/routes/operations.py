@@ -15,7 +15,7 @@ import anyio.to_thread
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import StreamingResponse
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from sqlmodel import col, select
 
 from gcs_planner.errors import ConflictError, InputError, NotFoundError
@@ -31,6 +31,7 @@ from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.http import ERRORS, EVENT_STREAM, sse
 from gcs_planner.service.keys import resolve_signing_key
 from gcs_planner.service.operations import LiveOperation, OperationManager, json_safe
+from gcs_planner.wind.live import WindWatchOptions
 
 router = APIRouter(tags=["operations"])
 
@@ -42,6 +43,28 @@ async def _operations(request: Request) -> OperationManager:
 OperationsDep = Annotated[OperationManager, Depends(_operations)]
 
 
+class WindOptionsIn(BaseModel):
+    """How the operation learns the wind from its vehicles (docs/wind.md, "The wind trigger")."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    enabled: bool = Field(default=True, description="estimate the wind from the vehicles' telemetry and replan when it "
+                          "lies outside the disturbance in force")
+    window_s: float = Field(default=120.0, gt=0, le=3600, description="vehicle seconds of telemetry per estimate")
+    min_window_s: float = Field(default=15.0, gt=0, le=3600,
+                                description="shortest window tried when a longer one straddles a change of the wind")
+    confidence: float = Field(default=0.95, ge=0.5, lt=1.0, description="1 − β of each estimate's ambiguity set")
+    check_s: float = Field(default=5.0, gt=0, le=600, description="operation seconds between checks")
+    confirm: int = Field(default=2, ge=1, le=10, description="OUTSIDE verdicts in a row before a WIND_ESTIMATE replan")
+    tau_max_s: float | None = Field(default=None, gt=0, description="an outside bound on the gusts' correlation time")
+
+    @model_validator(mode="after")
+    def _windows(self) -> WindOptionsIn:
+        if self.min_window_s > self.window_s:
+            raise ValueError(f"min_window_s ({self.min_window_s:g} s) must not exceed window_s ({self.window_s:g} s)")
+        return self
+
+
 class OperationOptionsIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -50,6 +73,7 @@ class OperationOptionsIn(BaseModel):
         default="gnss", description="gnss: margins restart at each replan; dead-reckoning: they carry the time flown")
     budget_s: float = Field(default=5.0, gt=0, le=600, description="replan search budget")
     replanning: bool = Field(default=True, description="false: triggers are logged only and the plan is flown as it is")
+    wind: WindOptionsIn = Field(default_factory=lambda: WindOptionsIn())
 
 
 class OperationIn(BaseModel):
@@ -77,6 +101,8 @@ class OperationOut(BaseModel):
     sites_left: list[str] = Field(default_factory=list, description="sites not yet delivered within ε nor cancelled")
     replans: list[dict[str, Any]] = Field(default_factory=list, description="every replan so far: reason, status, latency, makespans")
     makespan_s: float | None = None
+    wind: dict[str, Any] | None = Field(default=None, description="the disturbance in force, the vehicles' latest wind "
+                                        "estimate and the last check's verdict (as GET …/wind, which explains the fields)")
 
 
 class SiteIn(BaseModel):
@@ -108,6 +134,31 @@ class ReplanIn(BaseModel):
     reason: str = Field(default="the operator asked", min_length=1, max_length=200)
 
 
+class OperationWindOut(BaseModel):
+    """An operation's wind: the disturbance in force, the vehicles' latest estimate and the check's verdict."""
+
+    operation_id: str
+    planned: dict[str, Any] = Field(description="the disturbance in force, as a scenario's disturbance block (after a "
+                                    "WIND_ESTIMATE replan: the estimate's ambiguity set)")
+    status: str = Field(description="the last check: INSIDE or OUTSIDE the set in force at the estimate's confidence, "
+                        "or NO_ESTIMATE when no vehicle's window supported one then (see reason)")
+    reason: str = Field(description="why, in words: the test that fired, the margin to spare, or what is missing")
+    checked_at_s: float | None = Field(description="operation time of the last check")
+    estimate: dict[str, Any] = Field(description="the latest estimate checked: vehicle_id, time_s, mean_m_s, "
+                                     "covariance_m2_s (Σ̂c = 2Σ̂τ̂), wind_covariance_m2_s2, tau_s, tau_bounds_s, samples, "
+                                     "effective_samples, confidence, disturbance (its ambiguity set, a disturbance "
+                                     "block), verdict {status, reason, reasons, worst_spread_ratio} and "
+                                     "checked_against (the block it was held against)")
+    vehicles: dict[str, dict[str, Any]] = Field(description="the UAVs estimated at the last check (the one with the "
+                                                "most telemetry, then the next while none can be): {estimate: summary "
+                                                "or null, refusal: why there is none or null}")
+    checks: int = Field(description="wind checks run so far")
+    wind_triggers: int = Field(description="WIND_ESTIMATE triggers so far")
+    enabled: bool
+    options: dict[str, Any] = Field(description="the wind trigger's options (window_s, min_window_s, confidence, "
+                                    "check_s, confirm, tau_max_s)")
+
+
 class AcceptedOut(BaseModel):
     operation_id: str
     queued: str = Field(description="what was queued to the operation; its outcome arrives on the event stream")
@@ -122,6 +173,7 @@ def _operation_out(row: OperationRow, live: LiveOperation | None) -> OperationOu
         snap = live.snapshot()
     if snap:
         base.update({k: snap[k] for k in ("time_s", "uavs", "sites", "deliveries", "delivered", "replans", "makespan_s")})
+        base["wind"] = snap.get("wind")
         base["sites_left"] = snap["missed"]  # while it flies: not delivered within ε yet, and not cancelled
     return OperationOut.model_validate(base)
 
@@ -183,7 +235,8 @@ def create_operation(body: OperationIn, db: SessionDep, fleet: FleetDep, ops: Op
              for uav, row in assigned.items()]
     o = body.options
     options = OperationOptions(lost_after_s=o.lost_after_s, navigation=o.navigation, replanning=o.replanning,
-                               replan=ReplanOptions(budget_s=o.budget_s), upload_timeout_s=settings.link_timeout_s)
+                               replan=ReplanOptions(budget_s=o.budget_s), upload_timeout_s=settings.link_timeout_s,
+                               wind=WindWatchOptions(**o.wind.model_dump()))
     live = ops.prepare(new_id(), plan, links, options)
     row = OperationRow(id=live.id, plan_id=prow.id, vehicles={u: r.id for u, r in assigned.items()},
                        options=o.model_dump(mode="json"))
@@ -206,6 +259,26 @@ def get_operation(operation_id: str, db: SessionDep, ops: OperationsDep) -> Oper
     """The operation's state per UAV, its deliveries, the sites left and the replans so far."""
     row = _get_row(db, operation_id)
     return _operation_out(row, ops.live(row.id))
+
+
+@router.get("/operations/{operation_id}/wind", responses=ERRORS)
+def operation_wind(operation_id: str, db: SessionDep, ops: OperationsDep) -> OperationWindOut:
+    """The operation's current wind estimate, the disturbance in force and the last check's verdict.
+
+    The operation estimates the wind from its own vehicles' telemetry every ``options.wind.check_s``
+    and replans (a ``WIND_ESTIMATE`` trigger, carrying this verdict) when the estimate lies outside
+    the disturbance in force twice in a row. 409 with the reason while no estimate has been
+    possible yet (vehicles not flying long enough, no GNSS fix, estimation off); an ended
+    operation answers from its stored state.
+    """
+    row = _get_row(db, operation_id)
+    live = ops.live(row.id)
+    report = json_safe(live.operation.wind_report()) if live is not None else (row.snapshot or {}).get("wind")
+    if report is None:
+        raise ConflictError(f"operation {row.id} is {row.state} and has no stored wind record")
+    if report.get("estimate") is None:
+        raise ConflictError(f"no wind estimate for operation {row.id} yet: {report['reason']}")
+    return OperationWindOut.model_validate({"operation_id": row.id, **report})
 
 
 @router.post("/operations/{operation_id}/sites", status_code=201, dependencies=[KeyDep], responses=ERRORS)

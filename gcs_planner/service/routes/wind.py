@@ -31,20 +31,19 @@ def vehicle_wind(
     samples, a GNSS fix, a vehicle flying).
     """
     # the estimator's SciPy statistics load with the first estimate, not with the routes
-    from gcs_planner.wind import InsufficientWindData, estimate_wind, samples_from_flight_log
+    from gcs_planner.wind.live import WindWatchOptions, estimate_from_source
 
     row = get_vehicle_row(db, vehicle_id)
     watcher = fleet.watcher(row.id)
     monitor = watcher.monitor if watcher is not None else None
     if monitor is None:
         raise ConflictError(f"vehicle {row.name} has no live link ({fleet.link_state(row.id).get('detail', 'no heartbeat')})")
-    log = monitor.wind_log(window_s)
-    try:
-        if not log["gnss_fix"]:
-            raise InsufficientWindData("no 3D GNSS fix reported: the ground velocity is not measured")
-        est = estimate_wind(samples_from_flight_log(log), confidence=confidence, tau_max_s=tau_max_s)
-    except InsufficientWindData as exc:
-        raise ConflictError(f"no wind estimate for vehicle {row.name} yet: {exc}") from None
+    # one window, the one asked for (the operation's trigger also tries shorter ones after a change)
+    got = estimate_from_source(monitor, WindWatchOptions(window_s=window_s, min_window_s=window_s, confidence=confidence,
+                                                         tau_max_s=tau_max_s))
+    if got.estimate is None:
+        raise ConflictError(f"no wind estimate for vehicle {row.name} yet: {got.refusal}")
+    est = got.estimate
     return {
         "vehicle_id": row.id,
         "disturbance": est.disturbance_block(),
