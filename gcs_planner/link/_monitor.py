@@ -68,6 +68,9 @@ class VehicleState:
         The seq of the mission item it flies to; -1 before the first MISSION_CURRENT.
     last_reached : int
         The seq of the last mission item it reached; -1 before any.
+    mission_state : int
+        MISSION_CURRENT's MISSION_STATE (1 no mission, 2 not started, 3 active, 4 paused, 5 complete);
+        0 when unknown (none received yet, or a MAVLink 1 vehicle without the field).
     heartbeat_age_s : float
         Time since the last heartbeat (s); infinite before the first.
     """
@@ -89,7 +92,11 @@ class VehicleState:
     time_boot_s: float = math.nan  # the vehicle's clock at the last position (runs at its own rate)
     mission_current: int = -1
     last_reached: int = -1
+    mission_state: int = 0  # MISSION_STATE from MISSION_CURRENT; 0 unknown
     heartbeat_age_s: float = math.inf
+
+
+MISSION_STATE_COMPLETE = 5
 
 
 @dataclass(frozen=True)
@@ -318,7 +325,7 @@ class VehicleMonitor:
                 self._catch_up = False
                 if missed:
                     self._state = replace(self._state, last_reached=seq - 1)
-                self._state = replace(self._state, mission_current=seq)
+                self._state = replace(self._state, mission_current=seq, mission_state=int(msg.get("mission_state", 0) or 0))
             # Back after a silence: the items before the current one were reached while we could not
             # hear it, and their MISSION_ITEM_REACHED are gone for good. Report them, marked as such.
             for s in missed:
