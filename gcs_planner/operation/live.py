@@ -23,9 +23,18 @@ import numpy as np
 from gcs_planner.errors import GcsPlannerError, InputError, LinkError
 from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
-from gcs_planner.mission import Mission, MissionOptions, build_mission
+from gcs_planner.mission import DeliveryNote, Mission, MissionOptions, build_mission
 from gcs_planner.mission._items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
 from gcs_planner.model import Disturbance, Problem, Site, disturbance_block
+from gcs_planner.operation.attach import VehicleFound, read_vehicle, released_while_away
+from gcs_planner.operation.checkpoint import (
+    SerialCache,
+    check_checkpoint,
+    checkpoint_links,
+    checkpoint_problem,
+    dump_checkpoint,
+    load_checkpoint,
+)
 from gcs_planner.operation.events import EventKind, OperationEvent
 from gcs_planner.operation.replan import (
     Navigation,
@@ -38,7 +47,7 @@ from gcs_planner.operation.replan import (
     with_disturbance,
     with_sites,
 )
-from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
+from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, judge_release
 from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import RouteResult
@@ -121,6 +130,8 @@ class _Uav:
     missions: list[tuple[float, Mission]] = field(default_factory=list)  # (wall time in effect from, mission)
     monitor: VehicleMonitor | None = None
     launched_wall: float | None = None
+    # a new mission being uploaded: (mission, its route, how it takes effect); checkpointed before it is sent
+    switching: tuple[Mission, RouteResult, dict[str, float]] | None = None
 
     def mission_at(self, wall: float) -> Mission | None:
         current = None
@@ -146,6 +157,10 @@ class Operation:
     """Fly ``plan`` with ``vehicles`` and keep it going (see the module docstring).
 
     Raises :class:`InputError` when a UAV of the plan has no vehicle or a vehicle names no UAV of it.
+    ``problem``: the operation's problem where it is not the plan's own (a restored operation's:
+    sites added, the wind changed, UAVs the current plan no longer has). ``on_change`` is called
+    when the state changed without an event (a mission about to be uploaded), so that a checkpoint
+    (:meth:`checkpoint`) can be stored before the vehicle holds it.
     """
 
     def __init__(
@@ -155,10 +170,12 @@ class Operation:
         options: OperationOptions | None = None,
         *,
         on_event: Callable[[OperationEvent], None] | None = None,
+        on_change: Callable[[], None] | None = None,
+        problem: Problem | None = None,
     ):
         self.options = options or OperationOptions()
         self.plan = plan
-        self.problem: Problem = plan.problem()
+        self.problem: Problem = problem if problem is not None else plan.problem()
         links = {v.uav_id: v for v in vehicles}
         unknown = sorted(set(links) - {v.id for v in self.problem.vehicles})
         if unknown:
@@ -179,6 +196,9 @@ class Operation:
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._queued_sites: set[str] = set()  # added by the operator, not yet applied by the thread
         self._on_event = on_event
+        self._on_change = on_change
+        self._next_seq = 0  # the next event's sequence number (a restored operation goes on from its log)
+        self._checkpoint_cache = SerialCache()
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -240,6 +260,11 @@ class Operation:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    @property
+    def running(self) -> bool:
+        """Whether its loop runs (started or attached, and not stopped)."""
+        return self._thread is not None and self._thread.is_alive()
+
     def wait(self, timeout_s: float) -> bool:
         """Block until no UAV flies any more (True) or the timeout passes (False)."""
         return self.finished.wait(timeout_s)
@@ -282,16 +307,159 @@ class Operation:
         self._commands.put(lambda: self._trigger(TriggerKind.OPERATOR, reason))
 
     def abort(self, reason: str = "the operator aborted the operation") -> None:
-        """Every UAV returns to launch (RTL); the operation ends."""
+        """Every UAV returns to launch (RTL); the operation ends.
+
+        Without a running loop (a restored operation none of whose vehicles answered) it is done on a
+        thread of its own: each vehicle is tried once more, and those that answer are sent home.
+        """
+        if not self.running:
+            threading.Thread(target=self._abort_unattached, args=(reason,), name="operation-abort", daemon=True).start()
+            return
         self._commands.put(lambda: self._apply_abort(reason))
 
+    # -- persistence and reattach -----------------------------------------------------------------
+    def checkpoint(self) -> dict[str, Any]:
+        """What the operation needs to carry on after a restart, as JSON-ready data (:mod:`.checkpoint`).
+
+        Safe from any thread; ``seq`` in it is the number of events it accounts for.
+        """
+        return dump_checkpoint(self, self._checkpoint_cache)
+
+    @classmethod
+    def restore(
+        cls,
+        checkpoint: dict[str, Any],
+        vehicles: Sequence[VehicleLink] | None = None,
+        options: OperationOptions | None = None,
+        *,
+        events: Sequence[OperationEvent] = (),
+        on_event: Callable[[OperationEvent], None] | None = None,
+        on_change: Callable[[], None] | None = None,
+    ) -> Operation:
+        """The operation a checkpoint describes, not yet attached to its vehicles (see :meth:`attach`).
+
+        ``vehicles`` default to the checkpoint's links (which hold no signing key); ``events`` is the
+        log stored so far, whose sequence the new events continue. InputError names what is wrong
+        with a checkpoint this version cannot read.
+        """
+        ckpt = check_checkpoint(checkpoint)
+        plan = Plan.from_dict(ckpt["plan"])
+        links = list(vehicles) if vehicles is not None else checkpoint_links(ckpt)
+        op = cls(plan, links, options, on_event=on_event, on_change=on_change, problem=checkpoint_problem(ckpt))
+        op.events = list(events)
+        op._next_seq = events[-1].seq + 1 if events else 0
+        load_checkpoint(op, ckpt)
+        return op
+
+    def attach(self, *, timeout_s: float = 15.0) -> dict[str, VehicleFound]:
+        """Reconnect a restored operation to its vehicles, catch up on what they did, and carry on.
+
+        Each UAV still flying is connected (its first HEARTBEAT within ``timeout_s``), its mode, arming
+        and MISSION_CURRENT read and its mission downloaded and compared with the stored one; nothing
+        is uploaded, armed or restarted. The ATTACHED event says what each showed; then releases its
+        mission's progress shows were made meanwhile are recorded (position unknown), a vehicle that
+        is gone or holds another mission is lost with the reason, and the loop carries on. When no
+        vehicle answers, the loop is not started: an ERROR says so, and :meth:`abort` still works.
+
+        Returns
+        -------
+        dict of str to VehicleFound
+            What each UAV still flying showed.
+        """
+        active = [u for u in self._uavs.values() if u.state.active]
+        with ThreadPoolExecutor(max_workers=max(1, len(active))) as pool:
+            found = dict(zip([u.state.uav_id for u in active], pool.map(lambda u: self._find(u, timeout_s), active),
+                             strict=True))
+        data = {"uavs": {uid: f.to_dict() for uid, f in found.items()}, "timeout_s": timeout_s}
+        if active and not any(f.reached for f in found.values()):
+            self._emit(EventKind.ERROR, "reattach failed: " + "; ".join(f"{uid}: {f.reason}" for uid, f in found.items()),
+                       data)
+            return found
+        for uid, f in found.items():
+            if f.followable and f.matched == "switching":
+                self._adopt_switching(self._uavs[uid])
+        caught = {uid: [n.site for n in self._released_while_away(self._uavs[uid], f)] for uid, f in found.items()}
+        self._emit(EventKind.ATTACHED, f"reattached to {sum(f.followable for f in found.values())} of {len(found)} UAVs"
+                   + "".join(f"; {uid}: {f.reason}" for uid, f in found.items() if not f.followable),
+                   {**data, "released_while_away": caught})
+        for uid, f in found.items():
+            self._reconcile(self._uavs[uid], f)
+        self._thread = threading.Thread(target=self._run, name="operation", daemon=True)
+        self._thread.start()
+        return found
+
     # -- set-up -----------------------------------------------------------------------------------
-    def _connect(self, u: _Uav) -> None:
+    def _connect(self, u: _Uav, heartbeat_timeout_s: float | None = None) -> None:
         mon = VehicleMonitor(
             u.link.connection, u.link.system_id, signing_key=u.link.signing_key,
-            heartbeat_timeout_s=self.options.heartbeat_timeout_s, lost_after_s=self.options.lost_after_s,
+            heartbeat_timeout_s=heartbeat_timeout_s or self.options.heartbeat_timeout_s,
+            lost_after_s=self.options.lost_after_s,
         )
         u.monitor = mon.start()
+
+    def _find(self, u: _Uav, timeout_s: float) -> VehicleFound:
+        """Connect to one vehicle of a restored operation and read what it flies."""
+        try:
+            self._connect(u, timeout_s)
+        except LinkError as exc:
+            return VehicleFound(u.state.uav_id, False, reason=f"unreachable: {exc}")
+        assert u.monitor is not None
+        return read_vehicle(u.state.uav_id, u.monitor, u.mission, u.switching[0] if u.switching else None,
+                            backend=self.options.backend, signing_key=u.link.signing_key,
+                            timeout_s=self.options.upload_timeout_s)
+
+    def _reconcile(self, u: _Uav, found: VehicleFound) -> None:
+        """Take in what a vehicle showed at reattach (see :meth:`attach`)."""
+        if not found.followable:
+            self._lose(u, f"at reattach: {found.reason}")
+            return
+        with self._lock:
+            u.switching = None  # the vehicle holds the stored mission: an unfinished upload did not take
+            u.state.mission_current = found.mission_current
+        assert u.route is not None
+        why = (f"released while the ground station was down: the vehicle's mission progress (item "
+               f"{found.mission_current}{', complete' if found.mission_complete else ''}) shows it, not where")
+        for note in self._released_while_away(u, found):
+            self._record_delivery(u, note.site, None, u.route.origin_vehicle_s + u.route.arrival_s(note.site), note=why)
+        if found.mission_complete and not u.route.open_sites():
+            with self._lock:
+                u.state.phase, u.state.phase_reason = UavPhase.DONE, "its mission was complete at reattach"
+                u.state.home_time_s = max(0.0, u.route.origin_vehicle_s + u.route.route.total_time_s
+                                          - (u.state.launched_vehicle_s or 0.0))  # planned, not seen
+            self._emit(EventKind.UAV_DONE, f"{u.state.uav_id} had finished its mission (found at reattach)",
+                       {"uav_id": u.state.uav_id})
+        elif not found.armed:
+            self._lose(u, f"at reattach: disarmed in {found.mode or 'an unknown mode'} with its mission unfinished")
+
+    def _released_while_away(self, u: _Uav, found: VehicleFound) -> list[DeliveryNote]:
+        if not found.followable or u.mission is None or u.route is None:
+            return []
+        return released_while_away(u.mission, u.route.done, found)
+
+    def _adopt_switching(self, u: _Uav) -> None:
+        """The vehicle holds the mission whose upload the service was making when it stopped: fly on with it."""
+        assert u.switching is not None
+        mission, route, how = u.switching
+        delivered = {d.site_id for d in self.deliveries if d.within_eps or d.uav_id == u.state.uav_id}
+        with self._lock:
+            u.missions.append((time.time(), mission))
+            u.route = ActiveRoute(route, origin_vehicle_s=float(how["origin_vehicle_s"]),
+                                  deviation_time_s=float(how["deviation_time_s"]))
+            u.route.done = {s for s in route.sequence if s in delivered}
+
+    def _abort_unattached(self, reason: str) -> None:
+        for u in self._uavs.values():
+            if u.state.active and u.monitor is None:
+                try:
+                    self._connect(u, min(5.0, self.options.heartbeat_timeout_s))
+                except LinkError as exc:
+                    with self._lock:
+                        u.state.phase, u.state.phase_reason = UavPhase.LOST, f"unreachable when aborted: RTL not sent ({exc})"
+                    self._emit(EventKind.ERROR, f"{u.state.uav_id} unreachable: RTL not sent ({exc})",
+                               {"uav_id": u.state.uav_id})
+        self._apply_abort(reason)
+        self._emit(EventKind.FINISHED, "no UAV is flying any more", self._summary())
+        self.finished.set()
 
     def _launch(self) -> None:
         flying = [u for u in self._uavs.values() if self.plan.vehicle(u.state.uav_id).route.ok]
@@ -312,13 +480,14 @@ class Operation:
             except LinkError as exc:
                 self._lose(u, f"refused a command: {exc}")
                 continue
-            u.missions.append((time.time(), missions[uid]))
             now_v = self._wait_clock(u)
-            u.launched_wall = time.time()
-            u.state.launched_vehicle_s = now_v
-            u.state.vehicle_time_s = now_v
-            u.state.phase = UavPhase.FLYING
-            u.route = ActiveRoute(self.plan.vehicle(uid).route, origin_vehicle_s=now_v)
+            with self._lock:
+                u.missions.append((time.time(), missions[uid]))
+                u.launched_wall = time.time()
+                u.state.launched_vehicle_s = now_v
+                u.state.vehicle_time_s = now_v
+                u.state.phase = UavPhase.FLYING
+                u.route = ActiveRoute(self.plan.vehicle(uid).route, origin_vehicle_s=now_v)
         self._emit(EventKind.STARTED, f"{sum(u.state.phase == UavPhase.FLYING for u in flying)} of {len(flying)} UAVs flying",
                    {"uavs": {uid: {"items": len(m.items), "sequence": [d.site for d in m.deliveries]} for uid, m in missions.items()}})
         if self._pending:
@@ -370,9 +539,11 @@ class Operation:
         self._check_wind()
         flying = any(u.state.phase == UavPhase.FLYING for u in self._uavs.values())
         if self._pending and not self.options.replanning:
-            self._pending = []  # the static baseline: logged, not acted on
+            with self._lock:
+                self._pending = []  # the static baseline: logged, not acted on
         elif self._pending and flying:
-            triggers, self._pending = self._pending, []
+            with self._lock:
+                triggers, self._pending = self._pending, []
             self._replan(triggers)
         elif self._improve_due and flying:
             self._improve_due = False
@@ -426,30 +597,37 @@ class Operation:
             self._record_delivery(u, note.site, self._local(ev.lat_deg, ev.lon_deg), ev.time_boot_s)
         last_nav = max((it.seq for it in mission.items if it.command == CMD_NAV_WAYPOINT), default=-1)
         if ev.seq >= last_nav and u.route is not None and not u.route.open_sites():
-            u.state.phase = UavPhase.DONE
-            u.state.phase_reason = "back home, every site of its route served"
-            u.state.home_time_s = u.state.flight_time_s
+            with self._lock:
+                u.state.phase = UavPhase.DONE
+                u.state.phase_reason = "back home, every site of its route served"
+                u.state.home_time_s = u.state.flight_time_s
             self._emit(EventKind.UAV_DONE, f"{u.state.uav_id} is back home", {"uav_id": u.state.uav_id})
 
-    def _record_delivery(self, u: _Uav, site_id: str, xy_m: tuple[float, float], vehicle_s: float) -> None:
+    def _record_delivery(self, u: _Uav, site_id: str, xy_m: tuple[float, float] | None, vehicle_s: float,
+                         *, note: str = "") -> None:
+        """Record a release; ``xy_m`` None: made while nobody listened (its position unknown, ``note`` says why)."""
         if any(d.site_id == site_id and d.within_eps for d in self.deliveries) or site_id in self.cancelled:
             return
         site = self.problem.site(site_id)
         eps = self.problem.vehicle(u.state.uav_id).delivery_radius_m
-        miss = math.hypot(xy_m[0] - site.xy_m[0], xy_m[1] - site.xy_m[1])
         launched = u.state.launched_vehicle_s or 0.0
         t = vehicle_s - launched if math.isfinite(vehicle_s) else self.time_s
-        d = Delivery(site_id, u.state.uav_id, t, xy_m, miss, eps)
+        if xy_m is None:
+            d = Delivery(site_id, u.state.uav_id, t, (math.nan, math.nan), math.nan, eps, position_known=False, note=note)
+        else:
+            j = judge_release(site.xy_m, xy_m, eps)
+            d = Delivery(site_id, u.state.uav_id, t, xy_m, j.miss_m, eps, note=note)
         with self._lock:
             self.deliveries.append(d)
             cap = u.state.capacity_left
             cap[site.demand_type] = max(0, cap.get(site.demand_type, 0) - 1)  # a release spends a payload, hit or miss
             if u.route is not None:
                 u.route.done.add(site_id)
-        self._emit(EventKind.DELIVERY, f"{u.state.uav_id} released at site {site_id}: {miss:.1f} m from it "
-                   f"({'within' if d.within_eps else 'beyond'} ε = {eps:g} m)", d.to_dict())
+        where = f"{d.miss_m:.1f} m from it ({'within' if d.within_eps else 'beyond'} ε = {eps:g} m)" if d.position_known \
+            else f"position not seen ({note})"
+        self._emit(EventKind.DELIVERY, f"{u.state.uav_id} released at site {site_id}: {where}", d.to_dict())
         if not d.within_eps:
-            self._trigger(TriggerKind.DELIVERY_MISSED, f"site {site_id}: released {miss:.1f} m from it, beyond ε = {eps:g} m",
+            self._trigger(TriggerKind.DELIVERY_MISSED, f"site {site_id}: released {d.miss_m:.1f} m from it, beyond ε = {eps:g} m",
                           uav_id=u.state.uav_id, site_id=site_id)
 
     def _lose(self, u: _Uav, reason: str) -> None:
@@ -553,7 +731,8 @@ class Operation:
     def _trigger(self, kind: TriggerKind, reason: str, *, uav_id: str | None = None, site_id: str | None = None,
                  detail: dict[str, Any] | None = None) -> None:
         trig = Trigger(kind, reason, self.time_s, uav_id, site_id, detail)
-        self._pending.append(trig)
+        with self._lock:
+            self._pending.append(trig)
         self._emit(EventKind.TRIGGER, f"{kind.value}: {reason}", trig.to_dict())
 
     def _apply_add(self, site: Site) -> None:
@@ -567,11 +746,14 @@ class Operation:
         if any(d.site_id == site_id and d.within_eps for d in self.deliveries):
             self._emit(EventKind.ERROR, f"site {site_id} is already delivered; nothing to cancel")
             return
-        self.cancelled.add(site_id)
+        with self._lock:
+            self.cancelled.add(site_id)
         self._trigger(TriggerKind.SITE_CANCELLED, f"site {site_id} cancelled", site_id=site_id)
 
     def _apply_value(self, site_id: str, value: float) -> None:
-        self.problem = with_sites(self.problem, [replace(s, value=value) if s.id == site_id else s for s in self.problem.sites])
+        with self._lock:
+            self.problem = with_sites(self.problem, [replace(s, value=value) if s.id == site_id else s
+                                                     for s in self.problem.sites])
         self._trigger(TriggerKind.SITE_VALUE_CHANGED, f"site {site_id}: value now {value:g}", site_id=site_id)
 
     def _apply_wind(self, disturbance: Disturbance, kind: TriggerKind, reason: str,
@@ -597,12 +779,14 @@ class Operation:
                     u.state.phase, u.state.phase_reason = UavPhase.ABORTED, reason
             if not ok:
                 self._emit(EventKind.ERROR, f"{u.state.uav_id} did not accept RTL: {detail}", {"uav_id": u.state.uav_id})
-        self._pending = []
+        with self._lock:
+            self._pending = []
         self._emit(EventKind.ABORTED, reason, {"uavs": {uid: u.state.phase.value for uid, u in self._uavs.items()}})
 
     def _emit(self, kind: EventKind, message: str, data: dict[str, Any] | None = None) -> None:
         with self._lock:
-            ev = OperationEvent(len(self.events), kind, self.time_s, message, data or {})
+            ev = OperationEvent(self._next_seq, kind, self.time_s, message, data or {})
+            self._next_seq += 1
             self.events.append(ev)
         if self._on_event is not None:
             self._on_event(ev)
@@ -689,8 +873,9 @@ class Operation:
         after = self._makespan_now()
         rec = {**base, "status": "REPLANNED", "latency_s": latency, "makespan_after_s": after,
                "sequences": {k: list(v) for k, v in result.sequences.items()}, "uploads": uploads, "changed": changed}
-        self.replans.append(rec)
-        self.plan = plan
+        with self._lock:
+            self.replans.append(rec)
+            self.plan = plan
         # the event (stored, replayed to every stream) carries the new routes' shapes, so a page can draw
         # each replan after a reload; the snapshot's record does not, to keep every GET small
         paths = {uid: _path_xy_m(plan.vehicle(uid).route) for uid in changed}
@@ -727,9 +912,11 @@ class Operation:
             res = {"status": "LINK_ERROR", "reason": f"no heartbeat for {silent_s:.1f} s: not sent", "verified": False,
                    "elapsed_s": 0.0}
         else:
+            self._mark_switching(u, mission, plan.vehicle(uid).route, inp.starts[uid].deviation_time_s, lead_s)
             res = self._upload(u, mission)
         if not res["verified"]:
             with self._lock:
+                u.switching = None  # the protocol leaves the old mission in place after a refusal
                 u.state.pinned = True
             self._emit(EventKind.UPLOAD, f"{uid} refused the new mission ({res['status']}: {res['reason']}); it keeps its old one",
                        {"uav_id": uid, **res})
@@ -751,6 +938,7 @@ class Operation:
         switch_wall = time.time() if mission.has_home_item else uploaded_wall
         st = inp.starts[uid]
         with self._lock:
+            u.switching = None
             u.missions.append((switch_wall, mission))
             origin = (u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0) + lead_s
             u.route = ActiveRoute(plan.vehicle(uid).route, origin_vehicle_s=origin, deviation_time_s=st.deviation_time_s)
@@ -761,6 +949,18 @@ class Operation:
         self._emit(EventKind.UPLOAD, f"{uid}: new mission of {len(mission.items)} items {res['status']}, current item {first}"
                    + ("" if current_ok else f" (set-current failed: {detail})"), {"uav_id": uid, **res})
         return res
+
+    def _mark_switching(self, u: _Uav, mission: Mission, route: RouteResult, deviation_s: float, lead_s: float) -> None:
+        """Record the mission about to be uploaded, for a checkpoint before the vehicle holds it.
+
+        A service that dies mid-upload finds at its next start a vehicle holding either mission;
+        with this it knows the new one too, and the route it flies (its start one lead ahead).
+        """
+        now_v = u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0
+        with self._lock:
+            u.switching = (mission, route, {"origin_vehicle_s": now_v + lead_s, "deviation_time_s": deviation_s})
+        if self._on_change is not None:
+            self._on_change()
 
     def _first_item(self, u: _Uav, mission: Mission, route: RouteResult) -> int:
         """The item the new mission should fly first.
@@ -811,7 +1011,8 @@ class Operation:
                 except LinkError as exc:
                     self._emit(EventKind.ERROR, f"{uid} did not accept RTL: {exc}")
                     continue
-                u.state.phase, u.state.phase_reason = UavPhase.DONE, "nothing left to serve: sent home"
+                with self._lock:
+                    u.state.phase, u.state.phase_reason = UavPhase.DONE, "nothing left to serve: sent home"
         self._emit(EventKind.REPLAN, f"nothing left to plan ({reason})", {"status": "NOTHING_LEFT", "reason": reason})
 
     def _makespan_now(self) -> float:

@@ -28,8 +28,60 @@ class UavPhase(StrEnum):
 
 
 @dataclass(frozen=True)
+class ReleaseJudgement:
+    """How far a release landed from its site, and whether that is within ε.
+
+    Attributes
+    ----------
+    miss_m : float
+        Distance of the release position from the site (m).
+    within_eps : bool
+        ``miss_m`` ≤ ε.
+    reported_miss_m : float or None
+        What the vehicle itself stated (an emulator's true miss): kept for the log, never the judge.
+    """
+
+    miss_m: float
+    within_eps: bool
+    reported_miss_m: float | None = None
+
+
+def judge_release(
+    site_xy_m: tuple[float, float], release_xy_m: tuple[float, float], epsilon_m: float,
+    *, reported_miss_m: float | None = None,
+) -> ReleaseJudgement:
+    """Judge one delivery from telemetry: the vehicle's reported position at its release, against ε.
+
+    The one rule for every part that judges a delivery (the live operation, the service's delivery
+    reports). The position is what the vehicle reports (under dead reckoning, where it believes it
+    is, as a real autopilot's telemetry would have it); a miss the vehicle states of itself (the
+    emulator reports its true miss) is logged beside it and never decides.
+
+    Parameters
+    ----------
+    site_xy_m, release_xy_m : tuple of float
+        Local east/north (m) of the site and of the reported release position.
+    epsilon_m : float
+        The delivery radius ε (m): not ε − γ (the margin is the planner's business).
+    reported_miss_m : float or None
+        The vehicle's own statement, if any.
+
+    Returns
+    -------
+    ReleaseJudgement
+    """
+    miss = math.hypot(release_xy_m[0] - site_xy_m[0], release_xy_m[1] - site_xy_m[1])
+    return ReleaseJudgement(miss, bool(miss <= epsilon_m), reported_miss_m)
+
+
+@dataclass(frozen=True)
 class Delivery:
-    """One release as the ground station saw it: the vehicle's reported position when the item completed."""
+    """One release as the ground station saw it: the vehicle's reported position when the item completed.
+
+    ``position_known`` is False for a release made while the ground station was not listening (a
+    service restart): the vehicle's mission progress shows it was made, but not where; ``miss_m``
+    is then NaN and ``note`` says so (see :attr:`within_eps`).
+    """
 
     site_id: str
     uav_id: str
@@ -38,19 +90,31 @@ class Delivery:
     miss_m: float  # distance of the release position from the site
     epsilon_m: float
     reported_miss_m: float | None = None  # what the vehicle itself said (an emulator's true miss), logged only
+    position_known: bool = True
+    note: str = ""
 
     @property
     def within_eps(self) -> bool:
-        return self.miss_m <= self.epsilon_m
+        """Released within ε of the site; one whose position was not seen counts as the mission made it.
+
+        The autopilot completed the delivery waypoint, whose acceptance radius is ε − γ (inside ε):
+        re-flying the site on a guess would spend a payload the vehicle no longer has.
+        """
+        return self.miss_m <= self.epsilon_m if self.position_known else True
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "release_xy_m": list(self.release_xy_m), "within_eps": self.within_eps}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Delivery:
+        def num(v: Any) -> float:
+            return math.nan if v is None else float(v)
+
+        xy = d["release_xy_m"]
         return cls(
-            str(d["site_id"]), str(d["uav_id"]), float(d["time_s"]), (float(d["release_xy_m"][0]), float(d["release_xy_m"][1])),
-            float(d["miss_m"]), float(d["epsilon_m"]), None if d.get("reported_miss_m") is None else float(d["reported_miss_m"]),
+            str(d["site_id"]), str(d["uav_id"]), float(d["time_s"]), (num(xy[0]), num(xy[1])), num(d["miss_m"]),
+            float(d["epsilon_m"]), None if d.get("reported_miss_m") is None else float(d["reported_miss_m"]),
+            bool(d.get("position_known", True)), str(d.get("note", "")),
         )
 
 

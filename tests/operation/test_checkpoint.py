@@ -1,0 +1,77 @@
+"""An operation's checkpoint and reattach without a flight: the round trip, the catch-up rule, no vehicle answering.
+
+The reattach of a real flight (kill -9 and SIGTERM of the service mid-operation) is
+tests/service/test_operations.py::test_an_operation_survives_a_stop_and_a_kill_of_the_service.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs_planner.errors import InputError
+from gcs_planner.mission import build_mission
+from gcs_planner.model import Site
+from gcs_planner.operation import EventKind, Operation, OperationOptions, UavPhase, VehicleLink
+from gcs_planner.operation.attach import VehicleFound, released_while_away
+from gcs_planner.operation.state import Delivery
+
+
+def _silent_port() -> int:
+    """A loopback UDP port nobody answers on."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _operation(plan) -> Operation:
+    links = [VehicleLink(u, f"udpout:127.0.0.1:{_silent_port()}", i) for i, u in enumerate(("uav1", "uav2"), start=1)]
+    return Operation(plan, links, OperationOptions(heartbeat_timeout_s=0.5))
+
+
+def test_a_checkpoint_restores_to_the_same_checkpoint(small_plan):
+    op = _operation(small_plan)
+    op.add_site(Site("e", (-600.0, 700.0), "relief", 2.0))
+    op._tick()  # the operation's thread takes the site in (a SITE_ADDED trigger, pending: nothing flies)
+    op.deliveries.append(Delivery("a", "uav1", 12.0, (-410.0, 290.0), 14.1, 50.0))
+    ckpt = json.loads(json.dumps(op.checkpoint()))
+    again = Operation.restore(ckpt, events=op.events)
+    assert again.checkpoint() == ckpt
+    assert again.has_site("e") and again.problem.site("e").value == 2.0
+    assert [t.kind.value for t in again._pending] == ["SITE_ADDED"]
+    assert again.events == op.events and ckpt["seq"] == len(op.events) == 1
+    with pytest.raises(InputError, match="version"):
+        Operation.restore({**ckpt, "version": 99})
+    with pytest.raises(InputError, match="not an operation checkpoint"):
+        Operation.restore({"plan": ckpt["plan"]})
+
+
+def test_no_vehicle_answering_leaves_it_detached_and_abort_still_ends_it(small_plan):
+    ckpt = json.loads(json.dumps(_operation(small_plan).checkpoint()))
+    op = Operation.restore(ckpt, options=OperationOptions(heartbeat_timeout_s=0.5))
+    found = op.attach(timeout_s=0.5)
+    assert not op.running and set(found) == {"uav1", "uav2"}
+    assert all(not f.reached and "unreachable" in f.reason for f in found.values()), found
+    err = op.events[-1]
+    assert err.kind == EventKind.ERROR and "reattach failed" in err.message and "uav1" in err.message
+    op.abort()
+    assert op.wait(10)
+    assert [e.kind for e in op.events][-2:] == [EventKind.ABORTED, EventKind.FINISHED]
+    assert {op.uav(u).phase for u in ("uav1", "uav2")} == {UavPhase.LOST}
+    assert "RTL not sent" in op.uav("uav1").phase_reason
+    assert [e.seq for e in op.events] == list(range(len(op.events)))
+    op.stop()
+
+
+@settings(max_examples=40)
+@given(current=st.integers(-1, 60), complete=st.booleans(), done=st.sets(st.sampled_from("abcd")))
+def test_released_while_away_is_what_the_progress_passed_and_the_log_lacks(small_plan, current, complete, done):
+    mission = build_mission(small_plan, "uav1")
+    found = VehicleFound("uav1", True, mission_current=current, mission_complete=complete, matched="current")
+    got = [n.site for n in released_while_away(mission, done, found)]
+    passed = [n.site for n in mission.deliveries if complete or 0 <= n.seq < current]
+    assert got == [s for s in passed if s not in done]
