@@ -100,6 +100,9 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
         from gcs_planner.service.operations import OperationManager  # as Fleet above
 
         app.state.operations = OperationManager(engine, settings)
+        resumed = app.state.operations.resume()
+        if resumed:
+            logs.warning("operations left running by the last stop: reattaching", count=resumed)
         logs.info("service started", database=engine.url.render_as_string(hide_password=True))
         try:
             yield

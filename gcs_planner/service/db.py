@@ -134,13 +134,15 @@ class DeliveryRow(SQLModel, table=True):
 class OperationState(StrEnum):
     STARTING = "starting"  # connecting, uploading, arming
     RUNNING = "running"
+    ATTACHING = "attaching"  # the service restarted: reconnecting to its vehicles, reading what they fly
+    DETACHED = "detached"  # at a restart none of its vehicles answered (error says why); abort still works
     FINISHED = "finished"  # no UAV flies any more
     FAILED = "failed"  # it could not start (error says why)
-    INTERRUPTED = "interrupted"  # the service stopped while it ran (it is not reattached)
+    INTERRUPTED = "interrupted"  # the service stopped while it was starting, or its checkpoint is unreadable
 
     @property
     def live(self) -> bool:
-        return self in (OperationState.STARTING, OperationState.RUNNING)
+        return self in (OperationState.STARTING, OperationState.RUNNING, OperationState.ATTACHING, OperationState.DETACHED)
 
 
 class OperationRow(SQLModel, table=True):
@@ -156,6 +158,21 @@ class OperationRow(SQLModel, table=True):
     snapshot: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON, nullable=True))
     created_at: datetime = Field(default_factory=utcnow)
     finished_at: datetime | None = None
+
+
+class OperationCheckpointRow(SQLModel, table=True):
+    """What a running operation needs to carry on after a restart (:meth:`gcs_planner.operation.Operation.checkpoint`).
+
+    One row per operation, replaced at every change in the same transaction as the events it
+    accounts for (``seq``: how many), so a service killed at any moment finds the two agreeing.
+    """
+
+    __tablename__ = "operation_checkpoints"
+
+    operation_id: str = Field(foreign_key="operations.id", primary_key=True, max_length=32)
+    seq: int
+    body: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    updated_at: datetime = Field(default_factory=utcnow)
 
 
 class OperationEventRow(SQLModel, table=True):
@@ -203,9 +220,10 @@ def make_engine(url: str, *, pool_size: int = 5, pool_timeout_s: float = 30.0) -
 
 
 def init_db(engine: Engine) -> int:
-    """Create missing tables; mark jobs and operations left running by a stopped service as interrupted.
+    """Create missing tables; mark jobs left running by a stopped service as interrupted.
 
-    Returns how many jobs were marked.
+    Operations left running are not marked here: the operation manager reattaches them (one caught
+    starting, before its first checkpoint, it marks interrupted). Returns how many jobs were marked.
     """
     SQLModel.metadata.create_all(engine)
     with Session(engine) as db:
@@ -213,11 +231,6 @@ def init_db(engine: Engine) -> int:
             update(PlanJobRow)
             .where(PlanJobRow.state.in_([JobState.QUEUED.value, JobState.RUNNING.value]))  # type: ignore[attr-defined]
             .values(state=JobState.INTERRUPTED.value, finished_at=utcnow(), message="the service stopped while this job ran")
-        )
-        db.execute(
-            update(OperationRow)
-            .where(OperationRow.state.in_([OperationState.STARTING.value, OperationState.RUNNING.value]))  # type: ignore[attr-defined]
-            .values(state=OperationState.INTERRUPTED.value, finished_at=utcnow(), error="the service stopped while it ran")
         )
         db.commit()
         return int(res.rowcount or 0)  # type: ignore[attr-defined]

@@ -74,6 +74,10 @@ class Settings(BaseSettings):
     log_json: bool = Field(default=True, description="one JSON object per log line (ids as fields)")
     telemetry_timeout_s: float = Field(default=5.0, gt=0, description="heartbeat silence after which a vehicle is lost")
     link_timeout_s: float = Field(default=10.0, gt=0, description="time allowed for one mission upload")
+    attach_timeout_s: float = Field(
+        default=15.0, gt=0, le=600,
+        description="at a start, how long each vehicle of an operation left running gets to answer before it counts as lost",
+    )
     vehicles: list[VehicleSetting] = Field(
         default_factory=list,
         description='vehicles registered at start (JSON): [{"name": "uav1", "connection": "udpout:HOST:PORT", "system_id": 1}]',

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import httpx
@@ -19,8 +22,9 @@ from hypothesis import strategies as st
 from gcs_planner.service.operations import json_safe
 from sim import setup_from_scenario
 
-from .conftest import API_KEY, READ_KEY, start_service
+from .conftest import API_KEY, READ_KEY
 from .test_fleet import _register, _wait
+from .test_stopping import _alive, _descendants, _free_port, _wait_for
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "operation"))
 from ops_helpers import small_scenario  # noqa: E402
@@ -154,36 +158,88 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     assert final["deliveries"][: len(first["deliveries"])] == first["deliveries"]
 
 
-def test_a_service_stop_interrupts_its_operations(settings, emulator_factory, small_plan):
+def _serve(db_url: str, port: int) -> subprocess.Popen:
+    """`gcs-plan serve` as its own process (a real stop: SIGTERM runs the shutdown, SIGKILL nothing)."""
+    env = {**os.environ, "GCS_API_KEYS": API_KEY, "GCS_DATABASE_URL": db_url, "GCS_EXECUTOR": "inline",
+           "GCS_HOST": "127.0.0.1", "GCS_PORT": str(port), "GCS_LOG_LEVEL": "WARNING", "GCS_ATTACH_TIMEOUT_S": "5"}
+    return subprocess.Popen([sys.executable, "-c", "from gcs_planner.cli import main; main()", "serve"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _up(base: str) -> bool:
+    try:
+        return httpx.get(f"{base}/api/health", timeout=2).status_code == 200
+    except httpx.HTTPError:
+        return False
+
+
+def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulator_factory, small_plan):
+    """kill -9, then SIGTERM, mid-flight: each restart reattaches, catches up and flies the operation to its end."""
     setup = setup_from_scenario(small_plan["scenario"])
-    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=8.0, seed=2)
-    svc = start_service(settings)
+    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=3.0, seed=2)
+    released = lambda: sum(len(emu.vehicle(u).deliveries) for u in ("uav1", "uav2"))  # noqa: E731  the truth
+    port, db_url = _free_port(), f"sqlite:///{tmp_path / 'ops.db'}"
+    base = f"http://127.0.0.1:{port}"
+    c = httpx.Client(base_url=base, headers={"X-API-Key": API_KEY}, timeout=30)
+    svc = SimpleNamespace(client=lambda key=True: httpx.Client(base_url=base, headers={"X-API-Key": API_KEY}))
+    procs: list[tuple[subprocess.Popen, list[int]]] = []
+
+    def start() -> subprocess.Popen:
+        proc = _serve(db_url, port)
+        procs.append((proc, []))
+        _wait_for(lambda: _up(base), 60, "the service did not answer")
+        return proc
+
+    def stop(proc: subprocess.Popen, how: signal.Signals) -> None:
+        tree = [proc.pid, *_descendants(proc.pid)]
+        procs[-1] = (proc, tree)
+        proc.send_signal(how)
+        proc.wait(timeout=30)
+        _wait_for(lambda: not _alive(tree) or None, 20, f"processes {_alive(tree)} of the service outlived it")
+
     try:
-        with svc.client() as c:
-            _register(c, emu)
-            sid = c.post("/api/scenarios", json=small_plan["scenario"]).json()["id"]
-            pid = c.post("/api/plans", json=small_plan, params={"scenario_id": sid}).json()["id"]
-            r = c.post("/api/operations", json={"plan_id": pid})  # vehicles matched by system id
-            assert r.status_code == 201, r.text
-            oid = r.json()["id"]
-            _wait(lambda: c.get(f"/api/operations/{oid}").json()["state"] == "running", 40, "the operation running")
+        proc = start()
+        _register(c, emu)
+        sid = c.post("/api/scenarios", json=small_plan["scenario"]).json()["id"]
+        pid = c.post("/api/plans", json=small_plan, params={"scenario_id": sid}).json()["id"]
+        r = c.post("/api/operations", json={"plan_id": pid, "options": {"lost_after_s": 2.5, "budget_s": 3.0}})
+        assert r.status_code == 201, r.text
+        oid = r.json()["id"]
+        seen = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] == "running" and g["deliveries"]
+                     and len(g["deliveries"]), 40, "a delivery")
+        # kill -9 first, right after a delivery (mid-flight for sure); then a stop once it has reattached
+        for how in (signal.SIGKILL, signal.SIGTERM):
+            stop(proc, how)
+            if how == signal.SIGKILL or seen < 4:  # a release while nobody listens (the vehicles fly on)
+                _wait(lambda n=seen: released() > n, 30, "a release while the service was down")
+            proc = start()
+            op = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] in ("running", "finished") and g,
+                       30, "the operation reattached")
+            assert op["error"] is None, op
+            seen = len(op["deliveries"])
+        done = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] == "finished" and g, 60, "the end")
+        log = _events(svc, oid, lambda n, d: False, 20)
+        stop(proc, signal.SIGTERM)
     finally:
-        svc.stop()
-    assert not svc.thread.is_alive()
-    assert not [t.name for t in threading.enumerate() if t.name in (f"operation-{oid}", "operation")]
-    again = start_service(settings)  # the same database: not reattached, and says so
-    try:
-        with again.client(key=READ_KEY) as c:
-            op = c.get(f"/api/operations/{oid}").json()
-            assert op["state"] == "interrupted" and "stopped" in op["error"] and op["finished_at"], op
-            assert op["uavs"] and set(op["uavs"]) == {"uav1", "uav2"}  # the last state, stored at the stop
-            replay = _events(again, oid, lambda n, d: False, 20)
-            assert replay[0][0] == "started" and replay[-1] == ("done", {"id": oid, "state": "interrupted",
-                                                                         "error": op["error"]}), replay
-            r = c.post(f"/api/operations/{oid}/abort", headers={"X-API-Key": API_KEY})
-            assert r.status_code == 409 and "interrupted" in r.json()["detail"], r.text
-    finally:
-        again.stop()
+        c.close()
+        for p, tree in procs:  # never leave them, whatever failed above
+            for pid_ in _alive([p.pid, *tree]):
+                os.kill(pid_, signal.SIGKILL)
+            p.wait(timeout=10)
+    names = [n for n, _ in log]
+    seqs = [d["seq"] for n, d in log if n != "done"]
+    assert seqs == list(range(len(seqs))), seqs  # complete and in order across both restarts
+    assert names[0] == "started" and names.count("attached") == 2 and names[-2:] == ["finished", "done"], names
+    attached = [d for n, d in log if n == "attached"]
+    assert all(u["matched"] == "current" and u["armed"] for d in attached for u in d["data"]["uavs"].values()), attached
+    # every site delivered once, each release the vehicles made is in the log, and those made while
+    # the service was down say that their position was not seen
+    assert sorted(done["delivered"]) == ["a", "b", "c", "d"] and done["sites_left"] == [], done
+    assert len(done["deliveries"]) == released() == 4, (done["deliveries"], released())
+    unseen = [d for d in done["deliveries"] if not d["position_known"]]
+    assert unseen and all("down" in d["note"] and d["miss_m"] is None for d in unseen), done["deliveries"]
+    assert {d["data"]["site_id"] for n, d in log if n == "delivery"} == {"a", "b", "c", "d"}
+    assert {u["phase"] for u in done["uavs"].values()} == {"DONE"}, done["uavs"]
 
 
 @given(st.recursive(

@@ -20,18 +20,30 @@ from sqlmodel import col, select
 
 from gcs_planner.errors import ConflictError, InputError, NotFoundError
 from gcs_planner.model import Site, disturbance_from_spec
-from gcs_planner.operation import OperationOptions, ReplanOptions, VehicleLink
+from gcs_planner.operation import VehicleLink
 from gcs_planner.plan import Plan
 from gcs_planner.scenario.schema import DisturbanceSpec, Identifier
 from gcs_planner.service import logs
 from gcs_planner.service.crud import load_plan
-from gcs_planner.service.db import OperationEventRow, OperationRow, Session, VehicleRow, new_id
+from gcs_planner.service.db import (
+    OperationEventRow,
+    OperationRow,
+    OperationState,
+    Session,
+    VehicleRow,
+    new_id,
+)
 from gcs_planner.service.deps import FleetDep, KeyDep, SessionDep, SettingsDep
 from gcs_planner.service.fleet import Fleet
 from gcs_planner.service.http import ERRORS, EVENT_STREAM, sse
 from gcs_planner.service.keys import resolve_signing_key
-from gcs_planner.service.operations import LiveOperation, OperationManager, json_safe
-from gcs_planner.wind.live import WindWatchOptions
+from gcs_planner.service.operations import (
+    LiveOperation,
+    OperationManager,
+    event_dict,
+    json_safe,
+    operation_options,
+)
 
 router = APIRouter(tags=["operations"])
 
@@ -88,7 +100,9 @@ class OperationIn(BaseModel):
 class OperationOut(BaseModel):
     id: str
     plan_id: str
-    state: str = Field(description="starting, running, finished, failed or interrupted (the service stopped; not reattached)")
+    state: str = Field(description="starting, running, attaching (reconnecting after a service restart), detached (its "
+                       "vehicles did not answer at a restart: abort only), finished, failed or interrupted (the "
+                       "service stopped while it was starting, or it could not be reattached)")
     error: str | None = None
     vehicles: dict[str, str] = Field(description="{plan UAV id: registered vehicle id}")
     created_at: datetime
@@ -185,11 +199,14 @@ def _get_row(db: Session, operation_id: str) -> OperationRow:
     return row
 
 
-def _live(db: Session, ops: OperationManager, operation_id: str) -> LiveOperation:
+def _live(db: Session, ops: OperationManager, operation_id: str, *, detached_too: bool = False) -> LiveOperation:
+    """The running operation; 409 for one that has ended, or is detached (which only an abort may change)."""
     row = _get_row(db, operation_id)
     live = ops.live(row.id)
     if live is None or not live.state.live:
         raise ConflictError(f"operation {row.id} is {live.state.value if live else row.state}; only a running one takes changes")
+    if live.state == OperationState.DETACHED and not detached_too:
+        raise ConflictError(f"operation {row.id} is detached ({live.error}); it can only be aborted")
     return live
 
 
@@ -233,13 +250,10 @@ def create_operation(body: OperationIn, db: SessionDep, fleet: FleetDep, ops: Op
     assigned = _resolve_vehicles(db, fleet, plan, body.vehicles)
     links = [VehicleLink(uav, row.connection, row.system_id, resolve_signing_key(row.signing_key_ref, settings))
              for uav, row in assigned.items()]
-    o = body.options
-    options = OperationOptions(lost_after_s=o.lost_after_s, navigation=o.navigation, replanning=o.replanning,
-                               replan=ReplanOptions(budget_s=o.budget_s), upload_timeout_s=settings.link_timeout_s,
-                               wind=WindWatchOptions(**o.wind.model_dump()))
-    live = ops.prepare(new_id(), plan, links, options)
+    stored_options = body.options.model_dump(mode="json")
+    live = ops.prepare(new_id(), plan, links, operation_options(stored_options, settings))
     row = OperationRow(id=live.id, plan_id=prow.id, vehicles={u: r.id for u, r in assigned.items()},
-                       options=o.model_dump(mode="json"))
+                       options=stored_options)
     db.add(row)
     db.commit()
     db.refresh(row)
@@ -330,7 +344,7 @@ def request_replan(operation_id: str, db: SessionDep, ops: OperationsDep, body: 
 @router.post("/operations/{operation_id}/abort", status_code=202, dependencies=[KeyDep], responses=ERRORS)
 def abort_operation(operation_id: str, db: SessionDep, ops: OperationsDep) -> AcceptedOut:
     """Every UAV returns to launch (RTL) and the operation ends."""
-    _live(db, ops, operation_id).operation.abort()
+    _live(db, ops, operation_id, detached_too=True).operation.abort()
     with logs.log_ids(operation_id=operation_id):
         logs.warning("operation aborted by the operator")
     return AcceptedOut(operation_id=operation_id, queued="abort: RTL for every UAV")
@@ -384,14 +398,10 @@ async def operation_events(
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-store"})
 
 
-def _event_dict(e: OperationEventRow) -> dict[str, Any]:
-    return {"seq": e.seq, "kind": e.kind, "time_s": e.time_s, "message": e.message, "data": e.data, "wall_time": e.wall_time}
-
-
 def _stored_after(engine: Any, operation_id: str, seq: int) -> list[dict[str, Any]]:
     with Session(engine) as s:
         evs = s.exec(select(OperationEventRow).where(OperationEventRow.operation_id == operation_id,
                                                      col(OperationEventRow.seq) > seq)
                      .order_by(col(OperationEventRow.seq))).all()
-        return [_event_dict(e) for e in evs]
+        return [event_dict(e) for e in evs]
 
