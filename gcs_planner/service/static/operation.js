@@ -5,7 +5,10 @@
 
 const OP_POLL_MS = 1000;  // GET of the operation while it runs: positions, phases, capacity, flight time
 const OP_LOG_MAX = 200;  // entries of the event log kept on screen (the service stores the whole log)
-const OP_LIVE_STATES = ["starting", "running"];
+// attaching: reconnecting after a service restart; detached: its vehicles did not answer then (abort only)
+const OP_LIVE_STATES = ["starting", "running", "attaching", "detached"];
+// a release made while the service was down: its position was not seen (miss_m null)
+const missText = (d, digits) => (d.miss_m == null ? "not seen" : d.miss_m.toFixed(digits));
 const ABORT_CONFIRM_MS = 5000;  // the abort button asks once more for this long
 
 const opv = {
@@ -319,8 +322,10 @@ function renderOperation() {
   const fmt = (v) => (v == null ? "—" : v.toFixed(1));
   say("op-summary", `time ${fmt(row.time_s)} s · makespan ${fmt(row.makespan_s)} s · delivered within ε ${within} of ${total}` +
       ` · ${row.sites_left.length} left · ${row.replans.length} replans` + (row.error ? `\n${row.error}` : ""),
-      ["failed", "interrupted"].includes(row.state));
-  for (const id of ["op-replan", "op-abort", "op-site-add", "op-site-cancel", "op-site-pick"]) $(id).disabled = !live;
+      ["failed", "interrupted", "detached"].includes(row.state));
+  for (const id of ["op-replan", "op-abort", "op-site-add", "op-site-cancel", "op-site-pick"]) {
+    $(id).disabled = !live || (row.state === "detached" && id !== "op-abort");
+  }
   const sel = $("op-cancel-site");
   const keep = sel.value;
   sel.replaceChildren(...row.sites_left.map((s) => new Option(s, s)));
@@ -379,7 +384,7 @@ function renderOpReplans(row) {
 
 function renderOpDeliveries(row) {
   document.querySelector("#op-deliveries tbody").replaceChildren(...[...row.deliveries].reverse().map((d) => {
-    const tr = cells(document.createElement("tr"), [d.time_s.toFixed(1), d.uav_id, d.site_id, d.miss_m.toFixed(1),
+    const tr = cells(document.createElement("tr"), [d.time_s.toFixed(1), d.uav_id, d.site_id, missText(d, 1),
       d.within_eps ? "yes" : "no"]);
     tr.lastChild.className = d.within_eps ? "ok" : "bad";
     tr.dataset.site = d.site_id;
@@ -439,12 +444,14 @@ function renderOpLayer() {
     if (!s) continue;
     const c = d.within_eps ? "#17803d" : "#b3261e";
     const [rx, ry] = d.release_xy_m;
-    el("line", { x1: s.x_m, y1: -s.y_m, x2: rx, y2: -ry, stroke: c, "stroke-width": px }, layer);
-    el("circle", { cx: rx, cy: -ry, r: 3 * px, fill: c, class: "op-release" }, layer);
+    if (d.position_known !== false) {
+      el("line", { x1: s.x_m, y1: -s.y_m, x2: rx, y2: -ry, stroke: c, "stroke-width": px }, layer);
+      el("circle", { cx: rx, cy: -ry, r: 3 * px, fill: c, class: "op-release" }, layer);
+    }
     el("circle", { cx: s.x_m, cy: -s.y_m, r: 9 * px, fill: "none", stroke: c, "stroke-width": 2.5 * px,
-      class: `delivered-site ${d.within_eps ? "within" : "missed"}`, "data-site": d.site_id, "data-miss-m": d.miss_m.toFixed(1) }, layer);
+      class: `delivered-site ${d.within_eps ? "within" : "missed"}`, "data-site": d.site_id, "data-miss-m": missText(d, 1) }, layer);
     el("text", { x: s.x_m + 10 * px, y: -s.y_m + 16 * px, "font-size": 11 * px, fill: c, class: "delivered-label" }, layer)
-      .textContent = `${d.within_eps ? "✓" : "✗"} ${d.miss_m.toFixed(0)} m`;
+      .textContent = d.miss_m == null ? "✓ not seen" : `${d.within_eps ? "✓" : "✗"} ${d.miss_m.toFixed(0)} m`;
   }
   if (opv.pending) {
     const [x, y] = opv.pending;
