@@ -1046,7 +1046,7 @@ class Operation:
                 "sites": [{"id": s.id, "x_m": s.xy_m[0], "y_m": s.xy_m[1], "type": s.demand_type, "value": s.value,
                            "cancelled": s.id in self.cancelled} for s in self.problem.sites],
                 "deliveries": [d.to_dict() for d in self.deliveries],
-                "replans": list(self.replans),
                 "wind": self.wind_report(),
                 **self._summary(),
+                "replans": list(self.replans),  # every record (the summary's count is len of it)
             }

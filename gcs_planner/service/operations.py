@@ -78,9 +78,8 @@ class LiveOperation:
     thread: threading.Thread | None = field(default=None, repr=False)
 
     def snapshot(self) -> dict[str, Any]:
-        """The operation's state, JSON-safe, with every replan's record (not only their count)."""
-        op = self.operation
-        return json_safe({**op.snapshot(), "replans": list(op.replans)})
+        """The operation's state, JSON-safe."""
+        return json_safe(self.operation.snapshot())
 
     def events_after(self, seq: int) -> list[OperationEvent]:
         """The events with a sequence number above ``seq``, in order."""

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gcs_planner.cli.operate import _table
 from gcs_planner.errors import InputError
 from gcs_planner.mission import build_mission
 from gcs_planner.model import Site
@@ -38,8 +39,11 @@ def test_a_checkpoint_restores_to_the_same_checkpoint(small_plan):
     op.add_site(Site("e", (-600.0, 700.0), "relief", 2.0))
     op._tick()  # the operation's thread takes the site in (a SITE_ADDED trigger, pending: nothing flies)
     op.deliveries.append(Delivery("a", "uav1", 12.0, (-410.0, 290.0), 14.1, 50.0))
+    op.replans.append({"reason": "OPERATOR: test", "status": "KEPT", "latency_s": 0.5})
     ckpt = json.loads(json.dumps(op.checkpoint()))
     again = Operation.restore(ckpt, events=op.events)
+    assert again.snapshot()["replans"] == op.replans  # the records, not their count
+    assert "replans 1" in _table(again, "").title  # the CLI's live table reads them
     assert again.checkpoint() == ckpt
     assert again.has_site("e") and again.problem.site("e").value == 2.0
     assert [t.kind.value for t in again._pending] == ["SITE_ADDED"]
