@@ -175,14 +175,15 @@ def _up(base: str) -> bool:
 
 def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulator_factory, small_plan):
     """kill -9, then SIGTERM, mid-flight: each restart reattaches, catches up and flies the operation to its end."""
-    setup = setup_from_scenario(small_plan["scenario"])
-    emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=3.0, seed=2)
-    released = lambda: sum(len(emu.vehicle(u).deliveries) for u in ("uav1", "uav2"))  # noqa: E731  the truth
     port, db_url = _free_port(), f"sqlite:///{tmp_path / 'ops.db'}"
     base = f"http://127.0.0.1:{port}"
     c = httpx.Client(base_url=base, headers={"X-API-Key": API_KEY}, timeout=30)
     svc = SimpleNamespace(client=lambda key=True: httpx.Client(base_url=base, headers={"X-API-Key": API_KEY}))
     procs: list[tuple[subprocess.Popen, list[int]]] = []
+    emu: Any = None
+
+    def released() -> int:  # the truth: the releases the vehicles made
+        return sum(len(emu.vehicle(u).deliveries) for u in ("uav1", "uav2"))
 
     def start() -> subprocess.Popen:
         proc = _serve(db_url, port)
@@ -198,7 +199,13 @@ def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulat
         _wait_for(lambda: not _alive(tree) or None, 20, f"processes {_alive(tree)} of the service outlived it")
 
     try:
+        t0 = time.monotonic()
         proc = start()
+        # The flight (58 s of mission time) must outlast two restarts: the speed-up comes from how long
+        # this start took (3 where a start takes ~4 s; less on a loaded machine, never a flaky race)
+        speedup = max(1.0, min(3.0, 32.0 / (2.0 * (time.monotonic() - t0) + 3.0)))
+        setup = setup_from_scenario(small_plan["scenario"])
+        emu = emulator_factory(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=2)
         _register(c, emu)
         sid = c.post("/api/scenarios", json=small_plan["scenario"]).json()["id"]
         pid = c.post("/api/plans", json=small_plan, params={"scenario_id": sid}).json()["id"]
@@ -209,14 +216,20 @@ def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulat
                      and len(g["deliveries"]), 40, "a delivery")
         # kill -9 first, right after a delivery (mid-flight for sure); then a stop once it has reattached
         for how in (signal.SIGKILL, signal.SIGTERM):
+            assert not all(emu.vehicle(u).flight.mission_complete for u in ("uav1", "uav2")), f"not mid-flight at {how!r}: {released()} released"
             stop(proc, how)
             if how == signal.SIGKILL or seen < 4:  # a release while nobody listens (the vehicles fly on)
                 _wait(lambda n=seen: released() > n, 30, "a release while the service was down")
             proc = start()
-            op = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] in ("running", "finished") and g,
+            op = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] == "running" and g,
                        30, "the operation reattached")
             assert op["error"] is None, op
             seen = len(op["deliveries"])
+            if how == signal.SIGKILL:  # it replans after a reattach: a site near uav1's way home
+                r = c.post(f"/api/operations/{oid}/sites", json={"id": "e", "x_m": -400.0, "y_m": -80.0,
+                                                                  "type": "relief", "value": 1.0})
+                assert r.status_code == 201, r.text
+                _events(svc, oid, lambda n, d: n == "replan" and "SITE_ADDED" in d["data"].get("reason", ""), 30)
         done = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] == "finished" and g, 60, "the end")
         log = _events(svc, oid, lambda n, d: False, 20)
         stop(proc, signal.SIGTERM)
@@ -234,11 +247,12 @@ def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulat
     assert all(u["matched"] == "current" and u["armed"] for d in attached for u in d["data"]["uavs"].values()), attached
     # every site delivered once, each release the vehicles made is in the log, and those made while
     # the service was down say that their position was not seen
-    assert sorted(done["delivered"]) == ["a", "b", "c", "d"] and done["sites_left"] == [], done
-    assert len(done["deliveries"]) == released() == 4, (done["deliveries"], released())
+    assert sorted(done["delivered"]) == ["a", "b", "c", "d", "e"] and done["sites_left"] == [], done
+    assert len(done["deliveries"]) == released() == 5, (done["deliveries"], released())
     unseen = [d for d in done["deliveries"] if not d["position_known"]]
     assert unseen and all("down" in d["note"] and d["miss_m"] is None for d in unseen), done["deliveries"]
-    assert {d["data"]["site_id"] for n, d in log if n == "delivery"} == {"a", "b", "c", "d"}
+    assert {d["data"]["site_id"] for n, d in log if n == "delivery"} == {"a", "b", "c", "d", "e"}
+    assert names.index("attached") < names.index("replan")
     assert {u["phase"] for u in done["uavs"].values()} == {"DONE"}, done["uavs"]
 
 
