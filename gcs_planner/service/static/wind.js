@@ -1,6 +1,8 @@
 // gcs-planner operator page: the wind inset. The planned wind (the scenario's disturbance: mean arrow,
 // 2σ ellipse of Σc, support box) beside each live vehicle's estimate (GET /api/vehicles/{id}/wind),
-// drawn to one scale in m/s. Uses app.js's helpers ($, api, el, uavColour, state).
+// drawn to one scale in m/s. In the operation view, where the service has GET /api/operations/{id}/wind,
+// the operation's own check: the wind in force, its vehicles' estimates and whether they lie outside
+// the planned set. Uses app.js's helpers ($, api, el, uavColour, state) and operation.js's opv.
 "use strict";
 
 const WIND_REFRESH_MS = 4000;  // how often a live vehicle's estimate is asked again
@@ -8,14 +10,36 @@ const WIND_TICK_MS = 1000;  // a vehicle that has just come alive is asked withi
 const WIND_SIGMA = 2;  // the ellipses are drawn at 2σ
 const WIND_SIZE_PX = 200, WIND_RADIUS_PX = 82;  // the inset's viewBox and the radius of its outer ring
 
+const OP_WIND_PATH = "/api/operations/{operation_id}/wind";
+
 const wind = {
   estimates: new Map(),  // vehicle id -> {uav, name, ok, summary, disturbance, reason, live}
   busy: false,
+  opRoute: false,  // whether the service answers GET OP_WIND_PATH (read from its OpenAPI document)
+  op: null,  // {id, at, report} of the operation shown: its wind_report
 };
 
 function initWind() {
+  // a feature test, not a request that would be refused: older services have only POST …/wind
+  fetch("/openapi.json").then((r) => r.json())
+    .then((doc) => { wind.opRoute = !!(doc.paths && doc.paths[OP_WIND_PATH] && doc.paths[OP_WIND_PATH].get); })
+    .catch(() => {});
   setInterval(() => refreshWind().catch(() => {}), WIND_TICK_MS);
   renderWind();
+}
+
+// The operation's own wind check, every WIND_REFRESH_MS while it runs (once more when it has ended).
+async function refreshOpWind() {
+  const id = opShowing() && wind.opRoute ? opv.id : null;
+  if (!id) { const had = wind.op !== null; wind.op = null; return had; }
+  const running = opv.row && OP_LIVE_STATES.includes(opv.row.state);
+  if (wind.op && wind.op.id === id && (!running || Date.now() - wind.op.at < WIND_REFRESH_MS)) return false;
+  try {
+    wind.op = { id, at: Date.now(), report: await api("GET", OP_WIND_PATH.replace("{operation_id}", encodeURIComponent(id))) };
+  } catch (e) {
+    wind.op = { id, at: Date.now(), error: errorText(e) };
+  }
+  return true;
 }
 
 // [lo, hi] of one axis of a support box, as the service writes it ({min, max}) or a file does ([lo, hi]).
@@ -29,6 +53,7 @@ async function refreshWind() {
   wind.busy = true;
   let changed = false;
   try {
+    changed = await refreshOpWind();
     const live = [...state.vehicles.entries()].filter(([, v]) => v.last && v.last.alive);
     const liveIds = new Set(live.map(([id]) => id));
     for (const [id, e] of wind.estimates) {
@@ -66,12 +91,20 @@ function ellipseOf(cov, k) {
 
 function windSources() {
   const out = [];
-  const d = state.scenario && state.scenario.disturbance;
+  const report = wind.op && wind.op.report;
+  // in an operation the wind in force may be one the operator gave since the plan was made
+  const d = report && report.planned ? report.planned : state.scenario && state.scenario.disturbance;
   if (d) {
     out.push({ kind: "planned", label: "planned", colour: "#1d2a44", mean: d.mean_m_s, cov: d.covariance_m2_s,
       support: [interval(d.support_m_s.x), interval(d.support_m_s.y)] });
   }
+  const fromOp = opWindVehicles();
+  for (const [uav, e] of fromOp) {
+    out.push({ kind: "estimate", vehicle: uav, label: uav, colour: uavColour(uav), mean: e.mean_m_s, cov: e.covariance_m2_s,
+      support: null, live: true });
+  }
   for (const [id, e] of wind.estimates) {
+    if (fromOp.has(e.uav)) continue;  // the operation's check has this vehicle's estimate
     if (!e.ok) continue;
     const sup = e.disturbance && e.disturbance.support_m_s;
     out.push({ kind: "estimate", vehicle: id, label: e.name, colour: e.uav ? uavColour(e.uav) : "#8c564b",
@@ -139,6 +172,28 @@ function drawWindArrow(g, x0, y0, x1, y1, colour) {
     class: "wind-arrow" }, g);
 }
 
+// {uav: estimate summary} of the operation's last check (empty before one has run).
+function opWindVehicles() {
+  const report = wind.op && wind.op.report;
+  const out = new Map();
+  for (const [uav, v] of Object.entries((report && report.vehicles) || {})) if (v && v.estimate) out.set(uav, v.estimate);
+  return out;
+}
+
+function opWindLines() {
+  if (!wind.op) return [];
+  if (wind.op.error) return [["#b3261e", `operation wind: ${wind.op.error}`, "op-wind error"]];
+  const r = wind.op.report;
+  const colour = r.status === "OUTSIDE" ? "#b3261e" : r.status === "INSIDE" ? "#17803d" : "#3a475e";
+  // NO_ESTIMATE's reason lists each vehicle's refusal, which the lines below give one by one
+  const why = r.reason && r.status !== "NO_ESTIMATE" ? ` — ${r.reason}` : "";
+  const lines = [[colour, `operation: ${r.status}${why}`, `op-wind status-${String(r.status).toLowerCase()}`]];
+  for (const [uav, v] of Object.entries(r.vehicles || {})) {
+    if (v && !v.estimate && v.refusal) lines.push([uavColour(uav), `${uav}: no estimate yet: ${v.refusal}`, "no-estimate", uav]);
+  }
+  return lines;
+}
+
 function renderWindNotes(sources) {
   const f = (v) => v.toFixed(1).replace(/^-(0\.0)$/, "$1");  // a calm axis is 0.0, not -0.0
   const lines = [];
@@ -146,7 +201,19 @@ function renderWindNotes(sources) {
     if (s.kind !== "planned") continue;
     lines.push([s.colour, `planned: mean (${f(s.mean[0])}, ${f(s.mean[1])}) m/s`, "planned"]);
   }
+  const opLines = opWindLines();
+  lines.push(...opLines);
+  const fromOp = opWindVehicles();
+  const refusedInOp = new Set(opLines.filter((l) => l[2] === "no-estimate").map((l) => l[3]));
+  for (const s of sources) {
+    if (s.kind === "estimate" && fromOp.has(s.vehicle)) {
+      const e = fromOp.get(s.vehicle);
+      lines.push([s.colour, `${s.vehicle}: mean (${f(e.mean_m_s[0])}, ${f(e.mean_m_s[1])}) m/s, τ ${f(e.tau_s)} s, ` +
+        `${e.samples} samples, ${Math.round(100 * e.confidence)} % (operation's check)`, "estimate", s.vehicle]);
+    }
+  }
   for (const [id, e] of wind.estimates) {
+    if (fromOp.has(e.uav) || refusedInOp.has(e.uav)) continue;
     const colour = e.uav ? uavColour(e.uav) : "#8c564b";
     const stale = e.live ? "" : " (last, vehicle not live)";
     if (e.ok) {
