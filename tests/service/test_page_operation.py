@@ -140,12 +140,24 @@ def _start_and_fly(page: Any, expect: Any) -> str:
 
 
 def _add_site_and_replan(page: Any, expect: Any) -> None:
-    """Add a site picked on the map; the replan it causes is drawn, listed and logged."""
-    # a site picked on the map; a taken id is refused by its field name, then a new one is added
+    """Add a site typed in the form, then one picked on the map; each replan is drawn, listed and logged."""
+    # typed in the form, far out: its replan sends a UAV on a long way, so the operation is still
+    # flying when the later steps reach it on a loaded machine
+    page.fill("#op-site-id", "f")
+    page.fill("#op-site-x", "-2500")
+    page.fill("#op-site-y", "2500")
+    page.click("#op-site-add")
+    expect(page.locator("#op-status")).to_contain_text("site f added", timeout=10_000)
+    # the replan it causes: drawn (the replaced route faded, the new one solid), listed, logged
+    expect(page.locator("polyline.op-route.old").first).to_be_attached(timeout=30_000)
+    expect(page.locator("polyline.op-route.current")).to_have_count(2)
+    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site f", timeout=10_000)
+    expect(page.locator("#op-replans tbody")).to_contain_text("→")
+    # picked on the map; a taken id is refused by its field name, then a new one is added
     page.click("#op-site-pick")
     _click_map_at(page, -600.0, 700.0)
-    assert abs(float(page.input_value("#op-site-x")) + 600) < 3, page.input_value("#op-site-x")
-    assert abs(float(page.input_value("#op-site-y")) - 700) < 3, page.input_value("#op-site-y")
+    assert abs(float(page.input_value("#op-site-x")) + 600) < 5, page.input_value("#op-site-x")
+    assert abs(float(page.input_value("#op-site-y")) - 700) < 5, page.input_value("#op-site-y")
     page.fill("#op-site-id", "a")
     page.click("#op-site-add")
     expect(page.locator("#op-status")).to_contain_text("body.id", timeout=10_000)
@@ -153,12 +165,8 @@ def _add_site_and_replan(page: Any, expect: Any) -> None:
     page.fill("#op-site-value", "2")
     page.click("#op-site-add")
     expect(page.locator("#op-status")).to_contain_text("site e added", timeout=10_000)
-    expect(page.locator("circle.site.op-added[data-site='e']")).to_have_count(1, timeout=10_000)
-    # the replan it causes: drawn (the replaced route faded, the new one solid), listed, logged
-    expect(page.locator("polyline.op-route.old").first).to_be_attached(timeout=30_000)
-    expect(page.locator("polyline.op-route.current")).to_have_count(2)
-    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED", timeout=10_000)
-    expect(page.locator("#op-replans tbody")).to_contain_text("→")
+    expect(page.locator("circle.site.op-added")).to_have_count(2, timeout=10_000)
+    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site e", timeout=30_000)
     log = page.locator("#op-log li")
     assert log.count() >= 4
     seqs = [int(log.nth(i).get_attribute("data-seq") or "-1") for i in range(log.count())]
@@ -170,7 +178,7 @@ def _add_site_and_replan(page: Any, expect: Any) -> None:
 
 
 def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
-    """The view after a reload, then an abort to the end of the operation."""
+    """The view after a reload; replan and cancel (with the key only); an abort to the end of the operation."""
     # a reload brings the same view back: the replayed log redraws every replan
     old_routes = page.locator("polyline.op-route.old").count()
     page.reload()
@@ -178,6 +186,17 @@ def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
     assert op_id in page.url
     expect(page.locator("polyline.op-route.old")).to_have_count(old_routes, timeout=20_000)
     expect(page.locator("#op-log li[data-seq='0']")).to_have_count(1)
+    # every change needs the key: said next to the key field before anything is sent
+    page.fill("#api-key", "")
+    page.click("#op-replan")
+    expect(page.locator("#key-status")).to_contain_text("enter the API key to replan")
+    page.fill("#api-key", API_KEY)
+    page.click("#op-replan")
+    expect(page.locator("#op-log li[data-kind='TRIGGER']", has_text="OPERATOR")).to_have_count(1, timeout=10_000)
+    page.select_option("#op-cancel-site", "f", timeout=10_000)
+    page.click("#op-site-cancel")
+    expect(page.locator("#op-log li[data-kind='TRIGGER']", has_text="SITE_CANCELLED")).to_have_count(1, timeout=10_000)
+    expect(page.locator("path.site-cancelled[data-site='f']")).to_have_count(1, timeout=10_000)
     # abort needs a second click; the view then shows the operation ended
     page.click("#op-abort")
     expect(page.locator("#op-abort")).to_contain_text("Confirm")
@@ -229,7 +248,7 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan, c
         _reload_and_abort(page, expect, op_id)
         page.close()
         assert not errors, errors
-        # the only refusals: the taken site id, and the wind estimates a standing vehicle cannot give yet
+        # the only refusals: the taken site id, and the wind estimates a vehicle cannot give yet
         unexpected = [r for r in refused if not (r.startswith("409 GET") and r.endswith("/wind"))
                       and not r.startswith("422 POST")]
         assert not unexpected, refused

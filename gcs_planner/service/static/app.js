@@ -16,7 +16,14 @@ const state = {
   events: null,
   vehicles: new Map(),  // id -> {row, stream, trail: [[x, y]], last}
   deliveries: new Map(),
+  readsNeedKey: false,  // from /api/health: without a key every read would be refused
 };
+
+// A read that needs the key while none is entered is not sent (its 401 would only repeat, once a
+// second per poll, what the key field already says).
+function withheld(path) {
+  return state.readsNeedKey && !apiKey() && !path.startsWith("/api/health");
+}
 
 // ---- API --------------------------------------------------------------------------------
 
@@ -36,6 +43,11 @@ function keyHeaders() {
 }
 
 async function api(method, path, body, contentType) {
+  if (withheld(path)) {
+    const err = new Error("no API key entered");
+    err.status = 401; err.body = null;
+    throw err;
+  }
   const headers = keyHeaders();
   let data = body;
   if (body !== undefined && contentType === undefined) {
@@ -80,9 +92,13 @@ function openStream(path, handlers, onTrouble) {
   const run = async () => {
     while (!ctl.closed) {
       ctl.abort = new AbortController();
+      const url = typeof path === "function" ? path() : path;
+      if (withheld(url)) {  // wait for the key rather than be refused and stop
+        await new Promise((res) => setTimeout(res, 2000));
+        continue;
+      }
       try {
         const silence = setTimeout(() => { if (onTrouble) onTrouble("silent"); }, STREAM_SILENCE_MS);
-        const url = typeof path === "function" ? path() : path;
         const r = await fetch(url, { headers: keyHeaders(), signal: ctl.abort.signal }).finally(() => clearTimeout(silence));
         if (!r.ok) {
           if (onTrouble) onTrouble(r.status);
@@ -570,6 +586,7 @@ async function main() {
   if (hash.get("key")) setHashParam("key", null);  // keep the key out of the address bar
   if (key) localStorage.setItem("gcs-api-key", key);
   const health = await api("GET", "/api/health");
+  state.readsNeedKey = health.reads !== "open";
   const keyed = new Promise((resolve) => {
     $("api-key").addEventListener("change", () => {
       localStorage.setItem("gcs-api-key", apiKey());
