@@ -131,6 +131,9 @@ def _start_and_fly(page: Any, expect: Any) -> str:
     expect(page.locator("#op-uavs tbody tr").first).to_contain_text("relief")  # capacity left
     expect(page.locator("polyline.op-route.current")).to_have_count(2)
     expect(page.locator("polyline.op-route.old")).to_have_count(0)
+    # the wind inset follows the operation's own check: its verdict, or what it still lacks
+    expect(page.locator("#wind-notes .op-wind")).to_contain_text(re.compile(r"operation: (INSIDE|OUTSIDE|no estimate yet: \S)"),
+                                                                  timeout=15_000)
     # a delivery is marked on the map (within ε or missed, with its miss) and in the table
     expect(page.locator("circle.delivered-site").first).to_be_attached(timeout=30_000)
     miss = float(page.locator("circle.delivered-site").first.get_attribute("data-miss-m") or "nan")

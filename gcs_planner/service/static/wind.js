@@ -37,7 +37,9 @@ async function refreshOpWind() {
   try {
     wind.op = { id, at: Date.now(), report: await api("GET", OP_WIND_PATH.replace("{operation_id}", encodeURIComponent(id))) };
   } catch (e) {
-    wind.op = { id, at: Date.now(), error: errorText(e) };
+    // 409 before any estimate was possible: the reason is shown, it is no error
+    wind.op = e.status === 409 ? { id, at: Date.now(), waiting: String(e.message).replace(/^.*? yet: /, "") }
+      : { id, at: Date.now(), error: errorText(e) };
   }
   return true;
 }
@@ -100,8 +102,9 @@ function windSources() {
   }
   const fromOp = opWindVehicles();
   for (const [uav, e] of fromOp) {
+    const sup = e.disturbance && e.disturbance.support_m_s;
     out.push({ kind: "estimate", vehicle: uav, label: uav, colour: uavColour(uav), mean: e.mean_m_s, cov: e.covariance_m2_s,
-      support: null, live: true });
+      support: sup ? [interval(sup.x), interval(sup.y)] : null, live: true });
   }
   for (const [id, e] of wind.estimates) {
     if (fromOp.has(e.uav)) continue;  // the operation's check has this vehicle's estimate
@@ -172,17 +175,21 @@ function drawWindArrow(g, x0, y0, x1, y1, colour) {
     class: "wind-arrow" }, g);
 }
 
-// {uav: estimate summary} of the operation's last check (empty before one has run).
+// {uav: estimate} of the operation: the one its last check held against the set in force (with that
+// estimate's own ambiguity set), then any other UAV's estimate of the same check.
 function opWindVehicles() {
   const report = wind.op && wind.op.report;
   const out = new Map();
-  for (const [uav, v] of Object.entries((report && report.vehicles) || {})) if (v && v.estimate) out.set(uav, v.estimate);
+  if (!report) return out;
+  if (report.estimate && report.estimate.vehicle_id) out.set(report.estimate.vehicle_id, report.estimate);
+  for (const [uav, v] of Object.entries(report.vehicles || {})) if (v && v.estimate && !out.has(uav)) out.set(uav, v.estimate);
   return out;
 }
 
 function opWindLines() {
   if (!wind.op) return [];
   if (wind.op.error) return [["#b3261e", `operation wind: ${wind.op.error}`, "op-wind error"]];
+  if (wind.op.waiting) return [["#3a475e", `operation: no estimate yet: ${wind.op.waiting}`, "op-wind waiting"]];
   const r = wind.op.report;
   const colour = r.status === "OUTSIDE" ? "#b3261e" : r.status === "INSIDE" ? "#17803d" : "#3a475e";
   // NO_ESTIMATE's reason lists each vehicle's refusal, which the lines below give one by one
