@@ -18,7 +18,14 @@ from gcs_planner.operation.replan import (
     replan,
     residual_problem,
 )
-from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
+from gcs_planner.operation.state import (
+    ActiveRoute,
+    Delivery,
+    ReleaseJudgement,
+    UavPhase,
+    UavState,
+    judge_release,
+)
 from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 
 __all__ = [
@@ -28,6 +35,7 @@ __all__ = [
     "Operation",
     "OperationEvent",
     "OperationOptions",
+    "ReleaseJudgement",
     "ReplanOptions",
     "ReplanResult",
     "ReplanStatus",
@@ -39,6 +47,7 @@ __all__ = [
     "UavState",
     "VehicleLink",
     "deviation_time_s",
+    "judge_release",
     "replan",
     "residual_problem",
     "uav_lost_reason",

@@ -126,7 +126,7 @@ class DeliveryRow(SQLModel, table=True):
     lon_deg: float
     position_miss_m: float  # from the reported position (what dead reckoning believes)
     reported_miss_m: float | None = None  # what the vehicle says it missed by, if it says
-    miss_distance_m: float  # the reported miss where there is one, else the position's
+    miss_distance_m: float  # the judged miss: the reported position's (operation.judge_release)
     within_radius: bool
     created_at: datetime = Field(default_factory=utcnow)
 

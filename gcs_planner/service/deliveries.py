@@ -4,13 +4,15 @@ A tracker follows one vehicle through one uploaded mission. It is fed the teleme
 (positions, MISSION_ITEM_REACHED, STATUSTEXT) and turns it into one delivery per site:
 
 - ``release``: the vehicle reported a payload release for the site's release item; the position is
-  the last one reported before it, and a miss distance the vehicle itself states in the text (the
-  emulator, like an autopilot, states the miss it believes; the truth stays in its flight log) is kept beside it;
+  the last one reported before it;
 - ``reached``: no release report came, but the delivery waypoint was reached; the position is the
-  closest approach to the site seen in the stream.
+  one the vehicle reported with its MISSION_ITEM_REACHED (the last one before it, if none came with it).
 
-Within ε is judged against the site's delivery radius ε, not ε − γ: the margin is the planner's
-business, landing within ε is the operator's.
+Each is judged by :func:`gcs_planner.operation.judge_release`, the rule the live operation uses too:
+the reported position against the site's delivery radius ε (not ε − γ: the margin is the planner's
+business, landing within ε is the operator's). A miss the vehicle states of itself in the text (the
+emulator, like an autopilot, states the one it believes) is kept beside it as ``reported_miss_m``
+and never decides.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcs_planner.geodesy import geodetic_to_local
+from gcs_planner.operation import judge_release
 
 _RELEASE_TEXT = re.compile(r"released\D*?item\s+(?P<seq>\d+)", re.IGNORECASE)
 _MISS_TEXT = re.compile(r"miss\s+(?P<miss>[0-9]+(?:\.[0-9]+)?)\s*m", re.IGNORECASE)
@@ -38,13 +41,6 @@ class SiteTarget:
 
 
 @dataclass
-class _Closest:
-    distance_m: float = math.inf
-    xy_m: tuple[float, float] = (math.nan, math.nan)
-    lat_lon_deg: tuple[float, float] = (math.nan, math.nan)
-
-
-@dataclass
 class DeliveryTracker:
     """Follow one vehicle through one mission; ``on_*`` return the deliveries that became known."""
 
@@ -52,11 +48,7 @@ class DeliveryTracker:
     origin: tuple[float, float, float]  # lat_deg, lon_deg, alt_m of the local frame
     targets: tuple[SiteTarget, ...]
     _last: tuple[float, float, float, float] | None = None  # x, y, lat, lon
-    _closest: dict[str, _Closest] = field(default_factory=dict)
     _done: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self._closest = {t.site: _Closest() for t in self.targets}
 
     def local_xy_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         e, n = geodetic_to_local(lat_deg, lon_deg, self.origin)
@@ -73,21 +65,17 @@ class DeliveryTracker:
     def on_position(self, lat_deg: float, lon_deg: float) -> list[dict[str, Any]]:
         x, y = self.local_xy_m(lat_deg, lon_deg)
         self._last = (x, y, lat_deg, lon_deg)
-        for t in self.targets:
-            d = math.hypot(x - t.xy_m[0], y - t.xy_m[1])
-            c = self._closest[t.site]
-            if d < c.distance_m:
-                c.distance_m, c.xy_m, c.lat_lon_deg = d, (x, y), (lat_deg, lon_deg)
         return []
 
-    def on_reached(self, seq: int) -> list[dict[str, Any]]:
-        out = []
-        for t in self.targets:
-            if t.waypoint_seq == seq and t.site not in self._done:
-                c = self._closest[t.site]
-                if math.isfinite(c.distance_m):
-                    out.append(self._record(t, "reached", c.xy_m, c.lat_lon_deg, c.distance_m, None))
-        return out
+    def on_reached(self, seq: int, lat_deg: float = math.nan, lon_deg: float = math.nan) -> list[dict[str, Any]]:
+        """A MISSION_ITEM_REACHED, with the position the vehicle reported with it (NaN: the last one known)."""
+        if math.isfinite(lat_deg) and math.isfinite(lon_deg):
+            self.on_position(lat_deg, lon_deg)
+        if self._last is None:
+            return []
+        x, y, lat, lon = self._last
+        return [self._record(t, "reached", (x, y), (lat, lon), None)
+                for t in self.targets if t.waypoint_seq == seq and t.site not in self._done]
 
     def on_text(self, text: str) -> list[dict[str, Any]]:
         m = _RELEASE_TEXT.search(text)
@@ -101,9 +89,7 @@ class DeliveryTracker:
             return []  # a repeated STATUSTEXT
         x, y, lat, lon = self._last
         miss = _MISS_TEXT.search(text)
-        reported = float(miss.group("miss")) if miss else None
-        position_miss = math.hypot(x - target.xy_m[0], y - target.xy_m[1])
-        return [self._record(target, "release", (x, y), (lat, lon), position_miss, reported)]
+        return [self._record(target, "release", (x, y), (lat, lon), float(miss.group("miss")) if miss else None)]
 
     def _record(
         self,
@@ -111,10 +97,9 @@ class DeliveryTracker:
         source: str,
         xy_m: tuple[float, float],
         lat_lon_deg: tuple[float, float],
-        position_miss_m: float,
         reported_miss_m: float | None,
     ) -> dict[str, Any]:
-        miss = reported_miss_m if reported_miss_m is not None else position_miss_m
+        j = judge_release(t.xy_m, xy_m, t.epsilon_m, reported_miss_m=reported_miss_m)
         rec = {
             "uav_id": self.uav_id,
             "site_id": t.site,
@@ -126,10 +111,10 @@ class DeliveryTracker:
             "y_m": xy_m[1],
             "lat_deg": lat_lon_deg[0],
             "lon_deg": lat_lon_deg[1],
-            "position_miss_m": position_miss_m,
-            "reported_miss_m": reported_miss_m,
-            "miss_distance_m": miss,
-            "within_radius": bool(miss <= t.epsilon_m),
+            "position_miss_m": j.miss_m,
+            "reported_miss_m": j.reported_miss_m,
+            "miss_distance_m": j.miss_m,  # what is judged: the reported position's
+            "within_radius": j.within_eps,
         }
         self._done[t.site] = rec
         return rec

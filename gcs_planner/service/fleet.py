@@ -126,7 +126,7 @@ class _Watcher:
                         logs.info("vehicle link back")
                     if flight is not None:
                         if ev.kind == "reached" and ev.seq is not None:
-                            found += flight.tracker.on_reached(ev.seq)
+                            found += flight.tracker.on_reached(ev.seq, ev.lat_deg, ev.lon_deg)
                         elif ev.kind == "statustext":
                             found += flight.tracker.on_text(ev.text)
                 if found and flight is not None:
