@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import socket
+from dataclasses import replace
 
 import pytest
 from hypothesis import given, settings
@@ -15,6 +16,7 @@ from hypothesis import strategies as st
 
 from gcs_planner.cli.operate import _table
 from gcs_planner.errors import InputError
+from gcs_planner.link import upload_mission
 from gcs_planner.mission import build_mission
 from gcs_planner.model import Site
 from gcs_planner.operation import EventKind, Operation, OperationOptions, UavPhase, VehicleLink
@@ -79,3 +81,35 @@ def test_released_while_away_is_what_the_progress_passed_and_the_log_lacks(small
     got = [n.site for n in released_while_away(mission, done, found)]
     passed = [n.site for n in mission.deliveries if complete or 0 <= n.seq < current]
     assert got == [s for s in passed if s not in done]
+
+
+def test_attach_follows_the_mission_being_uploaded_and_loses_a_vehicle_flying_another(small_plan, flight):
+    """The truth is what each vehicle holds: uav2 the mission whose upload the stop cut short, uav1 a foreign one."""
+    f = flight(small_plan, speedup=1.0)  # slow: nothing is delivered while the test swaps missions
+    f.op.start()
+    ckpt = json.loads(json.dumps(f.op.checkpoint()))
+    f.op.stop()
+    held = {u: f.op.mission(u) for u in ("uav1", "uav2")}
+    # uav2: a new mission (its last waypoint moved) went up, and the checkpoint knew it was going
+    new = replace(held["uav2"], items=tuple(replace(it, x=it.x + 900) if it.seq == len(held["uav2"].items) - 1 else it
+                                            for it in held["uav2"].items))
+    ckpt["uavs"]["uav2"]["switching"] = {"mission": new.to_dict(), "route": small_plan.vehicle("uav2").route.to_dict(),
+                                         "origin_vehicle_s": 0.0, "deviation_time_s": 0.0}
+    # uav1: someone else's mission (its first waypoint moved), which the operation never gave it
+    foreign = replace(held["uav1"], items=tuple(replace(it, y=it.y + 900) if it.seq == 1 else it for it in held["uav1"].items))
+    for uid, m in (("uav2", new), ("uav1", foreign)):
+        host, port = f.emu.endpoints[uid]
+        assert upload_mission(f"udpout:{host}:{port}", m, timeout_s=20).verified
+    op = Operation.restore(ckpt, events=f.op.events, options=f.op.options)
+    try:
+        found = op.attach(timeout_s=5.0)
+        assert found["uav2"].matched == "switching" and found["uav2"].followable, found["uav2"]
+        assert not found["uav1"].followable and "another mission" in found["uav1"].reason, found["uav1"]
+        assert "item 1" in (found["uav1"].mismatch or ""), found["uav1"]
+        kinds = [e.kind for e in op.events]
+        assert kinds[:3] == [EventKind.STARTED, EventKind.ATTACHED, EventKind.UAV_LOST], kinds
+        assert op.mission("uav2") is not None and op.mission("uav2").items == new.items
+        assert op.uav("uav1").phase == UavPhase.LOST and "another mission" in op.uav("uav1").phase_reason
+        assert op.uav("uav2").phase == UavPhase.FLYING and op.running
+    finally:
+        op.stop()
