@@ -49,7 +49,8 @@ def free_port() -> int:
 
 def start_service(port: int, key: str, db: Path, executor: str) -> subprocess.Popen[bytes]:
     env = {
-        **os.environ, "GCS_API_KEYS": key, "GCS_DATABASE_URL": f"sqlite:///{db}", "GCS_LOG_LEVEL": "WARNING",
+        **os.environ, "GCS_LOOP_STALL_MS": os.environ.get("GCS_LOOP_STALL_MS", "100"),  # the stalls' stacks
+        "GCS_API_KEYS": key, "GCS_DATABASE_URL": f"sqlite:///{db}", "GCS_LOG_LEVEL": "WARNING",
         "GCS_EXECUTOR": executor, "GCS_HOST": "127.0.0.1", "GCS_PORT": str(port),
     }
     return subprocess.Popen(
@@ -231,11 +232,30 @@ def main() -> int:
         "job_states": [(j["state"], j["error"] or j["message"]) for j in jobs],
         "processes_left_after_sigterm": left, "stop_s": round(stop_s, 2),
         "non_json_log_lines": sum(1 for line in log_lines if line.startswith("{") and not _strict_json(line)),
+        "loop_stalls": _loop_stalls(log_lines),
     }
     print(json.dumps(report, indent=1))
     ok = not errors and report["health_ms"]["p95"] <= 200 and not bad_jobs and left == 0
     print("goal met" if ok else "goal MISSED")
     return 0 if ok else 1
+
+
+def _loop_stalls(log_lines: list[str]) -> dict[str, Any]:
+    """The service's "event loop stalled" warnings: how many, the longest, the stacks most seen."""
+    stalls = []
+    for line in log_lines:
+        if '"event loop stalled"' in line:
+            with contextlib.suppress(ValueError):
+                stalls.append(json.loads(line))
+    stacks: Counter[str] = Counter()
+    for st in stalls:
+        for entry in st.get("stacks", []):
+            n, _, key = entry.partition("× ")
+            stacks[key] += int(n) if n.isdigit() else 1
+    return {
+        "count": len(stalls), "longest_ms": max((st.get("ms", 0) for st in stalls), default=0),
+        "total_ms": round(sum(st.get("ms", 0) for st in stalls)), "top_stacks": stacks.most_common(6),
+    }
 
 
 def _strict_json(line: str) -> bool:

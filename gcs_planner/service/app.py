@@ -4,25 +4,28 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from pathlib import Path
 from typing import Any
 
 import anyio
 import anyio.to_thread
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.engine import Engine
+from starlette.datastructures import MutableHeaders
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from gcs_planner.scenario import Scenario
 from gcs_planner.service import logs
 from gcs_planner.service.db import DatabaseProbe, init_db, make_engine, new_id
 from gcs_planner.service.errors import error_response, install_error_handlers
 from gcs_planner.service.jobs import JobManager
+from gcs_planner.service.loopwatch import LoopWatch
 from gcs_planner.service.security import Guard
 from gcs_planner.service.settings import Settings, get_settings
 
@@ -65,7 +68,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     # added before the request-id layer, so inside it: a 401 or 413 still names its request id
     app.add_middleware(Guard, settings=settings)
-    app.middleware("http")(_request_ids)
+    app.add_middleware(RequestIds)
     # the routes pull in the link, the operations and the solver: not on `import gcs_planner.service`
     from gcs_planner.service.routes import api_router
 
@@ -92,6 +95,8 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
         app.state.db_probe = DatabaseProbe(engine)
         app.state.db_probe.probe()  # the first answer before the first request
         probe_task = asyncio.create_task(app.state.db_probe.run())
+        app.state.loop_watch = LoopWatch(settings.loop_stall_ms) if settings.loop_stall_ms else None
+        watch_task = asyncio.create_task(app.state.loop_watch.run()) if app.state.loop_watch else None
         app.state.jobs = JobManager(engine, settings)
         # the fleet and the operations pull in the link and the solver: only when the service starts
         from gcs_planner.service.fleet import Fleet
@@ -108,6 +113,8 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
             yield
         finally:
             probe_task.cancel()
+            if watch_task is not None:
+                watch_task.cancel()
             app.state.operations.shutdown()
             app.state.fleet.close()
             app.state.jobs.shutdown()
@@ -117,24 +124,44 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
     return lifespan
 
 
-async def _request_ids(request: Request, call_next: Callable[[Request], Awaitable[Response]]) -> Response:
-    """Give each request an id for its log lines and its ``X-Request-Id`` header, and log it with its time."""
-    rid = new_id()[:8]
-    with logs.log_ids(request_id=rid):
-        t0 = time.perf_counter()
-        try:
-            response = await call_next(request)
-        except Exception as exc:
-            # answered here, inside the ids context, so the 500 and its log line carry the request id
-            response = error_response(exc, request.url.path)
-        response.headers["X-Request-Id"] = rid
-        if not request.url.path.startswith("/static"):
-            logs.info(
-                f"{request.method} {request.url.path}",
-                status=response.status_code,
-                ms=round(1000 * (time.perf_counter() - t0), 1),
-            )
-        return response
+class RequestIds:
+    """Give each request an id for its log lines and its ``X-Request-Id`` header, and log it with its time.
+
+    A plain ASGI layer, not ``@app.middleware("http")``: Starlette's ``BaseHTTPMiddleware`` runs
+    every request in a task group of its own and passes every body chunk through a memory stream,
+    all on the event loop — for 100 open event streams, a hop per event, which the loop (which
+    also answers ``/api/health``) paid for.
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        rid = new_id()[:8]
+        path: str = scope["path"]
+        started = False
+
+        async def send_with_id(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                MutableHeaders(scope=message)["X-Request-Id"] = rid
+                if not path.startswith("/static"):
+                    logs.info(f"{scope['method']} {path}", status=message["status"], ms=round(1000 * (time.perf_counter() - t0), 1))
+            await send(message)
+
+        with logs.log_ids(request_id=rid):
+            t0 = time.perf_counter()
+            try:
+                await self.app(scope, receive, send_with_id)
+            except Exception as exc:
+                if started:  # the answer is under way: nothing can replace it
+                    raise
+                # answered here, inside the ids context, so the 500 and its log line carry the request id
+                await error_response(exc, path)(scope, receive, send_with_id)
 
 
 def _page() -> FileResponse:

@@ -68,6 +68,14 @@ class Settings(BaseSettings):
         default=20.0, ge=0, le=600,
         description="how long a plan job retries a failed database write before it fails with the error",
     )
+    loop_stall_ms: float = Field(
+        default=500.0, ge=0, le=60_000,
+        description="log where the event loop was held when it stalls longer than this (ms); 0: do not watch",
+    )
+    gil_switch_ms: float = Field(
+        default=1.0, gt=0, le=100,
+        description="the interpreter's thread switch interval under `serve` (ms; Python's default is 5)",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65535)
     log_level: str = "INFO"
