@@ -6,6 +6,7 @@ import errno
 import os
 import secrets
 import socket
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -89,6 +90,10 @@ def serve(
             say(f"no GCS_API_KEYS set: made a key for this run in [bold]{escape(str(settings.key_file))}[/] (mode 600)")
         sock = listening_socket(settings.host, settings.port)
     port_bound = sock.getsockname()[1]
+    # The event loop gives up the GIL at every select and socket write and then queues for it behind
+    # the request threads and the plan jobs' search threads, each of which may keep it for a whole
+    # switch interval: with 30-odd runnable threads, 5 ms each made /api/health wait seconds.
+    sys.setswitchinterval(settings.gil_switch_ms / 1000.0)
     say(escape(f"operator page: http://{settings.host}:{port_bound}/   API docs: /docs"))
     # open event streams never end by themselves: without a bound, a SIGTERM would wait for every
     # browser tab to close before the jobs (and their solver workers) are stopped

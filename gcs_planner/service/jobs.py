@@ -12,6 +12,8 @@ again, so a job never stays ``running`` with nothing behind it.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import threading
 import time
 from collections.abc import Iterator
@@ -49,6 +51,8 @@ class LiveJob:
     version: int = 0
     changed: threading.Condition = field(default_factory=threading.Condition)
     claimed: bool = False  # by its thread (to run it) or by a cancel (to end it unrun); once
+    # the event streams' wake-ups, set from the job's thread on the stream's own loop
+    _listeners: list[tuple[asyncio.AbstractEventLoop, asyncio.Event]] = field(default_factory=list)
 
     def claim(self) -> bool:
         with self.changed:
@@ -71,6 +75,31 @@ class LiveJob:
         with self.changed:
             self.version += 1
             self.changed.notify_all()
+            listeners = list(self._listeners)
+        for loop, event in listeners:
+            with contextlib.suppress(RuntimeError):  # a loop closed since: its stream is gone
+                loop.call_soon_threadsafe(event.set)
+
+    async def next_version(self, seen: int, timeout_s: float) -> int:
+        """The version once it differs from ``seen``, or the current one after ``timeout_s``.
+
+        Awaited on the event loop: an event stream wakes when the job reports, not on a poll (50
+        streams polling 5 times a second were 250 wake-ups a second of the loop that answers
+        ``/api/health``).
+        """
+        event = asyncio.Event()
+        entry = (asyncio.get_running_loop(), event)
+        with self.changed:
+            if self.version != seen:
+                return self.version
+            self._listeners.append(entry)
+        try:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(event.wait(), timeout_s)
+        finally:
+            with self.changed:
+                self._listeners.remove(entry)
+        return self.version
 
 
 def planner_options(options: dict[str, Any], settings: Settings, *, executor: Any = None) -> Any:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
+import threading
 import time
 
 import httpx
@@ -12,6 +14,7 @@ from gcs_planner.mission import from_wpl
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario
 from gcs_planner.service.db import JobState, PlanJobRow, ScenarioRow, Session, make_engine
+from gcs_planner.service.jobs import LiveJob
 
 from .conftest import PAPER_TWO_UAV_SEQUENCES, start_service, wait_job
 
@@ -154,3 +157,17 @@ def test_a_job_cut_off_by_a_stop_is_interrupted_and_can_be_rerun(settings):
             c.post(f"/api/plan-jobs/{busy['id']}/cancel")
     finally:
         svc.stop()
+
+
+def test_an_event_stream_wakes_when_its_job_reports_not_on_a_poll() -> None:
+    live = LiveJob("j")
+
+    async def follow() -> tuple[int, int]:
+        # nothing reported: the wait ends at its timeout with the same version
+        quiet = await live.next_version(0, timeout_s=0.05)
+        threading.Timer(0.05, live.bump).start()  # the job's thread reports
+        woken = await live.next_version(0, timeout_s=30.0)
+        return quiet, woken
+
+    assert asyncio.run(follow()) == (0, 1)
+    assert live._listeners == []  # nothing left registered

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 from typing import Annotated, Any
 
 import anyio.to_thread
@@ -135,6 +134,7 @@ async def plan_job_events(job_id: str, request: Request, jobs: JobsDep) -> Strea
             if live.version != seen:
                 seen = live.version
                 yield sse("progress", {**first, **live.snapshot()})
-            await asyncio.sleep(0.2)
+            # woken by the job's next report; once a second regardless, to notice a client gone
+            await live.next_version(seen, timeout_s=1.0)
 
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-store"})
