@@ -19,6 +19,7 @@ from gcs_planner.errors import InputError
 from gcs_planner.model import Site
 from gcs_planner.operation import Operation, OperationEvent, OperationOptions, ReplanOptions, VehicleLink
 from gcs_planner.plan import Plan
+from gcs_planner.wind.live import WindWatchOptions
 
 
 def parse_site_spec(text: str) -> tuple[Site, float]:
@@ -61,13 +62,19 @@ def operate(
     budget: Annotated[float, typer.Option("--budget", help="replan search budget (s)")] = 5.0,
     timeout: Annotated[float, typer.Option("--timeout", help="give up after this many wall-clock seconds")] = 3600.0,
     as_json: Annotated[bool, typer.Option("--json", help="one JSON line per event instead of the live table")] = False,
+    wind_estimate: Annotated[bool, typer.Option("--wind-estimate/--no-wind-estimate",
+                                                help="learn the wind from the vehicles' telemetry and replan when it lies outside the plan's set")] = True,
+    wind_window: Annotated[float, typer.Option("--wind-window", help="vehicle seconds of telemetry per wind estimate")] = 120.0,
+    wind_confidence: Annotated[float, typer.Option("--wind-confidence", help="1 − β of each wind estimate's set")] = 0.95,
 ) -> None:
     """Upload, start and watch every UAV; replan and replace missions in flight when something changes."""
     with cli_errors():
         p = Plan.load(plan)
         scheduled = sorted((parse_site_spec(s) for s in add_site or []), key=lambda e: e[1])
+        wind = WindWatchOptions(enabled=wind_estimate, window_s=wind_window, confidence=wind_confidence,
+                                min_window_s=min(WindWatchOptions.min_window_s, wind_window))
         options = OperationOptions(lost_after_s=lost_after, navigation=navigation,  # type: ignore[arg-type]
-                                   replan=ReplanOptions(budget_s=budget))
+                                   replan=ReplanOptions(budget_s=budget), wind=wind)
         if not (math.isfinite(timeout) and timeout > 0):
             raise InputError(f"--timeout must be a positive number of seconds, got {timeout:g}")
         links = [VehicleLink(vid, str(conn), p.problem().vehicle(vid).system_id)

@@ -156,25 +156,34 @@ def estimate_from_source(source: WindLogSource, options: WindWatchOptions) -> Ve
 
 def estimate_from_log(log: dict[str, Any], options: WindWatchOptions) -> VehicleWind:
     """:func:`estimate_from_source` on a recorded telemetry log (``VehicleMonitor.wind_log``'s shape)."""
+    ests, refusal = window_estimates(log, options)
+    return VehicleWind(ests[0]) if ests else VehicleWind(None, refusal)
+
+
+def window_estimates(log: dict[str, Any], options: WindWatchOptions) -> tuple[list[WindEstimate], str | None]:
+    """The estimate of every window of ``options.windows_s`` that supports one (longest first) and the first refusal."""
     if not log.get("gnss_fix", True):
-        return VehicleWind(None, "no 3D GNSS fix reported: the ground velocity is not measured")
+        return [], "no 3D GNSS fix reported: the ground velocity is not measured"
     rows = log.get("telemetry") or []
     if not rows:
-        return VehicleWind(None, "no wind telemetry recorded yet (position, attitude and airspeed)")
+        return [], "no wind telemetry recorded yet (position, attitude and airspeed)"
     first_refusal = None
     windows = options.windows_s
+    out: list[WindEstimate] = []
+    last_n = -1
     for w in windows:
         recent = [r for r in rows if r["time_s"] >= rows[-1]["time_s"] - w]
+        if len(recent) == last_n:
+            continue  # a log shorter than the window: the same rows again
+        last_n = len(recent)
         try:
-            est = estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
-                                tau_max_s=options.tau_max_s)
+            out.append(estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
+                                     tau_max_s=options.tau_max_s))
         except InsufficientWindData as exc:
             first_refusal = first_refusal or (f"{w:g} s window: {exc}" if len(windows) > 1 else str(exc))
             if len(recent) < MIN_SAMPLES:
                 break  # shorter windows hold fewer still
-            continue
-        return VehicleWind(est)
-    return VehicleWind(None, first_refusal)
+    return out, first_refusal
 
 
 @dataclass
@@ -196,7 +205,11 @@ class WindWatch:
 
         The vehicles fly in one wind: checking each would test the same hypothesis several times
         over (more false alarms) and cost one estimate each (about a second apiece), so the vehicle
-        with the most recent samples is estimated, and the next ones only when it cannot be.
+        with the most recent samples is estimated, and the next ones only when it cannot be. Every
+        window of ``options.windows_s`` is checked: the verdict is the first OUTSIDE one, longest
+        first, else the longest window's (the best supported). A window straddling a change of
+        the wind averages the old wind with the new, and may still hold the old set; its recent
+        part does not.
         """
         if planned != self._last_planned:
             self._outside_in_row = 0  # a new set: earlier verdicts were against another one
@@ -204,19 +217,20 @@ class WindWatch:
         logs = {uid: src.wind_log(self.options.window_s) for uid, src in sources.items()}
         order = sorted(logs, key=lambda uid: -len(logs[uid].get("telemetry") or []))
         per: dict[str, VehicleWind] = {}
-        used = None
+        used: str | None = None
+        ests: list[WindEstimate] = []
         for uid in order:
-            per[uid] = estimate_from_log(logs[uid], self.options)
-            if per[uid].estimate is not None:
+            ests, refusal = window_estimates(logs[uid], self.options)
+            per[uid] = VehicleWind(ests[0] if ests else None, None if ests else refusal)
+            if ests:
                 used = uid
                 break
         if used is None:
             self._outside_in_row = 0
             why = "; ".join(f"{uid}: {v.refusal}" for uid, v in per.items()) or "no vehicle is flying"
             return WindReading(time_s, planned, per, None, f"no wind estimate yet ({why})")
-        est = per[used].estimate
-        assert est is not None
-        verdict = check_wind(est, planned, horizon_s=horizon_s)
+        verdicts = [check_wind(e, planned, horizon_s=horizon_s) for e in ests]
+        verdict = next((v for v in verdicts if v.outside), verdicts[0])
         self._outside_in_row = self._outside_in_row + 1 if verdict.outside else 0
         fire = self._outside_in_row >= self.options.confirm
         if fire:
