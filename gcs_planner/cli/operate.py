@@ -64,7 +64,7 @@ def operate(
     as_json: Annotated[bool, typer.Option("--json", help="one JSON line per event instead of the live table")] = False,
     wind_estimate: Annotated[bool, typer.Option("--wind-estimate/--no-wind-estimate",
                                                 help="learn the wind from the vehicles' telemetry and replan when it lies outside the plan's set")] = True,
-    wind_window: Annotated[float, typer.Option("--wind-window", help="vehicle seconds of telemetry per wind estimate")] = 120.0,
+    wind_window: Annotated[float, typer.Option("--wind-window", help="vehicle seconds of telemetry per wind estimate")] = 60.0,
     wind_confidence: Annotated[float, typer.Option("--wind-confidence", help="1 − β of each wind estimate's set")] = 0.95,
 ) -> None:
     """Upload, start and watch every UAV; replan and replace missions in flight when something changes."""

@@ -16,7 +16,7 @@ wind replans once, not at every poll. docs/wind.md and docs/operations.md say wh
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -52,7 +52,7 @@ class WindWatchOptions:
         1 − β of every estimate's ambiguity set, in [0.5, 1).
     check_s : float
         Operation (vehicle) seconds between two checks; a check still running when the next is due
-        is not doubled (an estimate of a 120 s window takes about a second of compute).
+        is not doubled (an estimate of a 60 s window at 2 Hz takes about half a second of compute).
     confirm : int
         OUTSIDE verdicts in a row, on windows at least ``check_s`` apart, before the trigger fires.
     tau_max_s : float or None
@@ -60,7 +60,7 @@ class WindWatchOptions:
     """
 
     enabled: bool = True
-    window_s: float = 120.0
+    window_s: float = 60.0
     min_window_s: float = 15.0
     confidence: float = 0.95
     check_s: float = 5.0
@@ -162,14 +162,20 @@ def estimate_from_log(log: dict[str, Any], options: WindWatchOptions) -> Vehicle
 
 def window_estimates(log: dict[str, Any], options: WindWatchOptions) -> tuple[list[WindEstimate], str | None]:
     """The estimate of every window of ``options.windows_s`` that supports one (longest first) and the first refusal."""
+    refusal: list[str] = []
+    return list(_each_window(log, options, refusal)), (refusal[0] if refusal else None)
+
+
+def _each_window(log: dict[str, Any], options: WindWatchOptions, refusal: list[str]) -> Iterator[WindEstimate]:
+    """Estimates of the windows, longest first, made as they are asked for; refusals go to ``refusal``."""
     if not log.get("gnss_fix", True):
-        return [], "no 3D GNSS fix reported: the ground velocity is not measured"
+        refusal.append("no 3D GNSS fix reported: the ground velocity is not measured")
+        return
     rows = log.get("telemetry") or []
     if not rows:
-        return [], "no wind telemetry recorded yet (position, attitude and airspeed)"
-    first_refusal = None
+        refusal.append("no wind telemetry recorded yet (position, attitude and airspeed)")
+        return
     windows = options.windows_s
-    out: list[WindEstimate] = []
     last_n = -1
     for w in windows:
         recent = [r for r in rows if r["time_s"] >= rows[-1]["time_s"] - w]
@@ -177,13 +183,12 @@ def window_estimates(log: dict[str, Any], options: WindWatchOptions) -> tuple[li
             continue  # a log shorter than the window: the same rows again
         last_n = len(recent)
         try:
-            out.append(estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
-                                     tau_max_s=options.tau_max_s))
+            yield estimate_wind(samples_from_flight_log({**log, "telemetry": recent}), confidence=options.confidence,
+                                tau_max_s=options.tau_max_s)
         except InsufficientWindData as exc:
-            first_refusal = first_refusal or (f"{w:g} s window: {exc}" if len(windows) > 1 else str(exc))
+            refusal.append(f"{w:g} s window: {exc}" if len(windows) > 1 else str(exc))
             if len(recent) < MIN_SAMPLES:
-                break  # shorter windows hold fewer still
-    return out, first_refusal
+                return  # shorter windows hold fewer still
 
 
 @dataclass
@@ -218,19 +223,23 @@ class WindWatch:
         order = sorted(logs, key=lambda uid: -len(logs[uid].get("telemetry") or []))
         per: dict[str, VehicleWind] = {}
         used: str | None = None
-        ests: list[WindEstimate] = []
+        verdict: WindCheck | None = None
         for uid in order:
-            ests, refusal = window_estimates(logs[uid], self.options)
-            per[uid] = VehicleWind(ests[0] if ests else None, None if ests else refusal)
-            if ests:
-                used = uid
+            refusal: list[str] = []
+            for est in _each_window(logs[uid], self.options, refusal):
+                v = check_wind(est, planned, horizon_s=horizon_s)
+                if verdict is None:
+                    verdict, used, per[uid] = v, uid, VehicleWind(est)
+                if v.outside:
+                    verdict = v
+                    break  # shorter windows cannot take an OUTSIDE back: spare their compute
+            if used is not None:
                 break
-        if used is None:
+            per[uid] = VehicleWind(None, refusal[0] if refusal else "no estimate")
+        if verdict is None:
             self._outside_in_row = 0
             why = "; ".join(f"{uid}: {v.refusal}" for uid, v in per.items()) or "no vehicle is flying"
             return WindReading(time_s, planned, per, None, f"no wind estimate yet ({why})")
-        verdicts = [check_wind(e, planned, horizon_s=horizon_s) for e in ests]
-        verdict = next((v for v in verdicts if v.outside), verdicts[0])
         self._outside_in_row = self._outside_in_row + 1 if verdict.outside else 0
         fire = self._outside_in_row >= self.options.confirm
         if fire:

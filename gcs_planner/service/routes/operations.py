@@ -62,7 +62,7 @@ class WindOptionsIn(BaseModel):
 
     enabled: bool = Field(default=True, description="estimate the wind from the vehicles' telemetry and replan when it "
                           "lies outside the disturbance in force")
-    window_s: float = Field(default=120.0, gt=0, le=3600, description="vehicle seconds of telemetry per estimate")
+    window_s: float = Field(default=60.0, gt=0, le=3600, description="vehicle seconds of telemetry per estimate")
     min_window_s: float = Field(default=15.0, gt=0, le=3600,
                                 description="shortest window tried when a longer one straddles a change of the wind")
     confidence: float = Field(default=0.95, ge=0.5, lt=1.0, description="1 − β of each estimate's ambiguity set")
