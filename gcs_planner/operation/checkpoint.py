@@ -74,7 +74,7 @@ def dump_checkpoint(op: Operation, cache: SerialCache) -> dict[str, Any]:
             "seq": op._next_seq, "time_s": op.time_s, "finished": op.finished.is_set(),
             "plan": op.plan, "problem": op.problem, "cancelled": sorted(op.cancelled),
             "deliveries": [d.to_dict() for d in op.deliveries], "pending": [t.to_dict() for t in op._pending],
-            "replans": list(op.replans), "latencies": list(op._latencies), "known_deliveries": op._known_deliveries,
+            "replans": list(op.replans), "lead": op._lead.to_dict(), "known_deliveries": op._known_deliveries,
             "improve_due": op._improve_due,
         }
     out = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **head,
@@ -149,7 +149,7 @@ def load_checkpoint(op: Operation, ckpt: dict[str, Any]) -> None:
         op.deliveries = [Delivery.from_dict(d) for d in ckpt["deliveries"]]
         op._pending = [Trigger.from_dict(t) for t in ckpt.get("pending", ())]
         op.replans = list(ckpt.get("replans", ()))
-        op._latencies = [float(x) for x in ckpt.get("latencies", ())]
+        op._lead.restore(ckpt.get("lead", {}))
         op._known_deliveries = int(ckpt.get("known_deliveries", len(op.deliveries)))
         op._improve_due = bool(ckpt.get("improve_due", False))
         op._next_seq = max(op._next_seq, int(ckpt["seq"]))

@@ -24,7 +24,7 @@ from gcs_planner.errors import GcsPlannerError, InputError, LinkError
 from gcs_planner.geodesy import geodetic_to_local
 from gcs_planner.link import VehicleEvent, VehicleMonitor, upload_mission
 from gcs_planner.mission import DeliveryNote, Mission, MissionOptions, build_mission
-from gcs_planner.mission._items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
+from gcs_planner.mission._items import CMD_NAV_WAYPOINT
 from gcs_planner.model import Disturbance, Problem, Site, disturbance_block
 from gcs_planner.operation.attach import VehicleFound, read_vehicle, released_while_away
 from gcs_planner.operation.checkpoint import (
@@ -48,6 +48,7 @@ from gcs_planner.operation.replan import (
     with_sites,
 )
 from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, judge_release
+from gcs_planner.operation.switch import LeadModel, first_item, start_and_committed
 from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import RouteResult
@@ -85,9 +86,10 @@ class OperationOptions:
     """How an operation watches and replans.
 
     ``lost_after_s``: heartbeat silence (wall clock) after which a UAV is lost. ``lead_s``: the wall
-    time a replan is expected to take from trigger to new missions in effect; the new routes start
-    where each UAV will be by then (scaled by the vehicle clock's rate, and learnt from the replans
-    done). ``navigation``: "gnss" restarts the margins at each new start, "dead-reckoning" carries
+    time the first replan is expected to take from trigger to new missions in effect; the new routes
+    start where each UAV will be by then (scaled by the vehicle clock's rate; later replans use the
+    lags measured in vehicle seconds, see :class:`~gcs_planner.operation.switch.LeadModel`).
+    ``navigation``: "gnss" restarts the margins at each new start, "dead-reckoning" carries
     the time flown since the last fix (see docs/operations.md). ``wind``: how the operation learns
     the wind from its vehicles' telemetry and when that replans (on by default; see
     :class:`~gcs_planner.wind.WindWatchOptions` and docs/wind.md).
@@ -202,7 +204,9 @@ class Operation:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._latencies: list[float] = []
+        self._lead = LeadModel(self.options.lead_s)
+        self._residual_vehicle_s: dict[str, float] = {}  # each UAV's clock when the last residual was built
+        self._committed: dict[str, tuple[str, ...]] = {}  # sites the last residual left to each UAV's old mission
         self._wind_watch = WindWatch(self.options.wind)
         self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
         self._wind_future: Future[WindReading] | None = None
@@ -792,35 +796,46 @@ class Operation:
             self._on_event(ev)
 
     # -- replanning -------------------------------------------------------------------------------
-    def _lead_s(self) -> float:
-        """Expected wall time from trigger to new missions in effect: the median of past replans, else the option."""
-        if not self._latencies:
-            return self.options.lead_s
-        recent = sorted(self._latencies[-5:])
-        return max(self.options.lead_s * 0.5, recent[len(recent) // 2] * 1.2)
+    def _residual(self, extra_wall_s: float = 0.0) -> tuple[ResidualInput, dict[str, tuple[str, ...]], dict[str, float]]:
+        """The residual input, the warm start, and each flying UAV's lead in vehicle seconds.
 
-    def _residual(self, lead_wall_s: float) -> tuple[ResidualInput, dict[str, tuple[str, ...]], dict[str, float]]:
-        """The residual input, the warm start, and each flying UAV's lead in vehicle seconds."""
+        ``extra_wall_s``: wall time the replan will take beyond a quick repair (a search's budget).
+        """
         delivered = {d.site_id for d in self.deliveries if d.within_eps}
         starts: dict[str, UavStart] = {}
         warm: dict[str, tuple[str, ...]] = {}
         leads: dict[str, float] = {}
         demand = sum(self.problem.vehicle(d.uav_id).success_rate_at(d.site_id) * self.problem.site(d.site_id).value
                      for d in self.deliveries if d.within_eps and d.site_id not in self.cancelled)
+        committed_all: set[str] = set()
+        self._committed = {}
         for uid, u in self._uavs.items():
             if u.state.phase != UavPhase.FLYING or u.route is None:
                 continue
             ar = u.route
-            lead = lead_wall_s * u.clock_rate()  # vehicle seconds
+            lead = self._lead.lead_vehicle_s(u.clock_rate(), extra_wall_s)  # vehicle seconds
+            self._residual_vehicle_s[uid] = u.state.vehicle_time_s
             open_here = [s for s in ar.open_sites() if s not in self.cancelled]
-            # The new route starts where the vehicle will be when its new mission takes effect, but
-            # never past its next site: a site inside the lead could be skipped by an early switch.
-            next_arrival = min((ar.arrival_s(s) for s in open_here), default=math.inf)
-            # (past the route's end: it starts from home, where it circles, and may still take new sites)
-            tau_start = max(ar.tau_s, min(ar.tau_s + lead, next_arrival - 2.0))
+            # The new route starts where the vehicle will be when its new mission takes effect; the
+            # sites the old route reaches before that are left to it (the switch waits for their
+            # release). Past the route's end it starts from home, where it circles, and may still take
+            # new sites. A pinned UAV keeps its whole route.
+            committed: tuple[str, ...] = ()
+            if u.state.pinned:
+                tau_start = ar.tau_s + lead
+            else:
+                # past a committed site, room for its release to be seen and the new mission sent
+                after = 1.0 + self._lead.upload_lead_vehicle_s(u.clock_rate())
+                tau_start, committed = start_and_committed(ar, open_here, lead, after_s=after)
             cap = dict(u.state.capacity_left)
+            for s in committed:
+                site = self.problem.site(s)
+                cap[site.demand_type] = max(0, cap.get(site.demand_type, 0) - 1)
+                demand += self.problem.vehicle(uid).success_rate_at(s) * site.value
+            self._committed[uid] = committed
+            committed_all.update(committed)
             x, y, v, h = ar.state_at(tau_start)
-            rest = tuple(open_here)
+            rest = tuple(s for s in open_here if s not in committed)
             starts[uid] = UavStart(
                 uid, (x, y), v, h, cap, u.state.endurance_left_s - (tau_start - ar.tau_s),
                 deviation_time_s=deviation_time_s(self.options.navigation, ar.deviation_time_s, tau_start),
@@ -828,7 +843,8 @@ class Operation:
             )
             warm[uid] = rest
             leads[uid] = tau_start - ar.tau_s
-        open_sites = tuple(s.id for s in self.problem.sites if s.id not in delivered and s.id not in self.cancelled)
+        open_sites = tuple(s.id for s in self.problem.sites
+                           if s.id not in delivered and s.id not in self.cancelled and s.id not in committed_all)
         return ResidualInput(self.problem, starts, open_sites, demand), warm, leads
 
     def _replan(self, triggers: list[Trigger], *, improve: bool = False) -> None:
@@ -837,7 +853,7 @@ class Operation:
         reason = "; ".join(f"{t.kind.value}: {t.reason}" for t in triggers)
         opts = self.options.replan
         # the search takes its budget: start where the UAVs will be once it is done
-        inp, warm, leads = self._residual(self._lead_s() + (opts.budget_s if improve else 0.0))
+        inp, warm, leads = self._residual(opts.budget_s if improve else 0.0)
         self._known_deliveries = len(self.deliveries)
         before = self._makespan_now()
         result = replan(inp, warm, replace(opts, mode="search") if improve else opts)
@@ -845,7 +861,7 @@ class Operation:
                 "makespan_before_s": before, "mode": "search" if improve else opts.mode}
         if improve:
             why = None
-            if result.compute_s > opts.budget_s + 0.5 * self._lead_s():
+            if result.compute_s > opts.budget_s + 0.5 * self._lead.default_wall_s:
                 # its starts were placed one budget ahead: the UAVs are past them now
                 why = f"the search took {result.compute_s:.1f} s, past its {opts.budget_s:g} s budget: its plan is stale"
             elif result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, inp, leads):
@@ -865,10 +881,9 @@ class Operation:
             return
         plan = result.plan
         changed = [uid for uid, seq in result.sequences.items() if seq != warm.get(uid) or self._route_has_cancelled(uid)]
-        uploads = self._switch_all(plan, changed, inp, leads)
+        uploads = self._switch_all(plan, changed, inp, leads, learn=not improve)
         latency = time.monotonic() - t_trigger
         if not improve:
-            self._latencies.append(latency)
             self._improve_due = self.options.improve and opts.mode == "repair"
         after = self._makespan_now()
         rec = {**base, "status": "REPLANNED", "latency_s": latency, "makespan_after_s": after,
@@ -895,24 +910,37 @@ class Operation:
         r = self._uavs[uid].route
         return r is not None and any(s in self.cancelled for s in r.open_sites())
 
-    def _switch_all(self, plan: Plan, changed: list[str], inp: ResidualInput, leads: dict[str, float]) -> dict[str, Any]:
+    def _switch_all(self, plan: Plan, changed: list[str], inp: ResidualInput, leads: dict[str, float], *,
+                    learn: bool) -> dict[str, Any]:
         if not changed:
             return {}
         missions = {uid: build_mission(plan, uid, self.options.mission) for uid in changed}
+        t0_wall = time.monotonic()
         with ThreadPoolExecutor(max_workers=len(changed)) as pool:
-            results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid]), changed))
+            results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid], t0_wall if learn else None),
+                                    changed))
         return dict(zip(changed, results, strict=True))
 
-    def _switch(self, uid: str, mission: Mission, plan: Plan, inp: ResidualInput, lead_s: float) -> dict[str, Any]:
-        """Replace one vehicle's mission in flight, the way its autopilot needs it; the result for the log."""
+    def _switch(self, uid: str, mission: Mission, plan: Plan, inp: ResidualInput, lead_s: float,
+                learn_from: float | None) -> dict[str, Any]:
+        """Replace one vehicle's mission in flight, the way its autopilot needs it; the result for the log.
+
+        ``learn_from``: the monotonic time the replan's wall lag is counted from, when this switch's
+        lag should teach the lead (a quick repair's; a search's lag holds its budget on purpose).
+        """
         u = self._uavs[uid]
+        t0_v = self._residual_vehicle_s.get(uid, u.state.vehicle_time_s)
+        origin = (t0_v if math.isfinite(t0_v) else 0.0) + lead_s
         silent_s = u.state.heartbeat_age_s
+        waited_v, unreleased, upload_v = 0.0, list[str](), math.nan
         if silent_s > 2.0:
             # a heartbeat wait would only delay the others' switch; the loss check will decide on it
             res = {"status": "LINK_ERROR", "reason": f"no heartbeat for {silent_s:.1f} s: not sent", "verified": False,
                    "elapsed_s": 0.0}
         else:
-            self._mark_switching(u, mission, plan.vehicle(uid).route, inp.starts[uid].deviation_time_s, lead_s)
+            waited_v, unreleased = self._await_start(u, origin)
+            upload_v = self._vehicle_time_now(u)
+            self._mark_switching(u, mission, plan.vehicle(uid).route, inp.starts[uid].deviation_time_s, origin)
             res = self._upload(u, mission)
         if not res["verified"]:
             with self._lock:
@@ -925,7 +953,12 @@ class Operation:
             return res
         uploaded_wall = time.time()
         self._drain(u)  # releases made under the old mission while the new one was computed and sent
-        first = self._first_item(u, mission, plan.vehicle(uid).route)
+        # Where the vehicle is now, not where it was when the replan began (a whole compute time ago,
+        # hundreds of metres at speed), placed on the new route near its schedule.
+        new_route = ActiveRoute(plan.vehicle(uid).route, origin_vehicle_s=origin, deviation_time_s=inp.starts[uid].deviation_time_s)
+        route_s = self._route_time_now(u, new_route)
+        done = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == uid}
+        first = first_item(mission, new_route.route, done, route_s, self._local)
         current_ok, detail = True, ""
         try:
             # ArduPilot keeps flying its cached old target until told; PX4 took the item marked current
@@ -936,69 +969,89 @@ class Operation:
         except LinkError as exc:
             current_ok, detail = False, str(exc)
         switch_wall = time.time() if mission.has_home_item else uploaded_wall
-        st = inp.starts[uid]
+        effect_v = self._vehicle_time_now(u)
+        lag_v = effect_v - t0_v
+        if learn_from is not None:
+            # the lead covers compute and upload, not the wait for the start it chose
+            with self._lock:
+                self._lead.record(lag_v - waited_v, time.monotonic() - learn_from - waited_v / max(u.clock_rate(), 1e-3),
+                                  effect_v - upload_v)
         with self._lock:
             u.switching = None
             u.missions.append((switch_wall, mission))
-            origin = (u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0) + lead_s
-            u.route = ActiveRoute(plan.vehicle(uid).route, origin_vehicle_s=origin, deviation_time_s=st.deviation_time_s)
+            u.route = new_route
+            if route_s is not None:
+                u.route.tau_s = max(0.0, route_s)
             released = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == uid}
             released |= {d.site_id for d in self.deliveries if d.within_eps}
             u.route.done = {s for s in u.route.route.sequence if s in released}
-        res = {**res, "current_seq": first, "current_set": current_ok, "current_detail": detail}
+        # lead_s: where the new route starts (vehicle s after the trigger); lag_s: when it took effect;
+        # late_s: how far past its start the vehicle was then (> 0: it had to join the new route under way)
+        res = {**res, "current_seq": first, "current_set": current_ok, "current_detail": detail, "lead_s": lead_s,
+               "lag_s": lag_v if math.isfinite(lag_v) else None, "late_s": route_s, "waited_s": waited_v,
+               "committed": list(self._committed.get(uid, ()))}
         self._emit(EventKind.UPLOAD, f"{uid}: new mission of {len(mission.items)} items {res['status']}, current item {first}"
                    + ("" if current_ok else f" (set-current failed: {detail})"), {"uav_id": uid, **res})
+        for site in unreleased:
+            self._trigger(TriggerKind.DELIVERY_MISSED, f"site {site}: left to {uid}'s old mission, but no release was seen "
+                          "before the new one took over", uav_id=uid, site_id=site)
         return res
 
-    def _mark_switching(self, u: _Uav, mission: Mission, route: RouteResult, deviation_s: float, lead_s: float) -> None:
+    def _mark_switching(self, u: _Uav, mission: Mission, route: RouteResult, deviation_s: float, origin_v: float) -> None:
         """Record the mission about to be uploaded, for a checkpoint before the vehicle holds it.
 
         A service that dies mid-upload finds at its next start a vehicle holding either mission;
-        with this it knows the new one too, and the route it flies (its start one lead ahead).
+        with this it knows the new one too, and the route it flies (its start at vehicle time ``origin_v``).
         """
-        now_v = u.state.vehicle_time_s if math.isfinite(u.state.vehicle_time_s) else 0.0
         with self._lock:
-            u.switching = (mission, route, {"origin_vehicle_s": now_v + lead_s, "deviation_time_s": deviation_s})
+            u.switching = (mission, route, {"origin_vehicle_s": origin_v, "deviation_time_s": deviation_s})
         if self._on_change is not None:
             self._on_change()
 
-    def _first_item(self, u: _Uav, mission: Mission, route: RouteResult) -> int:
-        """The item the new mission should fly first.
+    def _await_start(self, u: _Uav, origin_v: float) -> tuple[float, list[str]]:
+        """Hold a new mission back until the old one has released its committed sites and the vehicle nears the start.
 
-        Past the deliveries the old mission made while the new one was computed and sent, and past the
-        pass-through waypoints the vehicle has already gone by (the switch may come later than the
-        start the route was planned from: turning back for them would cost a loop), but never past
-        the next delivery waypoint still to serve.
+        The new route starts at vehicle time ``origin_v``; it is sent one expected upload time before
+        that, so that it takes over where it begins (sent early, a vehicle would cut across to its
+        first item; the old mission flies the way there as planned). Bounded by the time the vehicle
+        needs to reach the start, with 2 s of slack. Returns the vehicle seconds waited and the
+        committed sites whose release was not seen.
         """
-        done = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == u.state.uav_id}
-        first = 1 if mission.has_home_item else 0
-        for note in mission.deliveries:
-            if note.site not in done:
-                break
-            first = note.release_seq + 1
-        first = min(first, len(mission.items) - 1)
-        tr, pos = route.trajectory, u.state.xy_m
-        stop = next((n.seq for n in mission.deliveries if n.site not in done), len(mission.items))
-        if tr is None or pos is None or len(tr.t_s) == 0:
-            return first
-        t = np.asarray(tr.t_s, float)
-        xs, ys = np.asarray(tr.x_m, float), np.asarray(tr.y_m, float)
-        horizon = t <= (t[0] + 120.0)
-        tau_v = float(t[horizon][int(np.argmin(np.hypot(xs[horizon] - pos[0], ys[horizon] - pos[1])))])
-        chosen = first
-        for it in mission.items[first:stop]:
-            if it.command != CMD_NAV_WAYPOINT:
-                continue
-            x, y = self._local(it.lat_deg, it.lon_deg)
-            tau_item = float(t[int(np.argmin(np.hypot(xs - x, ys - y)))])
-            if tau_item > tau_v + 1.0:
-                break
-            chosen = it.seq + 1
-        chosen = min(chosen, stop)
-        # keep the speed commands that lead into it
-        while chosen > first and mission.items[chosen - 1].command == CMD_DO_CHANGE_SPEED:
-            chosen -= 1
-        return min(chosen, len(mission.items) - 1)
+        assert u.monitor is not None
+        uid = u.state.uav_id
+        committed = self._committed.get(uid, ())
+        rate = max(u.clock_rate(), 1e-3)
+        send_at_v = origin_v - self._lead.upload_lead_vehicle_s(rate)
+        begin_v = self._vehicle_time_now(u)
+        deadline = time.monotonic() + max(0.0, origin_v - begin_v) / rate + 2.0
+        pending = list(committed)
+        while True:
+            self._drain(u)
+            released = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == uid}
+            pending = [s for s in committed if s not in released]
+            now_v = self._vehicle_time_now(u)
+            if (not pending and now_v >= send_at_v) or time.monotonic() >= deadline or u.monitor.state().heartbeat_age_s > 2.0:
+                return max(0.0, now_v - begin_v), pending
+            time.sleep(0.02)
+
+    def _vehicle_time_now(self, u: _Uav) -> float:
+        """The vehicle's clock at its latest position report (fresh from the link, not the loop's copy)."""
+        assert u.monitor is not None
+        t = u.monitor.state().time_boot_s
+        return t if math.isfinite(t) else u.state.vehicle_time_s
+
+    def _route_time_now(self, u: _Uav, route: ActiveRoute) -> float | None:
+        """Where the vehicle is on ``route`` now (route seconds; < 0: before its start), from fresh telemetry."""
+        assert u.monitor is not None
+        s = u.monitor.state()
+        if not (math.isfinite(s.lat_deg) and math.isfinite(s.time_boot_s)):
+            return None
+        tr = route.route.trajectory
+        scheduled = s.time_boot_s - route.origin_vehicle_s
+        if tr is None or len(tr.t_s) == 0 or scheduled < 0:
+            return scheduled  # not at the new start yet: every item of it lies ahead
+        probe = ActiveRoute(route.route, origin_vehicle_s=route.origin_vehicle_s)
+        return probe.follow(self._local(s.lat_deg, s.lon_deg), s.time_boot_s)
 
     def _send_home_idle(self, inp: ResidualInput, reason: str) -> None:
         """No open site: UAVs still flying towards cancelled sites are sent home."""
