@@ -872,6 +872,10 @@ class Operation:
                 return
         if result.status == ReplanStatus.NOTHING_LEFT:
             self._send_home_idle(inp, reason)
+            committed = {uid: list(c) for uid, c in self._committed.items() if c}
+            # the sites still to serve are all committed to the missions in flight: a replan, with nothing to change
+            self.replans.append({**base, "status": "NOTHING_LEFT", "latency_s": time.monotonic() - t_trigger,
+                                 "makespan_after_s": before, "committed": committed})
             return
         if result.status == ReplanStatus.INFEASIBLE or result.plan is None:
             self._emit(EventKind.INFEASIBLE, f"INFEASIBLE: {result.reason}; the vehicles keep their missions",
@@ -1056,7 +1060,8 @@ class Operation:
     def _send_home_idle(self, inp: ResidualInput, reason: str) -> None:
         """No open site: UAVs still flying towards cancelled sites are sent home."""
         for uid in list(inp.starts):
-            if self._route_has_cancelled(uid):
+            # a UAV whose old mission still has committed sites to serve flies on to them
+            if self._route_has_cancelled(uid) and not self._committed.get(uid):
                 u = self._uavs[uid]
                 try:
                     assert u.monitor is not None
