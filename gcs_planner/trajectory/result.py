@@ -101,6 +101,9 @@ class MarginBasis:
         §4.3's caps on the first and the later margins, as fractions of ε (refine only).
     tol_margin_m : float
         The refinement's margin tolerance (m), which decides which sites were held at the cap.
+    tol_time_s, max_iterations : float, int
+        The refinement's time tolerance (s) and its most solves: with the rest, what a reader needs
+        to repeat the refinement.
     """
 
     scheme: str = "single-pass"
@@ -108,6 +111,8 @@ class MarginBasis:
     kappa: float = 0.5
     caps: tuple[float, float] = (0.9, 0.95)
     tol_margin_m: float = 0.1
+    tol_time_s: float = 0.05
+    max_iterations: int = 10
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -116,6 +121,8 @@ class MarginBasis:
             "kappa": self.kappa,
             "caps": list(self.caps),
             "tol_margin_m": self.tol_margin_m,
+            "tol_time_s": self.tol_time_s,
+            "max_iterations": self.max_iterations,
         }
 
     @classmethod
@@ -129,6 +136,8 @@ class MarginBasis:
             kappa=float(d.get("kappa", 0.5)),
             caps=(float(caps[0]), float(caps[1])),
             tol_margin_m=float(d.get("tol_margin_m", 0.1)),
+            tol_time_s=float(d.get("tol_time_s", 0.05)),
+            max_iterations=int(d.get("max_iterations", 10)),
         )
 
 

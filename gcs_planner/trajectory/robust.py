@@ -91,6 +91,8 @@ def _basis_of(options: TrajectoryOptions) -> MarginBasis:
         kappa=options.kappa,
         caps=options.caps,
         tol_margin_m=options.refine_tol_margin_m,
+        tol_time_s=options.refine_tol_time_s,
+        max_iterations=options.refine_max_iterations,
     )
 
 

@@ -16,7 +16,7 @@ from gcs_planner.errors import GcsPlannerError
 from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.plan import Plan, VehiclePlan
 from gcs_planner.scenario import Scenario
-from gcs_planner.trajectory import TrajectoryOptions, check_route
+from gcs_planner.trajectory import TrajectoryOptions, check_route, plan_route
 from gcs_planner.trajectory.result import MarginBasis
 from gcs_planner.trajectory.robust import margins_for, replay_margins
 from gcs_planner.trajectory.route import nominal_arrival_times
@@ -74,7 +74,7 @@ def _close(a: float, b: float) -> bool:
 
 
 # A margin is recomputed by the same function from the same numbers, so only float noise separates
-# them; a stage-1 time solved again may differ by the solver's tolerance (or another build's rounding):
+# them; a time solved again may differ by the solver's tolerance (or another build's rounding):
 # 0.1 % of T moves γ ∝ √T by 0.05 %, far below any edit that matters.
 _MARGIN_REL_TOL = 1e-5
 _STAGE1_REL_TOL, _STAGE1_ABS_TOL_S = 1e-3, 0.01
@@ -150,31 +150,49 @@ def _recomputed_margin_findings(k: int, v: VehiclePlan, problem: Problem) -> lis
         elif a.fallback != bool(fallback[j]):
             found.append(f"vehicles[{k}].arrivals[{j}].fallback is {a.fallback}; the margin rule gives {bool(fallback[j])}")
     if not found and route.ok:
-        found += _stage1_findings(k, v, problem, basis, times[0])
+        found += _margin_times_findings(k, v, problem, basis, times)
     return found
 
 
-def _stage1_findings(k: int, v: VehiclePlan, problem: Problem, basis: MarginBasis, t_hat: np.ndarray) -> list[str]:
-    """The recorded stage-1 times against the nominal solve done again (a fraction of a second per route)."""
+def _margin_times_findings(k: int, v: VehiclePlan, problem: Problem, basis: MarginBasis, times: np.ndarray) -> list[str]:
+    """The recorded margin times against the solves done again: stage 1 alone for the single pass
+    (0.1–0.3 s a route), the whole refinement for §4.3 (its solves warm-start each other, so only
+    repeating them gives their times; about a second a route)."""
     route = v.route
     options = TrajectoryOptions(
+        refine=basis.scheme == "refine",
         K=route.solver.segments_k or None,
         margin_method=route.margin_method,
         margin_options=basis.method_options,
+        kappa=basis.kappa,
+        caps=basis.caps,
+        refine_tol_margin_m=basis.tol_margin_m,
+        refine_tol_time_s=basis.tol_time_s,
+        refine_max_iterations=basis.max_iterations,
         transcription=route.transcription,
     )
+    what = "the refinement" if options.refine else "the stage-1 solve"
     try:
-        solved = nominal_arrival_times(problem, v.vehicle_id, route.sequence, options)
+        if options.refine:
+            again = plan_route(problem, v.vehicle_id, route.sequence, options)
+            solved = np.array([a.margin_times_s for a in again.arrivals], dtype=float).T if again.ok else None
+        else:
+            t_hat = nominal_arrival_times(problem, v.vehicle_id, route.sequence, options)
+            solved = None if t_hat is None else t_hat[np.newaxis, :]
     except GcsPlannerError as exc:
-        return [f"vehicles[{k}]: {v.vehicle_id}'s stage-1 solve cannot be repeated: {exc}"]
+        return [f"vehicles[{k}]: {v.vehicle_id}'s margins cannot be checked: {what} cannot be repeated: {exc}"]
     if solved is None:
-        return [f"vehicles[{k}]: {v.vehicle_id}'s stage-1 solve, repeated, finds no route, so its margin times are unfounded"]
-    tol = _STAGE1_ABS_TOL_S + _STAGE1_REL_TOL * solved
-    off = np.flatnonzero(np.abs(t_hat - solved) > tol)
+        return [f"vehicles[{k}]: {what} of {v.vehicle_id}'s route, repeated, finds no route, so its margin times are unfounded"]
+    if solved.shape != times.shape:
+        return [
+            f"vehicles[{k}].arrivals[*].margin_times_s: {v.vehicle_id} records {times.shape[0]} solve(s) per site; "
+            f"{what} repeated takes {solved.shape[0]}"
+        ]
+    off = np.argwhere(np.abs(times - solved) > _STAGE1_ABS_TOL_S + _STAGE1_REL_TOL * solved)
     return [
-        f"vehicles[{k}].arrivals[{j}].margin_times_s[0] is {t_hat[j]:.3f} s; the stage-1 solve repeated "
-        f"reaches site {route.sequence[j]} at {solved[j]:.3f} s"
-        for j in off[:3]
+        f"vehicles[{k}].arrivals[{j}].margin_times_s[{i}] is {times[i, j]:.3f} s; {what} repeated "
+        f"reaches site {route.sequence[j]} at {solved[i, j]:.3f} s"
+        for i, j in off[:3]
     ]
 
 
@@ -184,7 +202,8 @@ def summary_lies(plan: Plan, scenario: Scenario) -> list[str]:
     Recomputed from the routes alone, against ``scenario`` (the one the service holds, not the
     copy inside the file): each flyable route's independent check; its margins γ_i, from the times
     the route records they were computed at and the scenario's disturbance and δ by the route's
-    margin method and rule, with the stage-1 times solved again; the makespan, the
+    margin method and rule, with those times solved again (stage 1, or the whole refinement); the
+    makespan, the
     demand fulfilled and required, and the status — a plan stated OPTIMAL or FEASIBLE must have every
     route flyable, every site served once within capacity, every UAV within its endurance and the
     demand rule met.

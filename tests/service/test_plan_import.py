@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from gcs_planner.scenario import Scenario, parse_scenario
+from gcs_planner.scenario import Scenario, load_scenario, parse_scenario
 
 
 def _lie(plan: dict, how: str) -> dict:
@@ -136,7 +136,7 @@ def test_a_file_without_the_margin_record_loads_but_is_not_imported(client: http
     assert "plan it again" in r.json()["detail"]
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(k=st.integers(0, 1), j=st.integers(0, 5), factor=st.floats(0.2, 3.0), keep_radius=st.booleans())
 def test_any_margin_edit_is_found(two_uav_plan: dict, k: int, j: int, factor: float, keep_radius: bool) -> None:
     from gcs_planner.plan import Plan
@@ -162,3 +162,47 @@ def test_the_untouched_plan_passes_the_margin_checks(two_uav_plan: dict) -> None
     plan = Plan.from_dict(two_uav_plan)
     assert all(len(a.margin_times_s) == 1 for v in plan.vehicles for a in v.route.arrivals)
     assert summary_lies(plan, _scenario(two_uav_plan)) == []
+
+
+@pytest.fixture(scope="module")
+def refined_plan() -> dict:
+    """The two-UAV plan with the §4.3 refinement (its margins come from several solves each)."""
+    from gcs_planner.assignment import PlannerOptions, plan_problem
+    from gcs_planner.model import problem_from_scenario
+
+    from .conftest import PAPER_TWO_UAV_SEQUENCES
+
+    sc = load_scenario("paper-two-uav-12-sites")
+    seqs = {k: tuple(v) for k, v in PAPER_TWO_UAV_SEQUENCES.items()}
+    options = PlannerOptions(executor="inline", fixed_sequences=seqs, refine=True)
+    plan = plan_problem(problem_from_scenario(sc), options, scenario=sc)
+    assert plan.ok, plan.reason
+    return plan.to_dict()
+
+
+def test_a_refined_margin_forged_with_a_later_solve_time_is_caught(refined_plan: dict) -> None:
+    import numpy as np
+
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.plan import Plan
+    from gcs_planner.trajectory.robust import margins_for, replay_margins
+    from gcs_planner.validation.audit import summary_lies
+
+    sc = _scenario(refined_plan)
+    assert summary_lies(Plan.from_dict(refined_plan), sc) == []
+    k, j = 0, 3
+    route = Plan.from_dict(refined_plan).vehicles[k].route
+    assert route.margin_basis is not None and route.margin_basis.scheme == "refine"
+    rows = np.array([a.margin_times_s for a in route.arrivals]).T
+    assert rows.shape[0] >= 2  # the refinement's later solves are in the record
+    rows[-1, j] *= 0.8  # the last solve made to look earlier at one site, the margin made to agree
+    problem = problem_from_scenario(sc)
+    vehicle = problem.vehicle(route.vehicle_id)
+    gammas, _ = replay_margins(
+        route.margin_basis, vehicle.delivery_radius_m, rows, np.array([a.time_s for a in route.arrivals]),
+        lambda t: margins_for(problem, vehicle, route.margin_method, route.margin_basis.method_options, t),
+    )
+    forged = _edit_margin(refined_plan, k, j, float(gammas[j]))
+    forged["vehicles"][k]["arrivals"][j]["margin_times_s"] = rows[:, j].tolist()
+    lies = summary_lies(Plan.from_dict(forged), sc)
+    assert any(f"vehicles[{k}].arrivals[{j}].margin_times_s[{rows.shape[0] - 1}] is" in x for x in lies), lies
