@@ -42,8 +42,9 @@ def estimate(
     confidence: Annotated[float, typer.Option(help="1 − β: probability the set holds the true mean, covariance and τ")] = 0.95,
     tau_max: Annotated[float | None, typer.Option("--tau-max", help="an outside bound on the gusts' correlation time, s")] = None,
     sensor_noise: Annotated[
-        float, typer.Option("--sensor-noise", help="known 1σ noise of one wind sample per axis, m/s (from the sensors' specs)")
-    ] = 0.0,
+        float | None,
+        typer.Option("--sensor-noise", help="known 1σ noise of one wind sample per axis, m/s (from the sensors' specs; 0: exact)"),
+    ] = None,
     save: Annotated[Path | None, typer.Option("--save", help="with --from: also write the recorded telemetry log here")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="JSON instead of YAML")] = False,
 ) -> None:

@@ -9,7 +9,13 @@ docs/wind.md derives it.
 """
 
 from gcs_planner.wind.check import WindCheck, WindCheckStatus, check_wind
-from gcs_planner.wind.estimate import MIN_EFFECTIVE_SAMPLES, MIN_SAMPLES, WindEstimate, estimate_wind
+from gcs_planner.wind.estimate import (
+    MIN_EFFECTIVE_SAMPLES,
+    MIN_SAMPLES,
+    UnboundedCorrelationTime,
+    WindEstimate,
+    estimate_wind,
+)
 from gcs_planner.wind.live import (
     VehicleWind,
     WindLogSource,
@@ -31,6 +37,7 @@ __all__ = [
     "MIN_FLYING_AIRSPEED_M_S",
     "MIN_SAMPLES",
     "InsufficientWindData",
+    "UnboundedCorrelationTime",
     "WindCheck",
     "WindCheckStatus",
     "WindEstimate",

@@ -43,6 +43,32 @@ SUPPORT_SIGMAS = 4.0
 _SUPPORT_SLACK = 1.1
 
 
+# Below this signal share the window's lag correlations are mostly white noise: the refusal says so.
+_WEAK_SIGNAL_SHARE = 0.5
+
+
+class UnboundedCorrelationTime(InsufficientWindData):
+    """A window whose gusts' correlation time cannot be bounded from above, with the fit it did make.
+
+    Attributes
+    ----------
+    correlation_time_s : the point estimate τ̂ (s) the window gives; median-unbiased over all windows,
+        so a caller counting refusals can still average it (docs/wind.md).
+    resolvable_s : the longest τ (s) the window's samples can tell from a drift; τ̂ never exceeds it.
+    signal_fraction : the share of the samples' variance the fit puts in the correlated part.
+    effective_samples : the window's worth in independent samples at the bound that was needed
+        (``nan`` when no bound exists at all).
+    """
+
+    def __init__(self, message: str, *, correlation_time_s: float, resolvable_s: float, signal_fraction: float,
+                 effective_samples: float = math.nan):
+        super().__init__(message)
+        self.correlation_time_s = correlation_time_s
+        self.resolvable_s = resolvable_s
+        self.signal_fraction = signal_fraction
+        self.effective_samples = effective_samples
+
+
 @dataclass(frozen=True)
 class WindEstimate:
     """A wind estimate from one window of samples, with its confidence set.
@@ -251,12 +277,20 @@ def _fit(c: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return phi_hat, share
 
 
-def _phi_bounds(resid: np.ndarray, cov: np.ndarray, beta: float, h: float) -> tuple[float, float, float | None, float, float]:
+def _phi_bounds(
+    resid: np.ndarray, cov: np.ndarray, beta: float, h: float, noise_var_m2_s2: float | None = None
+) -> tuple[float, float, float | None, float, float]:
     """Median-unbiased φ̂, its lower and upper confidence bounds, the signal share, and the spacing used.
 
     Test inversion (Neyman): for each candidate τ, the law of the fitted φ̂ under an AR(1) of that τ
-    plus white noise of the fitted share is simulated; the bounds are the τ at which the observed
+    plus white noise of the signal share is simulated; the bounds are the τ at which the observed
     φ̂ sits at the β/3 and 1 − β/3 quantiles. Returns φ per original sample interval.
+
+    The signal share is the nuisance of the test: the smaller it is, the wider the law of φ̂ and the
+    larger τ⁺. Fitted from lags 1…8 of a short window it is noisy (white windows come out anywhere
+    from 0.1 to 1), and a window fitted with a small share is refused. With the sensors' noise known
+    (``noise_var_m2_s2``, per axis) the share is not a free parameter under the model — Gauss–Markov
+    gusts plus white sensor noise — and is taken as 1 − noise / variance instead.
     """
     step = max(1, math.ceil(resid.shape[0] / _SIM_MAX_N))
     x = resid[::step]
@@ -268,6 +302,11 @@ def _phi_bounds(resid: np.ndarray, cov: np.ndarray, beta: float, h: float) -> tu
     rot = x @ v
     obs_phi, obs_share = _fit(_acov(rot[None], weights, lags), n)
     obs, share = float(obs_phi[0]), float(obs_share[0])
+    if noise_var_m2_s2 is not None:
+        # c(0) of the weighted trace is Σ weights·eigenvalues; white noise r²·I adds r²·Σ weights = r² to it.
+        # (Fixing the fit's amplitude to this share as well was tried: it refused 80 of 100 five-minute
+        # windows with noise, against 1 — the fit's model of the sample mean's bias is not exact enough.)
+        share = float(np.clip(1.0 - noise_var_m2_s2 / max(float(weights @ w), 1e-300), 0.0, 1.0))
     rng = np.random.default_rng(20100101)  # the same window always gives the same estimate
     z = rng.standard_normal((_PATHS, n, 2))
     e = rng.standard_normal((_PATHS, n, 2))
@@ -313,7 +352,7 @@ def estimate_wind(
     *,
     confidence: float = 0.95,
     tau_max_s: float | None = None,
-    sensor_noise_m_s: float = 0.0,
+    sensor_noise_m_s: float | None = None,
 ) -> WindEstimate:
     """Estimate the wind's mean, covariance, support and Gauss–Markov τ from one window of samples.
 
@@ -324,13 +363,20 @@ def estimate_wind(
         and correlation time (split evenly between the three, union bound).
     tau_max_s : an outside bound on τ (site meteorology, the autopilot's wind model). Without it a
         window too short to bound τ from above is refused; with it τ⁺ never exceeds it.
+    sensor_noise_m_s : the known 1σ noise of one wind sample per axis (m/s, from the sensors'
+        specifications; 0 for exact sensors), or ``None`` when it is not known. Known, it is taken
+        out of the gust bound (γ_Σ·Σ̂ − R) and fixes the share of white variance in the τ test, so
+        that fewer windows are refused; unknown, the share is fitted and the noise stays in the set.
 
     Raises
     ------
     InsufficientWindData
-        Fewer than ``MIN_SAMPLES`` samples, fewer than ``MIN_EFFECTIVE_SAMPLES`` effective ones, long
-        telemetry outages, samples that do not vary (no ground-velocity measurement), or a τ that the
-        window cannot bound.
+        Fewer than ``MIN_SAMPLES`` samples, long telemetry outages, or samples that do not vary (no
+        ground-velocity measurement).
+    UnboundedCorrelationTime
+        (an ``InsufficientWindData``) a τ that the window cannot bound, or fewer than
+        ``MIN_EFFECTIVE_SAMPLES`` effective samples at the bound; it carries the fit's τ̂, the
+        longest resolvable τ and the signal share, and its message says which of the two it was.
     """
     _check_arguments(confidence, tau_max_s, sensor_noise_m_s)
     if len(samples) < MIN_SAMPLES:
@@ -345,15 +391,18 @@ def estimate_wind(
     cov = np.cov(x, rowvar=False, ddof=1)
     _require_variation(cov, n, samples.source)
     beta = (1.0 - confidence) / 3.0
-    phi, phi_lo, phi_hi_or_none, signal, _ = _phi_bounds(resid, cov, beta, h)
+    noise_var = None if sensor_noise_m_s is None else float(sensor_noise_m_s) ** 2
+    _require_noise_below_variance(noise_var, cov, axis="most")
+    phi, phi_lo, phi_hi_or_none, signal, _ = _phi_bounds(resid, cov, beta, h, noise_var)
     tau_lo = _tau(phi_lo, h)
-    tau, tau_hi, phi_hi = _correlation_time_hi(
-        phi, phi_hi_or_none, h, tau_max_s, samples.duration_s, confidence, notes
-    )
-    n_mean, n_cov = _effective_samples(n, phi_hi, tau_hi, samples.duration_s)
+    fit = _Fit(tau=_tau(phi, h), resolvable_s=_tau_max_h(n) * h, signal=signal, samples=n,
+               duration_s=samples.duration_s)
+    tau, tau_hi, phi_hi = _correlation_time_hi(fit, phi_hi_or_none, h, tau_max_s, confidence, notes)
+    n_mean, n_cov = _effective_samples(fit, phi_hi, tau_hi)
     dof = n_cov - 1.0
     gamma_cov = dof / _wishart.min_eigenvalue_quantile(round(dof, 3), beta)
     gamma_cov_lo = dof / _wishart.max_eigenvalue_quantile(round(dof, 3), beta)
+    _require_noise_below_variance(noise_var, gamma_cov * cov, axis="least")
     gamma_mean = gamma_cov * float(stats.chi2.ppf(1.0 - beta, 2)) / n_mean
     mean_unc = gamma_mean * cov
     half = _support_half_width_m_s(resid, cov, gamma_cov, mean_unc)
@@ -376,19 +425,22 @@ def estimate_wind(
         support_hi_m_s=(float(mu[0] + half[0]), float(mu[1] + half[1])),
         signal_fraction=signal,
         source=samples.source,
-        sensor_noise_m2_s2=((sensor_noise_m_s**2, 0.0), (0.0, sensor_noise_m_s**2)),
+        sensor_noise_m2_s2=((noise_var or 0.0, 0.0), (0.0, noise_var or 0.0)),
         notes=tuple(notes),
     )
 
 
-def _check_arguments(confidence: float, tau_max_s: float | None, sensor_noise_m_s: float) -> None:
+def _check_arguments(confidence: float, tau_max_s: float | None, sensor_noise_m_s: float | None) -> None:
     """Refuse a confidence outside [0.5, 1), a non-positive ``tau_max_s`` or a negative sensor noise."""
     if not isinstance(confidence, int | float) or isinstance(confidence, bool) or not (0.5 <= confidence < 1.0):
         raise InputError(f"confidence must lie in [0.5, 1), got {confidence!r}")
     if tau_max_s is not None and not (isinstance(tau_max_s, int | float) and math.isfinite(tau_max_s) and tau_max_s > 0):
         raise InputError(f"tau_max_s must be a positive number of seconds, got {tau_max_s!r}")
-    if not (isinstance(sensor_noise_m_s, int | float) and math.isfinite(sensor_noise_m_s) and sensor_noise_m_s >= 0):
-        raise InputError(f"sensor_noise_m_s must be a number >= 0 (m/s, 1σ per axis), got {sensor_noise_m_s!r}")
+    if sensor_noise_m_s is not None and not (
+        isinstance(sensor_noise_m_s, int | float) and not isinstance(sensor_noise_m_s, bool)
+        and math.isfinite(sensor_noise_m_s) and sensor_noise_m_s >= 0
+    ):
+        raise InputError(f"sensor_noise_m_s must be a number >= 0 (m/s, 1σ per axis) or None (unknown), got {sensor_noise_m_s!r}")
 
 
 def _require_variation(cov_m2_s2: np.ndarray, n: int, source: str) -> None:
@@ -402,12 +454,60 @@ def _require_variation(cov_m2_s2: np.ndarray, n: int, source: str) -> None:
         )
 
 
+@dataclass(frozen=True)
+class _Fit:
+    """What the window's Gauss–Markov fit found, for the bounds and for a refusal's message."""
+
+    tau: float  # τ̂, s
+    resolvable_s: float  # the longest τ the window resolves, s
+    signal: float  # the correlated share of the variance
+    samples: int
+    duration_s: float
+
+    def refuse(self, message: str, effective_samples: float = math.nan) -> UnboundedCorrelationTime:
+        return UnboundedCorrelationTime(message, correlation_time_s=self.tau, resolvable_s=self.resolvable_s,
+                                        signal_fraction=self.signal, effective_samples=effective_samples)
+
+
+def _unbounded_message(fit: _Fit, h: float, confidence: float) -> str:
+    """Why a window does not bound τ: a weak correlated part, or gusts longer than the window resolves."""
+    head = f"{fit.duration_s:.0f} s of samples do not bound the gusts' correlation time at {confidence:.0%} confidence"
+    if fit.signal < _WEAK_SIGNAL_SHARE:
+        why = (f"the samples look mostly white, but a correlated part of {fit.signal:.0%} of their variance "
+               "cannot be ruled out, and so weak a part's correlation time is not resolved")
+    else:
+        why = (f"τ̂ ≈ {fit.tau:.1f} s, and {fit.samples} samples cannot exclude gusts correlated for longer "
+               f"than they resolve (about {fit.resolvable_s:.0f} s)")
+    return f"{head} ({why}): fly longer or give an outside bound tau_max_s"
+
+
+def _require_noise_below_variance(noise_var_m2_s2: float | None, cov_m2_s2: np.ndarray, *, axis: str) -> None:
+    """Refuse a stated sensor noise that the samples' variance cannot hold.
+
+    The samples' covariance is gusts plus noise. Checked twice: before the τ fit against the sample
+    covariance's largest eigenvalue (``axis="most"``: samples that vary less than the noise alone
+    would make them on every axis), and after it against the least-varying axis of the upper
+    confidence bound γ_Σ·Σ̂ (``axis="least"``). Taking out a noise the data contradict would leave
+    no gusts, and a margin of 0.
+    """
+    if noise_var_m2_s2 is None:
+        return
+    eig = np.linalg.eigvalsh(cov_m2_s2)
+    top = float(eig.max() if axis == "most" else eig.min())
+    if noise_var_m2_s2 > top:
+        bound = "is" if axis == "most" else "is at most"
+        raise InputError(
+            f"sensor_noise_m_s = {math.sqrt(noise_var_m2_s2):.3g} m/s is larger than the samples allow: their "
+            f"variance along the {axis}-varying axis {bound} {top:.3g} m²/s², so the stated noise "
+            f"({noise_var_m2_s2:.3g} m²/s²) cannot be in them; check the sensors' specifications"
+        )
+
+
 def _correlation_time_hi(
-    phi: float,
+    fit: _Fit,
     phi_hi_or_none: float | None,
     h: float,
     tau_max_s: float | None,
-    duration_s: float,
     confidence: float,
     notes: list[str],
 ) -> tuple[float, float, float]:
@@ -415,11 +515,11 @@ def _correlation_time_hi(
 
     Parameters
     ----------
-    phi : the median-unbiased lag-``h`` correlation φ̂.
-    phi_hi_or_none : its upper confidence bound, ``None`` when the window does not bound it.
+    fit : the window's fit (τ̂, the resolvable τ, the signal share, the size of the window).
+    phi_hi_or_none : the upper confidence bound of the lag-``h`` correlation, ``None`` when the
+        window does not bound it.
     h : the sample interval, s.
     tau_max_s : an outside bound on τ, s, or ``None``.
-    duration_s : the window's length, s (for the message).
     confidence : 1 − β (for the message).
     notes : the estimate's notes; one is added when the outside bound stands in for the data's.
 
@@ -427,15 +527,16 @@ def _correlation_time_hi(
     -------
     tuple of float
         τ̂ (s), τ⁺ (s) and φ⁺ = e^{−h/τ⁺}.
+
+    Raises
+    ------
+    UnboundedCorrelationTime
+        No bound from the data and no outside bound.
     """
-    tau = _tau(phi, h)
+    tau = fit.tau
     if phi_hi_or_none is None:
         if tau_max_s is None:
-            raise InsufficientWindData(
-                f"{duration_s:.0f} s of samples do not bound the gusts' correlation time at "
-                f"{confidence:.0%} confidence (lag-{h:g} s correlation {phi:.3f}, τ̂ ≈ {tau:.1f} s): fly "
-                "longer or give an outside bound tau_max_s"
-            )
+            raise fit.refuse(_unbounded_message(fit, h, confidence))
         tau_hi = float(tau_max_s)
         notes.append(f"τ not bounded by the data; the outside bound τ ≤ {tau_max_s:g} s is used")
         return min(tau, tau_hi), tau_hi, math.exp(-h / tau_hi)
@@ -447,15 +548,17 @@ def _correlation_time_hi(
     return tau, tau_hi, phi_hi
 
 
-def _effective_samples(n: int, phi_hi: float, tau_hi_s: float, duration_s: float) -> tuple[float, float]:
+def _effective_samples(fit: _Fit, phi_hi: float, tau_hi_s: float) -> tuple[float, float]:
     """Effective sample counts (n_μ, n_Σ) of an AR(1) at φ⁺, or an error when n_Σ is too small to bound Σ."""
+    n = fit.samples
     n_mean = min(n * (1.0 - phi_hi) / (1.0 + phi_hi), float(n))
     n_cov = min(n * (1.0 - phi_hi**2) / (1.0 + phi_hi**2), float(n))
     if n_cov < MIN_EFFECTIVE_SAMPLES:
-        raise InsufficientWindData(
-            f"too few effective wind samples: {n} samples over {duration_s:.0f} s with gusts "
+        raise fit.refuse(
+            f"too few effective wind samples: {n} samples over {fit.duration_s:.0f} s with gusts "
             f"correlated up to τ ≈ {tau_hi_s:.1f} s are worth {n_cov:.1f} independent ones; at least "
-            f"{MIN_EFFECTIVE_SAMPLES:g} are needed (fly longer)"
+            f"{MIN_EFFECTIVE_SAMPLES:g} are needed (fly longer)",
+            effective_samples=n_cov,
         )
     return n_mean, n_cov
 

@@ -89,6 +89,40 @@ def test_a_dead_reckoning_or_standing_log_is_refused(tmp_path):
     assert res.exit_code == 2 and "standing still" in res.output
 
 
+def _mutated(rows: list[dict], what: str) -> list[dict]:
+    if what == "short":
+        return rows[:12]
+    if what in ("nan", "null"):
+        bad = dict(rows[40], airspeed_m_s=float("nan") if what == "nan" else None)
+        return [*rows[:40], bad, *rows[41:]]
+    raise AssertionError(what)
+
+
+@pytest.mark.parametrize(
+    ("what", "message"),
+    [
+        ("short", "too few wind samples: 12"),
+        # json.dumps writes NaN and json.loads reads it back: a log from a broken sensor can hold it
+        ("nan", "NaN telemetry: 1 of 300 samples have a non-finite airspeed (first at t = 40 s)"),
+        ("null", "non-finite airspeed (first at t = 40 s)"),
+    ],
+)
+def test_a_log_without_enough_or_finite_samples_exits_2_naming_it(tmp_path, what, message):
+    log = _telemetry_log()
+    log["telemetry"] = _mutated(log["telemetry"], what)
+    (tmp_path / "bad.json").write_text(json.dumps(log))
+    res = runner.invoke(app, ["wind", "estimate", str(tmp_path / "bad.json"), "--json"])
+    assert res.exit_code == 2, res.output
+    assert message in " ".join(res.output.split())
+    assert "disturbance" not in res.stdout  # no block, so no margin of 0 to plan with
+
+
+def test_stated_sensor_noise_larger_than_the_samples_is_refused(log_file):
+    res = runner.invoke(app, ["wind", "estimate", str(log_file), "--sensor-noise", "3"])
+    assert res.exit_code == 2, res.output
+    assert "sensor_noise_m_s" in res.output and "larger than" in " ".join(res.output.split())
+
+
 def test_from_a_live_vehicle(emulator_factory, tmp_path):
     sys.path.insert(0, str(Path(__file__).parents[1] / "mission"))
     from plans import make_plan

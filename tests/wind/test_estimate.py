@@ -14,6 +14,7 @@ from gcs_planner.errors import InputError
 from gcs_planner.model import gauss_markov_time_s
 from gcs_planner.wind import (
     InsufficientWindData,
+    UnboundedCorrelationTime,
     WindSamples,
     _wishart,
     estimate_wind,
@@ -156,6 +157,29 @@ def test_short_window_of_correlated_gusts_is_refused_not_trusted():
     # ...but it cannot make 30 strongly correlated samples worth more than they are
     with pytest.raises(InsufficientWindData, match="too few effective wind samples"):
         estimate_wind(_samples(x, 1.0), tau_max_s=120.0)
+
+
+def test_a_refusal_says_why_and_keeps_the_fit():
+    rng = np.random.default_rng(2)
+    with pytest.raises(UnboundedCorrelationTime) as info:
+        estimate_wind(_samples(gauss_markov(30, 1.0, 60.0, rng), 1.0))
+    err = info.value
+    assert isinstance(err, InsufficientWindData)
+    # τ̂ is kept (for averaging over refused windows too) and never beyond what 30 samples resolve
+    assert 0.0 < err.correlation_time_s <= err.resolvable_s < 10.0
+    assert 0.0 <= err.signal_fraction <= 1.0
+    assert ("mostly white" in str(err)) == (err.signal_fraction < 0.5)
+
+
+def test_stated_sensor_noise_the_samples_cannot_hold_is_refused_not_subtracted():
+    rng = np.random.default_rng(12)
+    x = gauss_markov(600, 0.5, 2.0, rng)
+    with pytest.raises(InputError, match="sensor_noise_m_s = 1 m/s is larger than the samples allow"):
+        estimate_wind(_samples(x, 0.5), sensor_noise_m_s=1.0)
+    # exact sensors (0) are a statement too, and unknown (None) keeps the noise in the set
+    assert estimate_wind(_samples(x, 0.5), sensor_noise_m_s=0.0).sensor_noise_m2_s2 == ((0.0, 0.0), (0.0, 0.0))
+    with pytest.raises(InputError, match="or None"):
+        estimate_wind(_samples(x, 0.5), sensor_noise_m_s=True)
 
 
 def test_telemetry_outage_is_refused():
