@@ -4,6 +4,9 @@
     python bench/wind.py --only coverage  [--windows 100]      # estimator vs known truth, synthetic windows
     python bench/wind.py --only emulator  [--seeds 100] [--window-s 60]   # estimate vs the emulator's true wind
     python bench/wind.py --only live-shift [--flights 10] [--speedup 8] [--shift-at 20]   # shift → wind replan
+    python bench/wind.py --only flights   [--windows 50] [--flights 5] [--window-s 300] [--tau 5]
+                                          # plans made from the estimate, flown in the same wind
+    python bench/wind.py --only emulator-margins [--flights 300]  # white vs correlated, flown, τ ∈ {0, 5, 20, 60} s
 
 Margins: Table 4 set 3 (Σc, tr = 1.2 m²/s, box [1, 5] × [2.5, 5.5]), δ = 0.1. The gust is the
 validation module's ``correlated`` (Ornstein–Uhlenbeck) family, stationary covariance Σc/(2τ), so
@@ -36,7 +39,7 @@ import numpy as np
 from gcs_planner.margins import margin
 from gcs_planner.model import Disturbance, problem_from_scenario
 from gcs_planner.scenario import load_scenario
-from gcs_planner.trajectory import TrajectoryOptions, plan_route
+from gcs_planner.trajectory import RouteStatus, TrajectoryOptions, plan_route
 from gcs_planner.trajectory.result import StepGrid
 from gcs_planner.validation import MonteCarloOptions, run_monte_carlo
 from gcs_planner.validation.montecarlo import sample_arrival_deviations
@@ -115,42 +118,70 @@ def _med(v: list[float]) -> str:
     return f"{np.median(v):.3g}" if v else "–"
 
 
-def coverage(windows: int) -> None:
+COVERAGE_CASES = (  # τ s, samples, h s, sensor noise m/s (1σ per axis, white)
+    (0.0, 60, 1.0, 0.0), (2.0, 60, 1.0, 0.0), (5.0, 60, 1.0, 0.0), (0.0, 60, 1.0, 0.3), (5.0, 300, 1.0, 0.0),
+    (5.0, 300, 1.0, 0.3), (20.0, 600, 1.0, 0.0), (20.0, 600, 1.0, 0.3), (60.0, 600, 1.0, 0.0),
+)
+
+
+def _window(rng: np.random.Generator, tau: float, n: int, h: float, noise: float, root: np.ndarray, mean: np.ndarray) -> np.ndarray:
     from scipy.signal import lfilter
 
+    a = math.exp(-h / tau) if tau > 0 else 0.0
+    z = rng.standard_normal((n, 2))
+    if a > 0:
+        z[0] /= math.sqrt(1 - a * a)
+    return mean + lfilter([math.sqrt(1 - a * a)], [1, -a], z, axis=0) @ root.T + noise * rng.standard_normal((n, 2))
+
+
+def _coverage_case(windows: int, tau: float, n: int, h: float, noise: float, known: bool) -> str:
+    from gcs_planner.model import gauss_markov_time_s
     from gcs_planner.wind import InsufficientWindData, WindSamples, estimate_wind
 
-    sigma_w = np.array([[0.09, 0.02], [0.02, 0.04]])
-    mean = np.array([3.0, -2.0])
-    root = np.linalg.cholesky(sigma_w)
+    sigma_w, mean = np.array([[0.09, 0.02], [0.02, 0.04]]), np.array([3.0, -2.0])
+    rng = np.random.default_rng(int(tau * 10) + n + int(noise * 10))
+    refused, covered, s_covered, err_mu, err_cov, taus, taus_all, tau_hi = 0, 0, 0, [], [], [], [], []
+    for _ in range(windows):
+        x = _window(rng, tau, n, h, noise, np.linalg.cholesky(sigma_w), mean)
+        try:
+            e = estimate_wind(WindSamples(np.arange(n) * h, x), sensor_noise_m_s=noise if known else None)
+        except InsufficientWindData as exc:
+            refused += 1
+            if hasattr(exc, "correlation_time_s"):
+                taus_all.append(exc.correlation_time_s)
+            continue
+        d = mean - e.mu
+        ok = (np.linalg.eigvalsh(np.array(e.mean_uncertainty_m2_s2) - np.outer(d, d)).min() >= -1e-12
+              and np.linalg.eigvalsh(e.gust_covariance_hi_m2_s2 - sigma_w).min() >= 0
+              and e.correlation_time_hi_s >= tau)
+        covered += bool(ok)
+        dist = e.disturbance()
+        s_ok = True
+        for t in (10.0, 60.0, 300.0):
+            true = (2 * sigma_w * tau * gauss_markov_time_s(t, tau) if tau > 0 else sigma_w * h * t) + t * t * np.outer(d, d)
+            s_ok &= bool(np.linalg.eigvalsh(dist.deviation_second_moment_m2(t) - true).min() >= 0)
+        s_covered += s_ok
+        err_mu.append(float(np.hypot(*d)))
+        err_cov.append(float(np.linalg.norm(e.sigma_w - np.eye(2) * noise**2 - sigma_w) / np.linalg.norm(sigma_w)))
+        taus.append(e.correlation_time_s)
+        taus_all.append(e.correlation_time_s)
+        tau_hi.append(e.correlation_time_hi_s)
+    got = windows - refused
+    return (f"| {tau:g} | {n} × {h:g} | {noise:g} | {'yes' if known else 'no'} | {refused} | {covered}/{got} | {s_covered}/{got} | "
+            f"{_med(err_mu)} | {_med(err_cov)} | {_med(taus)} | {_med(taus_all)} | {_med(tau_hi)} |")
+
+
+def coverage(windows: int) -> None:
     print(f"\n### Estimator vs known truth, {windows} synthetic Gauss–Markov windows each, confidence 0.95\n")
-    print("| τ s | samples × h s | refused | covered (of returned) | |μ̂ − μ| median m/s | τ̂ median s | τ⁺ median s | γ_Σ median |")
-    print("|---|---|---|---|---|---|---|---|")
-    for tau, n, h in [(0.0, 60, 1.0), (5.0, 60, 1.0), (5.0, 600, 0.1), (5.0, 300, 1.0), (20.0, 600, 1.0), (60.0, 600, 1.0)]:
-        rng = np.random.default_rng(int(tau * 10) + n)
-        refused, covered, err_mu, taus, tau_hi, gam = 0, 0, [], [], [], []
-        for _ in range(windows):
-            a = math.exp(-h / tau) if tau > 0 else 0.0
-            z = rng.standard_normal((n, 2))
-            if a > 0:
-                z[0] /= math.sqrt(1 - a * a)
-            x = mean + lfilter([math.sqrt(1 - a * a)], [1, -a], z, axis=0) @ root.T
-            try:
-                e = estimate_wind(WindSamples(np.arange(n) * h, x))
-            except InsufficientWindData:
-                refused += 1
-                continue
-            d = mean - e.mu
-            ok = (np.linalg.eigvalsh(np.array(e.mean_uncertainty_m2_s2) - np.outer(d, d)).min() >= -1e-12
-                  and np.linalg.eigvalsh(e.covariance_factor * e.sigma_w - sigma_w).min() >= 0
-                  and e.correlation_time_hi_s >= tau)
-            covered += bool(ok)
-            err_mu.append(float(np.hypot(*d)))
-            taus.append(e.correlation_time_s)
-            tau_hi.append(e.correlation_time_hi_s)
-            gam.append(e.covariance_factor)
-        got = windows - refused
-        print(f"| {tau:g} | {n} × {h:g} | {refused} | {covered}/{got} | {_med(err_mu)} | {_med(taus)} | {_med(tau_hi)} | {_med(gam)} |")
+    print("Σ_w = [[0.09, 0.02], [0.02, 0.04]] m²/s², μ = (3, −2) m/s, plus white sensor noise; `covered`: μ in the mean set,")
+    print("Σ_w ⪯ γ_Σ·Σ̂ − R and τ ≤ τ⁺; `S(T) covered`: the set's second-moment bound ⪰ the true one at T = 10, 60, 300 s.")
+    print("Errors of the returned windows; `τ̂ all` over every window, the refused ones' fit included.\n")
+    print("| τ s | samples × h s | noise m/s | noise known | refused | covered | S(T) covered | ‖μ̂ − μ‖ median m/s "
+          "| ‖Σ̂ − R − Σ_w‖/‖Σ_w‖ median | τ̂ median s (returned) | τ̂ median s (all) | τ⁺ median s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for tau, n, h, noise in COVERAGE_CASES:
+        for known in (False, True):
+            print(_coverage_case(windows, tau, n, h, noise, known), flush=True)
 
 
 def _square_items(origin: tuple[float, float, float], side_m: float = 1500.0) -> list:
@@ -196,7 +227,7 @@ def emulator(seeds: int, window_s: float) -> None:
             for known in (False, True):
                 r = rows[known]
                 try:
-                    e = estimate_wind(samples_from_flight_log(log), sensor_noise_m_s=noise_m_s if known else 0.0)
+                    e = estimate_wind(samples_from_flight_log(log), sensor_noise_m_s=noise_m_s if known else None)
                 except InsufficientWindData:
                     r["refused"] += 1
                     continue
@@ -282,10 +313,122 @@ def live_shift(flights: int, speedup: float, shift_at_s: float, shift_m_s: tuple
               f"{sum(r['after'] > 1 for r in rows)}; false alarms before the shift: {sum(r['before'] for r in rows)}")
 
 
+def _wilson_lo(k: int, n: int, z: float = 1.96) -> float:
+    """Lower end of the 95 % Wilson interval of a success rate k/n."""
+    if n == 0:
+        return float("nan")
+    p = k / n
+    c = p + z * z / (2 * n)
+    r = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (c - r) / (1 + z * z / n)
+
+
+def _flown(plan: Any, route: Any, flights: list[tuple[int, tuple[float, float]]], ctx: dict[str, Any]) -> tuple[int, int, int]:
+    """(deliveries within ε, all-sites-within-ε flights, deliveries) over ``flights`` = [(seed, believed μ)]."""
+    import wind_flights as wf
+
+    eps = ctx["eps"]
+    within = all_ok = total = 0
+    for seed, mean in flights:
+        misses = wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], mean, seed)
+        ok = [m <= eps for m in misses] + [False] * (len(route.arrivals) - len(misses))
+        within += sum(ok)
+        all_ok += all(ok)
+        total += len(ok)
+    return within, all_ok, total
+
+
+def _flight_row(name: str, counts: tuple[int, int, int], flights: int, routes: list[Any], extra: str) -> str:
+    within, all_ok, total = counts
+    times = [r.total_time_s for r in routes]
+    last = [r.arrivals[-1].margin_m for r in routes]
+    fell = sum(r.status == RouteStatus.FALLBACK_USED for r in routes)
+    return (f"| {name} | {extra} | {len(routes)} ({fell}) | {flights} | {within}/{total} = {within / max(total, 1):.4f} "
+            f"| {all_ok}/{flights} = {all_ok / max(flights, 1):.4f} (≥ {_wilson_lo(all_ok, flights):.3f}) "
+            f"| {_med(times)} | {_med(last)} |")
+
+
+def _flight_context(tau: float) -> dict[str, Any]:
+    import wind_flights as wf
+
+    from sim import setup_from_scenario
+
+    sc = load_scenario("paper-single-uav-5-sites")
+    problem = problem_from_scenario(sc)
+    setup = setup_from_scenario(sc.model_dump(mode="json"))
+    return {"sc": sc.model_dump(mode="json"), "problem": problem, "uav": setup.vehicles[0], "origin": setup.origin,
+            "wind": wf.truth_wind(problem.disturbance, tau), "eps": problem.vehicle("uav1").delivery_radius_m,
+            "truth": _with(problem.disturbance, tau=tau)}
+
+
+def flights(windows: int, per_window: int, window_s: float, tau: float) -> None:
+    """Plans made from a window's estimate, flown (dead reckoning) in the wind the window measured."""
+    import wind_flights as wf
+
+    from gcs_planner.wind import InsufficientWindData, estimate_wind, samples_from_flight_log
+
+    ctx = _flight_context(tau)
+    problem, truth, mu = ctx["problem"], ctx["truth"], ctx["truth"].mean_m_s
+    noise_m_s = math.sqrt(0.3**2 + (ctx["uav"].start_speed_m_s * math.radians(1.0)) ** 2 + 0.1**2)
+    n = windows * per_window
+    print(f"\n### Plans from a {window_s:g} s window's estimate (confidence 0.95, sensor noise {noise_m_s:.2f} m/s known), "
+          f"flown in the same wind: τ = {tau:g} s, δ = {DELTA}, ε = {ctx['eps']:g} m, {windows} windows × {per_window} flights\n")
+    print("| plan | margin | routes (fell back) | flights | deliveries within ε | flights with all 5 within ε (95 % lower) | plan time median s | margin at site 5 median m |")
+    print("|---|---|---|---|---|---|---|---|")
+    seeds = [(s, mu) for s in range(n)]
+    for name, method, dist in (("true wind", "correlated", truth), ("true wind, paper's white margin", "exact", _with(truth, tau=0.0))):
+        route = wf.route_for(problem, dist, method)
+        print(_flight_row(name, _flown(wf.as_plan(route, ctx["sc"]), route, seeds, ctx), n, [route], method))
+    est_routes: dict[str, list[Any]] = {"correlated": [], "exact": []}
+    counts = {k: [0, 0, 0] for k in est_routes}
+    refused = 0
+    for w in range(windows):
+        log = wf.record_window(ctx["uav"], ctx["origin"], ctx["wind"], window_s, w)
+        try:
+            est = estimate_wind(samples_from_flight_log(log), sensor_noise_m_s=noise_m_s)
+        except InsufficientWindData:
+            refused += 1
+            continue
+        white = _with(est.disturbance(), tau=0.0, sigma_c=est.sigma_w * TELEMETRY_INTERVAL_S)
+        for method, dist in (("correlated", est.disturbance()), ("exact", white)):
+            route = wf.route_for(problem, dist, method)
+            est_routes[method].append(route)
+            got = _flown(wf.as_plan(route, ctx["sc"]), route, [(10 * n + w * per_window + k, est.mean_m_s) for k in range(per_window)], ctx)
+            counts[method] = [a + b for a, b in zip(counts[method], got, strict=True)]
+    flown = (windows - refused) * per_window
+    print(_flight_row(f"estimate ({refused} of {windows} windows refused)", tuple(counts["correlated"]), flown, est_routes["correlated"], "correlated"))  # type: ignore[arg-type]
+    print(_flight_row("estimate, paper's white margin (Σc = Σ̂·1 s)", tuple(counts["exact"]), flown, est_routes["exact"], "exact"))  # type: ignore[arg-type]
+
+
+def emulator_margins(n: int) -> None:
+    """White (``exact``, true long-run Σc) vs ``correlated`` (true τ) plans, flown in Gauss–Markov gusts."""
+    import wind_flights as wf
+
+    print(f"\n### White vs correlated margins flown in the emulator's gusts: 5-site plan, δ = {DELTA}, dead reckoning, {n} flights each\n")
+    print("| τ s | margin | plan time s | margins at sites m | deliveries within ε | all 5 within ε (95 % lower) | site 1 / site 5 within ε |")
+    print("|---|---|---|---|---|---|---|")
+    for tau in TAUS_S:
+        ctx = _flight_context(tau)
+        for method, dist in (("exact", _with(ctx["truth"], tau=0.0)), ("correlated", ctx["truth"])):
+            route = wf.route_for(ctx["problem"], dist, method)
+            plan = wf.as_plan(route, ctx["sc"])
+            per_site = np.zeros(len(route.arrivals))
+            all_ok = 0
+            for seed in range(n):
+                misses = wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], ctx["truth"].mean_m_s, 1000 * int(tau) + seed)
+                ok = np.array([m <= ctx["eps"] for m in misses] + [False] * (len(route.arrivals) - len(misses)))
+                per_site += ok
+                all_ok += bool(ok.all())
+            margins = " / ".join(f"{a.margin_m:.1f}" for a in route.arrivals)
+            print(f"| {tau:g} | {'white' if method == 'exact' else method} | {route.total_time_s:.2f} | {margins} | "
+                  f"{int(per_site.sum())}/{n * per_site.size} | {all_ok / n:.4f} (≥ {_wilson_lo(all_ok, n):.3f}) | "
+                  f"{per_site[0] / n:.4f} / {per_site[-1] / n:.4f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("margins", "coverage", "emulator", "live-shift"), default=None)
-    ap.add_argument("--flights", type=int, default=10)
+    ap.add_argument("--only", choices=("margins", "coverage", "emulator", "live-shift", "flights", "emulator-margins"),
+                    default=None)
     ap.add_argument("--speedup", type=float, default=8.0)
     ap.add_argument("--shift-at", type=float, default=20.0)
     ap.add_argument("--shift", type=lambda v: tuple(float(x) for x in v.split(",")), default=(3.0, -2.0))
@@ -293,6 +436,8 @@ def main() -> None:
     ap.add_argument("--window-s", type=float, default=60.0)
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--windows", type=int, default=100)
+    ap.add_argument("--flights", type=int, default=None, help="flights: per window (flights, 5), per plan (emulator-margins, 300), in all (live-shift, 10)")
+    ap.add_argument("--tau", type=float, default=5.0, help="the true gusts' correlation time for --only flights, s")
     args = ap.parse_args()
     if args.only in (None, "margins"):
         per_time(args.samples)
@@ -302,7 +447,11 @@ def main() -> None:
     if args.only in (None, "emulator"):
         emulator(args.seeds, args.window_s)
     if args.only == "live-shift":  # flies the emulator for minutes: asked for by name only
-        live_shift(args.flights, args.speedup, args.shift_at, args.shift)
+        live_shift(args.flights or 10, args.speedup, args.shift_at, args.shift)
+    if args.only in (None, "flights"):
+        flights(min(args.windows, 50), args.flights or 5, args.window_s if args.only == "flights" else 300.0, args.tau)
+    if args.only in (None, "emulator-margins"):
+        emulator_margins(args.flights or 300)
 
 
 if __name__ == "__main__":
