@@ -1,24 +1,29 @@
-"""Where the payload is released, per autopilot flavour: against param2 (ε − γ_i as sent) and ε.
+"""Where the payload is released, per autopilot flavour: against ε − γ_i (the plan's delivery radius),
+param2 as sent, and ε.
 
 Flies the mission built for each profile on the emulator's own airframe and mission code
 (``sim.flight.Flight``, no sockets, step 0.05 s) under the scenario's wind with its gusts, GNSS
-navigation, one seed per flight, and counts the true release distances from each site.
+navigation, one seed per flight, and measures each release's true distance from its site. Each flavour
+is flown twice: with the delivery placed for its own completion rule (``delivery_placement="flavour"``)
+and with the waypoint at the site for every flavour (``"site"``, the placement before, as the baseline).
 
-    python bench/releases.py [--flights 20] [--scenario 5|12] [--budget 20]
+    python bench/releases.py [--flights 20] [--scenario 5|12] [--budget 20] [--flavours arduplane,px4-fixed-wing]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import statistics
+import time
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from gcs_planner.autopilots import profile_for
-from gcs_planner.mission import Mission, build_mission
+from gcs_planner.autopilots import PROFILES, AutopilotProfile
+from gcs_planner.mission import Mission, MissionOptions, build_mission
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
 from gcs_planner.scenario import load_scenario
@@ -28,6 +33,15 @@ from sim.mission import MissionItem as SimItem
 from sim.wind import GustProcess
 
 STEP_S = 0.05
+FLAVOURS = ("generic", "arduplane", "arducopter", "px4-fixed-wing", "px4-multicopter")
+
+
+@dataclasses.dataclass(frozen=True)
+class Release:
+    miss_m: float  # true distance of the release from the site
+    planned_m: float  # ε − γ_i
+    param2_m: float  # as sent
+    eps_m: float
 
 
 def _plan(sites: int, budget_s: float) -> Plan:
@@ -51,25 +65,32 @@ def _to_sim(mission: Mission) -> list[SimItem]:
     ]
 
 
-def fly(plan: Plan, uav: str, flavour: str, seed: int) -> list[tuple[float, float, float]]:
-    """(true miss, param2, ε) per release of one flight."""
+def fly(plan: Plan, uav: str, profile: AutopilotProfile, placement: str, seed: int) -> list[Release]:
+    """The releases of one flight, matched to their sites (a site never released counts as ε + 1 km)."""
     setup = setup_from_scenario(plan.scenario)
-    cfg = dataclasses.replace(next(v for v in setup.vehicles if v.id == uav), autopilot=flavour)
-    mission = build_mission(plan, uav, profile=profile_for(flavour, "plane"))
+    cfg = dataclasses.replace(next(v for v in setup.vehicles if v.id == uav), autopilot=profile.family, kind=profile.kind)
+    mission = build_mission(plan, uav, MissionOptions(delivery_placement=placement), profile=profile)  # type: ignore[arg-type]
     rng = np.random.default_rng(seed)
     flight = Flight(cfg, setup.origin, NavigationConfig("gnss"), setup.wind.mean_m_s, rng)
     flight.load_mission(_to_sim(mission))
     flight.arm()
     flight.set_mode("AUTO")
-    gusts = GustProcess(setup.wind, STEP_S, rng)
     horizon = int(3.0 * plan.vehicle(uav).route.total_time_s / STEP_S)
-    winds = gusts.winds(horizon)
+    winds = GustProcess(setup.wind, STEP_S, rng).winds(horizon)
     for k in range(horizon):
         flight.step(STEP_S, float(winds[k][0]), float(winds[k][1]))
         if flight.mission_complete:
             break
-    eps = plan.problem().vehicle(uav).delivery_radius_m
-    return [(d.miss_distance_m, d.acceptance_radius_m, eps) for d in flight.log.deliveries]
+    problem = plan.problem()
+    eps = problem.vehicle(uav).delivery_radius_m
+    by_seq = {d.waypoint_seq: d for d in flight.log.deliveries}
+    out = []
+    for note in mission.deliveries:
+        d = by_seq.get(note.seq)
+        site = problem.site(note.site).xy_m
+        miss = math.dist(d.true_xy_m, site) if d is not None else eps + 1000.0
+        out.append(Release(miss, note.planned_radius_m, note.radius_m, eps))
+    return out
 
 
 def main() -> None:
@@ -77,19 +98,33 @@ def main() -> None:
     ap.add_argument("--flights", type=int, default=20)
     ap.add_argument("--scenario", type=int, choices=(5, 12), default=5)
     ap.add_argument("--budget", type=float, default=20.0, help="planning budget for the 12-site plan, s")
+    ap.add_argument("--flavours", default=",".join(FLAVOURS), help=f"comma-separated, of {', '.join(FLAVOURS)}")
+    ap.add_argument("--placements", default="site,flavour", help="site (before), flavour (after), or both")
     args = ap.parse_args()
+    flavours = [f.strip() for f in args.flavours.split(",") if f.strip()]
+    bad = [f for f in flavours if f not in PROFILES]
+    if bad:
+        ap.error(f"--flavours: unknown {', '.join(bad)}; use {', '.join(FLAVOURS)}")
+    placements = [p.strip() for p in args.placements.split(",") if p.strip()]
+    if any(p not in ("site", "flavour") for p in placements):
+        ap.error("--placements: use site, flavour or site,flavour")
     plan = _plan(args.scenario, args.budget)
     uavs = [v.vehicle_id for v in plan.vehicles if v.route.ok]
-    table = Table("flavour", "releases", "outside param2", "worst beyond param2 m", "outside ε", "median miss m", "planned per flight")
-    for flavour in ("generic", "ardupilot", "px4"):
-        rel = [r for seed in range(args.flights) for uav in uavs for r in fly(plan, uav, flavour, seed)]
-        beyond = [miss - p2 for miss, p2, _e in rel]
-        planned = sum(len(plan.vehicle(u).route.sequence) for u in uavs)
-        table.add_row(
-            flavour, str(len(rel)), str(sum(b > 0 for b in beyond)), f"{max(beyond):.1f}",
-            str(sum(miss > e for miss, _p, e in rel)), f"{statistics.median(m for m, _p, _e in rel):.1f}", str(planned),
-        )
-    Console().print(f"{args.scenario}-site plan, {args.flights} GNSS flights per flavour under the scenario's gusts")
+    table = Table("flavour", "placement", "releases", "outside ε − γ_i", "worst beyond ε − γ_i m",
+                  "outside param2", "outside ε", "median miss m", "s per flight")
+    for flavour in flavours:
+        for placement in placements:
+            t0 = time.perf_counter()
+            rel = [r for seed in range(args.flights) for uav in uavs for r in fly(plan, uav, PROFILES[flavour], placement, seed)]
+            per_flight_s = (time.perf_counter() - t0) / args.flights
+            beyond = [r.miss_m - r.planned_m for r in rel]
+            table.add_row(
+                flavour, "before (site)" if placement == "site" else "after (flavour)", str(len(rel)),
+                str(sum(b > 0 for b in beyond)), f"{max(beyond):.1f}",
+                str(sum(r.miss_m > r.param2_m for r in rel)) if placement == "site" else "—",
+                str(sum(r.miss_m > r.eps_m for r in rel)), f"{statistics.median(r.miss_m for r in rel):.1f}", f"{per_flight_s:.1f}",
+            )
+    Console().print(f"{args.scenario}-site plan, {args.flights} GNSS flights per flavour and placement under the scenario's gusts")
     Console().print(table)
 
 

@@ -21,6 +21,8 @@ from typing import Literal
 from gcs_planner.errors import InputError
 
 AutopilotFamily = Literal["generic", "px4", "ardupilot"]
+# The profiles by name (PROFILES' keys), for a request that names one
+ProfileName = Literal["arduplane", "arducopter", "px4-fixed-wing", "px4-multicopter", "generic", "generic-copter"]
 VehicleKind = Literal["plane", "copter"]
 FAMILIES: tuple[AutopilotFamily, ...] = ("generic", "px4", "ardupilot")
 KINDS: tuple[VehicleKind, ...] = ("plane", "copter")
@@ -70,6 +72,28 @@ class Completion(StrEnum):
     # The project's generic vehicle (its emulator): inside param2 or past the finish line, and a waypoint
     # whose circle holds the previous waypoint completes level with that one (no turn back for it).
     RADIUS_OR_ABEAM_PREVIOUS = "radius_or_abeam_previous"
+
+
+class DeliveryPlacement(StrEnum):
+    """Where the builder puts a delivery's NAV_WAYPOINT so that the release (the DO command after it,
+    which every flavour runs the moment the waypoint completes) happens where the plan arrives.
+
+    The plan's path only touches the ε − γ_i circle at its arrival point, so a waypoint at the site
+    releases where the plan says only under a rule that completes on entering the circle without
+    steering for the site; the other rules need the waypoint where their completion test fires at the
+    arrival point (docs/emulator.md, "Releases vs param2 and ε per flavour").
+    """
+
+    # At the site, param2 = ε − γ_i, an approach point inside the circle before it (the generic vehicle)
+    SITE = "site"
+    # At the release point (the nominal arrival moved inside the circle), param2 = the slack left to
+    # ε − γ_i: the autopilot flies the planned path through it and completes there, inside its radius
+    # or at its finish line (ArduPlane), when its target reaches it (ArduCopter), inside param2 (PX4 MC)
+    RELEASE_POINT = "release_point"
+    # Ahead of the release point on the leg, by the acceptance radius the autopilot will use, sent as
+    # param2 (PX4 fixed-wing: max(param2, the controller's switch distance)): the circle is entered at
+    # the release point
+    LEAD_POINT = "lead_point"
 
 
 class MissionReplace(StrEnum):
@@ -204,19 +228,45 @@ class AutopilotProfile:
     param2_step_m: float = 0.0
     release_commands: tuple[str, ...] = ("gripper", "servo")
     mission_replace: MissionReplace = MissionReplace.UNSPECIFIED
+    delivery: DeliveryPlacement = DeliveryPlacement.SITE
+    # PX4 fixed-wing: the switch distance its position controller reports as acceptance radius, per
+    # m/s of ground speed. L1 (fw_pos_control_l1): min(500 m, L1 distance), L1 = ζ·P/π·V_g, with the
+    # defaults FW_L1_PERIOD 20 s and FW_L1_DAMPING 0.75: 4.77 s; NPFG (1.14+): min(500 m, 0.32·P·ζ·V_g)
+    # with NPFG_PERIOD 10 s, NPFG_DAMPING 0.7: 2.24 s. The larger covers both: a param2 at least this
+    # large is the radius PX4 uses.
+    turn_distance_s: float = 0.0
+    turn_distance_max_m: float = math.inf
 
-    @property
-    def approach_inset_m(self) -> float:
-        """How far inside the delivery circle the approach point before a delivery must lie.
+    def approach_inset_m(self, placement: DeliveryPlacement | None = None) -> float:
+        """How far inside the delivery circle the point the release is aimed at lies, in metres.
 
-        Under ArduPlane's rule the delivery waypoint completes only inside param2 (or at the finish
-        line through the site, abeam it): the vehicle must be inside the circle when the approach
-        point completes, or it turns for the site at its turn radius (hundreds of metres) and
-        releases far away. 10 m covers the tracking error under the templates' gusts (8 m left 3 of
-        100 releases far out, docs/emulator.md); the generic rule completes level with the approach
-        point and needs only the chord tolerance's few metres.
+        With the waypoint at the site (``placement`` SITE) under ArduPlane's rule the delivery completes
+        only inside param2 or abeam the site: the vehicle must be inside the circle when the approach
+        point completes, or it turns for the site at its turn radius (hundreds of metres) and releases
+        far away; 10 m covers the tracking error under the templates' gusts (8 m left 3 of 100
+        releases far out). Where the waypoint is the release point itself and completes abeam it
+        (ArduPlane's finish line), a deeper point kinks the planned path, which a vehicle in a max-rate
+        turn cannot follow: 6 m (5-site plan, 10 gusty flights: 4 m left 11 of 50 releases up to 1 m
+        beyond ε − γ_i, 6 m none; the 12-site plan does no better at 10 m). The generic rule: 4 m.
+        The copters and PX4 fixed-wing: 10 m (docs/emulator.md, the releases table).
         """
-        return 4.0 if self.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS else 10.0
+        placement = self.delivery if placement is None else placement
+        if self.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS:
+            return 4.0
+        if self.completion == Completion.RADIUS_OR_FINISH_LINE and placement == DeliveryPlacement.RELEASE_POINT:
+            return 6.0
+        return 10.0
+
+    def acceptance_radius_m(self, param2_m: float, ground_speed_m_s: float) -> float:
+        """The radius the autopilot will complete a NAV_WAYPOINT within, for param2 at this ground speed.
+
+        PX4 fixed-wing (navigator ``Navigator::get_acceptance_radius``): param2 raised to the
+        position controller's ``acceptance_radius`` (the L1/NPFG switch distance, at most 500 m) when
+        that is larger; other flavours: param2 as stored (ArduPlane's whole metres).
+        """
+        if self.param2 == Param2Rule.LOWER_BOUND:
+            return max(param2_m, min(self.turn_distance_s * max(ground_speed_m_s, 0.0), self.turn_distance_max_m))
+        return param2_m
 
     @property
     def first_mission_seq(self) -> int:
@@ -252,19 +302,22 @@ PROFILES: dict[str, AutopilotProfile] = {
         AutopilotProfile(
             "arduplane", "ArduPlane", "ardupilot", "plane", MAV_AUTOPILOT_ARDUPILOTMEGA, True,
             Param2Rule.WHOLE_METRES, Completion.RADIUS_OR_FINISH_LINE, SPEED_TYPE_AIRSPEED, _ARDUPLANE_MODES,
-            param2_max_m=255.0, param2_step_m=1.0,
+            param2_max_m=255.0, param2_step_m=1.0, delivery=DeliveryPlacement.RELEASE_POINT,
         ),
         AutopilotProfile(
             "arducopter", "ArduCopter", "ardupilot", "copter", MAV_AUTOPILOT_ARDUPILOTMEGA, True,
             Param2Rule.IGNORED, Completion.RADIUS, SPEED_TYPE_GROUNDSPEED, _ARDUCOPTER_MODES,
+            delivery=DeliveryPlacement.RELEASE_POINT,
         ),
         AutopilotProfile(
             "px4-fixed-wing", "PX4 fixed-wing", "px4", "plane", MAV_AUTOPILOT_PX4, False,
             Param2Rule.LOWER_BOUND, Completion.RADIUS_OR_TURN_DISTANCE, SPEED_TYPE_AIRSPEED, _PX4_MODES,
+            delivery=DeliveryPlacement.LEAD_POINT, turn_distance_s=0.75 * 20.0 / math.pi, turn_distance_max_m=500.0,
         ),
         AutopilotProfile(
             "px4-multicopter", "PX4 multicopter", "px4", "copter", MAV_AUTOPILOT_PX4, False,
             Param2Rule.HONOURED, Completion.RADIUS, SPEED_TYPE_GROUNDSPEED, _PX4_MODES,
+            delivery=DeliveryPlacement.RELEASE_POINT,
         ),
         AutopilotProfile(
             "generic", "generic autopilot", "generic", "plane", MAV_AUTOPILOT_GENERIC, False,

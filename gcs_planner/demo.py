@@ -146,11 +146,14 @@ def fly(
             got = {by_seq[d.waypoint_seq].site: d for d in emu.vehicle(uav).deliveries if d.waypoint_seq in by_seq}
             for note in mission.deliveries:
                 d = got.get(note.site)
-                miss = d.miss_distance_m if d is not None else math.inf
+                # from the site: the vehicle's miss is from its waypoint, which a flavour's placement may
+                # put at the release point or ahead of it (DeliveryNote.placement)
+                site_xy = plan.problem().site(note.site).xy_m
+                miss = math.dist(d.true_xy_m, site_xy) if d is not None else math.inf
                 rec.deliveries.append({
                     "uav": uav, "site": note.site, "planned_arrival_s": note.arrival_time_s, "margin_m": note.margin_m,
                     "radius_m": eps, "true_miss_m": miss if d is not None else None,
-                    "believed_miss_m": d.believed_miss_m if d is not None else None,
+                    "believed_miss_m": math.dist(d.believed_xy_m, site_xy) if d is not None else None,
                     "within_radius": bool(miss <= eps), "released": d is not None,
                 })
         if options.wind_estimate:

@@ -15,6 +15,8 @@ import numpy as np
 from sim.errors import EmulatorConfigError
 
 Autopilot = Literal["generic", "px4", "ardupilot"]
+Kind = Literal["plane", "copter"]
+KINDS: tuple[str, ...] = ("plane", "copter")
 Navigation = Literal["gnss", "dead-reckoning"]
 AUTOPILOTS: tuple[str, ...] = ("generic", "px4", "ardupilot")
 NAVIGATIONS: tuple[str, ...] = ("gnss", "dead-reckoning")
@@ -47,7 +49,11 @@ class Origin:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """One fixed-wing UAV: identity, start state and the limits its autopilot flies by."""
+    """One UAV: identity, start state and the limits its autopilot flies by.
+
+    ``kind`` selects the autopilot's copter or plane rules (waypoint completion, HEARTBEAT type); the
+    airframe is the planner's model for both (airspeed bounds, acceleration and turn-rate limits).
+    """
 
     id: str
     system_id: int
@@ -59,7 +65,12 @@ class VehicleConfig:
     turn_rate_rad_s: tuple[float, float] = (-0.3, 0.3)
     cruise_alt_m: float = 100.0
     autopilot: Autopilot = "generic"
+    kind: Kind = "plane"
     climb_rate_m_s: float = 5.0
+    # Copter acceptance radii: ArduCopter's WPNAV_RADIUS (default 200 cm; it ignores param2) and
+    # PX4's NAV_ACC_RAD (default 10 m), which PX4 uses when a waypoint's param2 is 0.
+    wpnav_radius_m: float = 2.0
+    nav_acc_rad_m: float = 10.0
     # L1 guidance period. ArduPlane's NAVL1_PERIOD default (17-20 s) allows for a real roll response;
     # these kinematics turn at once, and the look-ahead (L1 = ζ·P·V/π, 127 m at 50 m/s) is what makes
     # the vehicle start a turn early: 8 s keeps a max-rate turn of the plan within ~3 m (12 s: ~5 m).
@@ -97,6 +108,10 @@ class VehicleConfig:
             raise EmulatorConfigError(
                 f"vehicle {self.id}: autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}"
             )
+        if self.kind not in KINDS:
+            raise EmulatorConfigError(f"vehicle {self.id}: kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        if not (self.wpnav_radius_m > 0 and self.nav_acc_rad_m > 0):
+            raise EmulatorConfigError(f"vehicle {self.id}: wpnav_radius_m and nav_acc_rad_m must be positive")
         if self.gcs_failsafe not in ("continue", "rtl") or not self.gcs_failsafe_s > 0:
             raise EmulatorConfigError(
                 f"vehicle {self.id}: gcs_failsafe must be 'continue' or 'rtl' with gcs_failsafe_s > 0, "

@@ -541,9 +541,11 @@ class Flight:
         from WP_RADIUS, here the L1 distance), or past the finish line through the waypoint, square to
         the leg. PX4 fixed-wing (navigator ``get_acceptance_radius``): within param2 raised to the
         position controller's switch distance, the L1 distance; no finish line. Generic: within
-        param2 or past the finish line.
+        param2 or past the finish line. Copters: :meth:`_copter_reached`.
         """
         dist = math.hypot(self.bx - dest[0], self.by - dest[1])
+        if self.cfg.kind == "copter" and self.cfg.autopilot != "generic":
+            return self._copter_reached(tgt, dest, dist)
         if self.cfg.autopilot == "generic" and self._completes_on_arrival(self.leg_from, tgt):
             # The generic vehicle's own rule: its circle holds the previous waypoint, which completed
             # a few metres short; the finish line is then the one through that point, square to the
@@ -558,6 +560,22 @@ class Flight:
         if radius <= 0 and self.cfg.autopilot == "ardupilot":
             radius = self.l1_distance_m()
         return self._passed(self.leg_from, dest, radius)
+
+    def _copter_reached(self, tgt: _Target, dest: tuple[float, float], dist: float) -> bool:
+        """ArduCopter (AC_WPNav ``advance_wp_target_along_track``) ignores param2: a waypoint with no
+        hold time followed by another ("fast") completes when its intermediate target reaches it, one
+        with a hold when the vehicle is also within WPNAV_RADIUS. PX4 multicopter (mission_block.cpp
+        ``is_mission_item_reached``): within param2, NAV_ACC_RAD when param2 is 0.
+
+        The airframe is the planner's (it cannot stop or turn on the spot), so the target reaching a
+        fast waypoint is modelled by the vehicle reaching the line through it square to the leg, and
+        every copter waypoint also completes there, so that a point inside the turn circle is not
+        orbited for ever (a real copter slows down and gets there).
+        """
+        if self.cfg.autopilot == "ardupilot":
+            return self._passed(self.leg_from, dest, self.cfg.wpnav_radius_m)
+        radius = tgt.radius_m if tgt.radius_m > 0 else (self.cfg.nav_acc_rad_m if self.cfg.autopilot == "px4" else 0.0)
+        return dist <= radius or self._passed(self.leg_from, dest, 0.0)
 
     def _passed(self, a: tuple[float, float], b: tuple[float, float], radius_m: float) -> bool:
         dx, dy = self.bx - b[0], self.by - b[1]

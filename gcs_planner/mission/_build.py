@@ -18,6 +18,7 @@ from gcs_planner.autopilots import (
     SPEED_TYPE_GROUNDSPEED,
     AutopilotProfile,
     Completion,
+    DeliveryPlacement,
     Param2Rule,
     VehicleKind,
     profile_for,
@@ -44,6 +45,12 @@ from gcs_planner.trajectory.result import Arrival, RouteResult
 Release = Literal["gripper", "servo"]
 APPROACH_RADIUS_M = 1.0  # acceptance radius of the approach points around a delivery
 MissionEnd = Literal["loiter", "rtl"]
+# "flavour": each profile's DeliveryPlacement; "site": the waypoint at the site for every flavour (the
+# placement before the per-flavour rules, kept as the baseline bench/releases.py compares against)
+Placement = Literal["flavour", "site"]
+# A lead point's radius is the autopilot's switch distance at the planned ground speed times this:
+# a gust that raises the ground speed must not lift the switch distance above param2.
+LEAD_RADIUS_FACTOR = 1.1
 
 @dataclass(frozen=True)
 class MissionOptions:
@@ -54,6 +61,10 @@ class MissionOptions:
     # Farthest the nominal path may bow away from the straight leg between two pass-through waypoints:
     # an autopilot flies the chords, so this bounds how far the flown track can leave the plan's.
     chord_tolerance_m: float = 2.0
+    # No leg between path waypoints shorter than the distance flown in this long at the planned speed
+    # (nor than twice pass_radius_m): a shorter one is done before the autopilot's L1/NPFG settles on it
+    # (ArduPlane navigates at 10 Hz, PX4 at 10-50 Hz) and, within its neighbour's radius, is skipped.
+    min_leg_s: float = 1.0
     # Small on purpose: with waypoints a few tens of metres apart on turns, a generous radius would
     # complete the next waypoint the moment it becomes current; the finish line completes the rest.
     pass_radius_m: float = 5.0
@@ -65,7 +76,7 @@ class MissionOptions:
     # the next leg starts on the planned path, not at the site.
     mark_arrivals: bool = True
     # How far inside the ε − γ circle the approach point is moved; None: what the autopilot's
-    # waypoint-completion rule needs (AutopilotProfile.approach_inset_m: 4 m generic, 10 m others).
+    # waypoint-completion rule and the delivery's placement need (AutopilotProfile.approach_inset_m).
     arrival_inset_m: float | None = None
     release: Release = "gripper"
     gripper_instance: int = 1
@@ -79,10 +90,12 @@ class MissionOptions:
     autopilot: Autopilot | None = None  # None: the scenario's autopilot for this UAV
     min_delivery_radius_m: float = 1.0  # p2 = 0 can make a waypoint unreachable on some autopilots
     yaw_at_deliveries: bool = False  # p4 = planned course at the site (copters); NaN keeps the autopilot's
+    delivery_placement: Placement = "flavour"
 
     def __post_init__(self) -> None:
         problems = []
-        for name in ("waypoint_spacing_m", "chord_tolerance_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m"):
+        for name in ("waypoint_spacing_m", "chord_tolerance_m", "pass_radius_m", "loiter_radius_m", "min_delivery_radius_m",
+                     "min_leg_s"):
             value = getattr(self, name)
             if value is None and name == "loiter_radius_m":
                 continue
@@ -96,6 +109,8 @@ class MissionOptions:
             problems.append(f"speed_change_m_s must be >= 0, got {self.speed_change_m_s!r}")
         if self.release not in ("gripper", "servo"):
             problems.append(f"release must be 'gripper' or 'servo', got {self.release!r}")
+        if self.delivery_placement not in ("flavour", "site"):
+            problems.append(f"delivery_placement must be 'flavour' or 'site', got {self.delivery_placement!r}")
         if self.end not in ("loiter", "rtl"):
             problems.append(f"end must be 'loiter' or 'rtl', got {self.end!r}")
         if self.vehicle_kind not in ("plane", "copter"):
@@ -128,6 +143,11 @@ class DeliveryNote:
     fallback: bool = False
     fallback_reason: str = ""
     note: str = ""
+    # DeliveryPlacement: where the waypoint is (the site, the release point, or ahead of it) and
+    # where the release is expected (lat/lon of the point the autopilot's rule completes it at)
+    placement: str = DeliveryPlacement.SITE.value
+    release_lat_deg: float = math.nan
+    release_lon_deg: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -274,15 +294,22 @@ def _course_deg(traj_x: np.ndarray, traj_y: np.ndarray, i: int) -> float:
     return heading_from_north_deg(math.atan2(dy, dx))
 
 
+def min_leg_m(speed_m_s: float, options: MissionOptions) -> float:
+    """The shortest leg between path waypoints a UAV flying at ``speed_m_s`` is given, in metres."""
+    return max(options.min_leg_s * max(speed_m_s, 0.0), 2.0 * options.pass_radius_m)
+
+
 def _sample_indices(
-    x: np.ndarray, y: np.ndarray, lo: int, hi: int, options: MissionOptions
+    x: np.ndarray, y: np.ndarray, lo: int, hi: int, options: MissionOptions, min_leg: float = 0.0
 ) -> list[int]:
     """Indices strictly between lo and hi where pass-through waypoints go.
 
     Greedy: each waypoint is the farthest sample whose straight leg from the previous one keeps every
     nominal sample in between within ``chord_tolerance_m`` (so a turn of radius R gets waypoints about
     sqrt(8·R·tolerance) apart), no longer than ``waypoint_spacing_m`` of path and turning less than
-    ``heading_change_deg``.
+    ``heading_change_deg``. No leg is shorter than ``min_leg`` metres of path: a waypoint that would
+    leave less than that to hi is not placed (the last leg then bows at most min_leg²/(2R) more at
+    the turn radius R, a few metres at the airframe's limits).
     """
     if hi - lo < 2:
         return []
@@ -295,23 +322,28 @@ def _sample_indices(
     n = hi - lo
 
     def fits(j: int, k: int) -> bool:
-        if s[k] - s[j] > options.waypoint_spacing_m:
+        if s[k] - s[j] > options.waypoint_spacing_m and s[k] - s[j] > min_leg:
             return False
-        if k - j >= 2 and abs(heading[k - 1] - heading[j]) >= turn:
+        if k - j >= 2 and abs(heading[k - 1] - heading[j]) >= turn and s[k] - s[j] > min_leg:
             return False
         dx, dy = xs[k] - xs[j], ys[k] - ys[j]
         chord = math.hypot(dx, dy)
-        if chord < 1e-9 or k - j < 2:
+        if chord < 1e-9 or k - j < 2 or s[k] - s[j] <= min_leg:
             return True
         px, py = xs[j + 1 : k] - xs[j], ys[j + 1 : k] - ys[j]
         return bool(np.max(np.abs(dx * py - dy * px)) / chord <= tol)
 
     out: list[int] = []
     j = 0
-    while not fits(j, n):
+    while not fits(j, n) and s[n] - s[j] >= 2.0 * min_leg:
         k = j + 1
-        while k + 1 < n and fits(j, k + 1):
+        while k + 1 < n and (fits(j, k + 1) or s[k] - s[j] < min_leg):
             k += 1
+        if s[n] - s[k] < min_leg:
+            # too close to the end: back up to leave the last leg its minimum, still min_leg from j
+            k = max(int(np.searchsorted(s, s[n] - min_leg, side="right")) - 1, j + 1)
+            if s[k] - s[j] < min_leg:
+                break
         out.append(lo + k)
         j = k
     return out
@@ -361,8 +393,10 @@ class _Build:
     warnings: list[str]
     deliveries: list[DeliveryNote] = field(default_factory=list)
     commanded_speed_m_s: float | None = None
+    last_nav_xy_m: tuple[float, float] | None = None  # the leg the next waypoint ends starts here
 
     def nav(self, xy: tuple[float, float], radius_m: float, yaw_deg: float = math.nan) -> int:
+        self.last_nav_xy_m = (float(xy[0]), float(xy[1]))
         lat, lon = _geodetic(self.problem, np.array([xy], float))
         return self.out.add(
             frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, param1=0.0, param2=radius_m, param3=0.0,
@@ -423,40 +457,96 @@ def _release(b: _Build) -> int:
     return b.out.add(frame=FRAME_MISSION, command=CMD_DO_SET_SERVO, param1=o.servo_number, param2=o.servo_release_pwm)
 
 
-def _delivery(b: _Build, arrival: Arrival, hi: int) -> None:
-    """The delivery waypoint at the site (param2 = ε − γ_i for this autopilot), its release, and the
-    approach point marked before and after it."""
-    site = b.problem.site(arrival.site)
+@dataclass(frozen=True)
+class _Placed:
+    """Where one delivery's waypoint goes, with what param2, and where the release is expected."""
+
+    waypoint_xy_m: tuple[float, float]
+    radius_m: float
+    release_xy_m: tuple[float, float]
+    mark_before: bool  # the approach point as a pass-through right before the waypoint
+    mark_after: bool  # the release point as a pass-through right after the release
+    note: str
+
+
+def _ground_speed_m_s(t: _Track, i: int) -> float:
+    j0, j1 = (i - 1, i) if i > 0 else (0, min(1, len(t.t_s) - 1))
+    dt = float(t.t_s[j1] - t.t_s[j0])
+    if dt <= 0:
+        return float(t.airspeed_m_s[i])
+    return math.hypot(float(t.x_m[j1] - t.x_m[j0]), float(t.y_m[j1] - t.y_m[j0])) / dt
+
+
+def _place(b: _Build, arrival: Arrival, hi: int) -> _Placed:
+    """The delivery waypoint for this flavour's completion rule (AutopilotProfile.delivery)."""
+    site_xy = b.problem.site(arrival.site).xy_m
     radius, note = _radius_for_autopilot(arrival.radius_m, b.profile, b.options)
+    placement = b.profile.delivery if b.options.delivery_placement == "flavour" else DeliveryPlacement.SITE
+    inset = b.profile.approach_inset_m(placement) if b.options.arrival_inset_m is None else b.options.arrival_inset_m
+    release = _approach_point(arrival.nominal_xy_m, site_xy, radius, inset)
+    if placement == DeliveryPlacement.SITE:
+        mark = b.options.mark_arrivals and math.dist(release, site_xy) >= 1.0
+        return _Placed(site_xy, radius, release if mark else site_xy, mark, mark, note)
+    # The slack the release point leaves to ε − γ_i: completing within it of the release point keeps
+    # the release inside the circle (triangle inequality), whatever side the vehicle is on.
+    slack, slack_note = _radius_for_autopilot(max(radius - math.dist(release, site_xy), 0.0), b.profile, b.options)
+    notes = [n for n in (note, slack_note) if n]
+    if placement == DeliveryPlacement.RELEASE_POINT:
+        notes.append(f"waypoint at the release point, {math.dist(release, site_xy):.1f} m from the site; param2 = its slack")
+        return _Placed(release, slack, release, False, False, "; ".join(notes))
+    # Along the planned course at the arrival: a circle of radius R around a point R ahead on it is,
+    # near the release point, the line through it square to the course, so the vehicle releases
+    # abeam the release point wherever it is blown, as ArduPlane's finish line would.
+    course = math.radians(90.0 - _course_deg(b.track.x_m, b.track.y_m, hi))
+    ux, uy, norm = math.cos(course), math.sin(course), 1.0
+    if not math.isfinite(course):
+        prev = b.last_nav_xy_m or b.vehicle.start_xy_m
+        ux, uy = release[0] - prev[0], release[1] - prev[1]
+        norm = max(math.hypot(ux, uy), 1e-9)
+    switch_m = b.profile.acceptance_radius_m(slack, _ground_speed_m_s(b.track, hi))
+    lead = float(math.ceil(max(LEAD_RADIUS_FACTOR * switch_m, slack)))
+    waypoint = (release[0] + lead * ux / norm, release[1] + lead * uy / norm)
+    notes.append(
+        f"waypoint {lead:g} m ahead of the release point on the leg, param2 {lead:g} m: {b.profile.title} completes "
+        f"within max(param2, its switch distance), estimated {switch_m:.0f} m at the planned ground speed"
+    )
+    return _Placed(waypoint, lead, release, False, True, "; ".join(notes))
+
+
+def _delivery(b: _Build, arrival: Arrival, hi: int) -> None:
+    """The delivery waypoint (placed for this autopilot's completion rule), its release, and the
+    approach or release point marked before and after it."""
+    site = b.problem.site(arrival.site)
+    placed = _place(b, arrival, hi)
     course = _course_deg(b.track.x_m, b.track.y_m, hi)
     yaw = course if b.options.yaw_at_deliveries else math.nan
-    inset = b.profile.approach_inset_m if b.options.arrival_inset_m is None else b.options.arrival_inset_m
-    arrive_xy = _approach_point(arrival.nominal_xy_m, site.xy_m, radius, inset)
-    mark = b.options.mark_arrivals and math.dist(arrive_xy, site.xy_m) >= 1.0
     # Under a radius-or-finish-line rule the approach point completes at its finish line (abeam
     # it), not metres early inside a pass radius: the vehicle is then inside the delivery circle and
     # the delivery waypoint completes at once, inside param2, where the plan arrives.
     abeam = b.profile.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS
     mark_radius_m = b.options.pass_radius_m if abeam else min(b.options.pass_radius_m, APPROACH_RADIUS_M)
-    if mark:
-        b.nav(arrive_xy, mark_radius_m)
-    seq = b.nav(site.xy_m, radius, yaw)
+    if placed.mark_before:
+        b.nav(placed.release_xy_m, mark_radius_m)
+    seq = b.nav(placed.waypoint_xy_m, placed.radius_m, yaw)
     item = b.out.items[-1]
     rseq = _release(b)
-    if mark:
-        b.nav(arrive_xy, mark_radius_m)
+    if placed.mark_after:
+        b.nav(placed.release_xy_m, mark_radius_m if abeam else b.options.pass_radius_m)
+    rlat, rlon = _geodetic(b.problem, np.array([placed.release_xy_m], float))
+    placement = b.profile.delivery if b.options.delivery_placement == "flavour" else DeliveryPlacement.SITE
     b.deliveries.append(
         DeliveryNote(
             site=site.id, seq=seq, release_seq=rseq, lat_deg=item.lat_deg, lon_deg=item.lon_deg, radius_m=item.param2,
             planned_radius_m=arrival.radius_m, margin_m=arrival.margin_m, arrival_time_s=arrival.time_s,
             nominal_distance_m=arrival.distance_m, course_from_north_deg=course, fallback=arrival.fallback,
-            fallback_reason=arrival.fallback_reason, note=note,
+            fallback_reason=arrival.fallback_reason, note=placed.note, placement=placement.value,
+            release_lat_deg=float(rlat[0]), release_lon_deg=float(rlon[0]),
         )
     )
     if arrival.fallback:
         b.warnings.append(
             f"{b.vehicle.id}: site {site.id}: the margin fell back ({arrival.fallback_reason or 'no reason given'}); "
-            f"delivery radius {item.param2:g} m"
+            f"delivery radius {arrival.radius_m:g} m"
         )
 
 
@@ -469,7 +559,8 @@ def _path(b: _Build) -> None:
     ends = [*arrival_idx, len(t.t_s) - 1]
     lo = 0
     for k, hi in enumerate(ends):
-        for idx in [*_sample_indices(t.x_m, t.y_m, lo, hi, b.options), hi]:
+        leg_m = min_leg_m(float(np.max(t.speed_m_s[lo : hi + 1])), b.options)
+        for idx in [*_sample_indices(t.x_m, t.y_m, lo, hi, b.options, leg_m), hi]:
             _speed_for(b, lo, idx)
             if idx != hi:
                 b.nav((float(t.x_m[idx]), float(t.y_m[idx])), b.options.pass_radius_m)
@@ -579,11 +670,75 @@ def build_mission(
     )
 
 
+def _local(problem: Problem, item: MissionItem) -> tuple[float, float]:
+    e, n = geodetic_to_local(item.lat_deg, item.lon_deg, problem.origin)
+    return float(e), float(n)
+
+
+def _circle_entry(
+    path: tuple[np.ndarray, np.ndarray, np.ndarray], after_s: float, center: tuple[float, float], radius_m: float
+) -> tuple[float, float] | None:
+    """The first point of the nominal path after ``after_s`` within ``radius_m`` of ``center``."""
+    x, y, t = path
+    cx, cy = center
+    for i in range(max(int(np.searchsorted(t, after_s)), 1), len(t)):
+        x0, y0, x1, y1 = float(x[i - 1]), float(y[i - 1]), float(x[i]), float(y[i])
+        if math.hypot(x1 - cx, y1 - cy) > radius_m:
+            continue
+        dx, dy, fx, fy = x1 - x0, y1 - y0, x0 - cx, y0 - cy
+        a, bq, c = dx * dx + dy * dy, 2 * (fx * dx + fy * dy), fx * fx + fy * fy - radius_m * radius_m
+        disc = bq * bq - 4 * a * c
+        f = 0.0 if c <= 0 or a == 0 else max(0.0, (-bq - math.sqrt(max(disc, 0.0))) / (2 * a))
+        return x0 + f * dx, y0 + f * dy
+    return None
+
+
+def _check_release(
+    problem: Problem, mission: Mission, note: DeliveryNote, arrival: Arrival, item: MissionItem,
+    route_xy_m: tuple[np.ndarray, np.ndarray, np.ndarray], after_s: float,
+) -> list[str]:
+    """Where this delivery's waypoint makes the autopilot release, against the plan's ε − γ_i.
+
+    ``route_xy_m`` is the nominal path (x, y, t) and ``after_s`` the previous arrival's time: a lead
+    point's circle must be entered, by a vehicle on that path, within ε − γ_i of the site.
+    """
+    wp = _local(problem, item)
+    site = problem.site(note.site).xy_m
+    limit = arrival.radius_m + 0.02  # 1e-7° is about 1.1 cm: the integer encoding may move a point by that much
+    if note.placement == DeliveryPlacement.SITE:
+        off = math.dist(wp, arrival.nominal_xy_m)
+        out = []
+        if off > limit:
+            out.append(
+                f"site {note.site}: the nominal arrival point is {off:.2f} m from the delivery waypoint, "
+                f"more than ε − γ = {arrival.radius_m:.2f} m"
+            )
+        if not arrival.fallback and item.param2 > arrival.radius_m + 1e-4 and arrival.radius_m >= 1.0:
+            out.append(f"site {note.site}: acceptance radius {item.param2:g} m exceeds ε − γ = {arrival.radius_m:.2f} m")
+        return out
+    if note.placement == DeliveryPlacement.RELEASE_POINT:
+        # completed inside param2 of the waypoint (or abeam it): the far edge must stay in the circle
+        honoured = mission.profile.param2 != Param2Rule.IGNORED
+        reach = math.dist(wp, site) + (item.param2 if honoured else 0.0)
+        where = "the waypoint's acceptance circle reaches" if honoured else "the waypoint lies"
+    else:
+        # param2 travels as float32 and the waypoint at 1e-7°: a path that only touches the circle counts
+        entry = _circle_entry(route_xy_m, after_s, wp, item.param2 + 0.05)
+        if entry is None:
+            return [f"site {note.site}: the nominal path never enters the {item.param2:g} m acceptance circle of its lead point"]
+        reach, where = math.dist(entry, site), "the nominal path enters the lead point's acceptance circle"
+    if reach > limit and arrival.radius_m >= 1.0:
+        return [f"site {note.site}: {where} {reach:.2f} m from the site, more than ε − γ = {arrival.radius_m:.2f} m"]
+    return []
+
+
 def check_mission(plan: Plan, mission: Mission) -> list[str]:
     """Independent check of a built mission against its plan; [] when every delivery is sound.
 
-    Each delivery waypoint must lie within the plan's ε − γ_i of the nominal arrival point (so a
-    vehicle flying the nominal path reaches its acceptance circle), and its radius must not exceed it.
+    Where the delivery's placement says the autopilot releases must lie within the plan's ε − γ_i of
+    the site: a waypoint at the site within ε − γ_i of the nominal arrival point, with a radius not
+    above it; a waypoint at the release point with its acceptance circle inside the delivery circle;
+    a lead point whose acceptance circle the nominal path enters within ε − γ_i of the site.
 
     Parameters
     ----------
@@ -603,21 +758,21 @@ def check_mission(plan: Plan, mission: Mission) -> list[str]:
     by_seq = {it.seq: it for it in mission.items}
     if [d.site for d in mission.deliveries] != list(route.sequence):
         problems.append(f"deliveries {[d.site for d in mission.deliveries]} do not follow the sequence {list(route.sequence)}")
+    traj = route.trajectory
+    path = (
+        (np.asarray(traj.x_m, float), np.asarray(traj.y_m, float), np.asarray(traj.t_s, float))
+        if traj is not None and len(traj.t_s) >= 2 else
+        (np.array([a.nominal_xy_m[0] for a in route.arrivals]), np.array([a.nominal_xy_m[1] for a in route.arrivals]),
+         np.array([a.time_s for a in route.arrivals]))
+    )
+    after_s = 0.0
     for note, arrival in zip(mission.deliveries, route.arrivals, strict=False):
         item = by_seq.get(note.seq)
         if item is None or item.command != CMD_NAV_WAYPOINT:
             problems.append(f"site {note.site}: seq {note.seq} is not a NAV_WAYPOINT")
             continue
-        e, n = geodetic_to_local(item.lat_deg, item.lon_deg, problem.origin)
-        off = math.hypot(float(e) - arrival.nominal_xy_m[0], float(n) - arrival.nominal_xy_m[1])
-        # 1e-7° is about 1.1 cm: the integer encoding may move the point by that much
-        if off > arrival.radius_m + 0.02:
-            problems.append(
-                f"site {note.site}: the nominal arrival point is {off:.2f} m from the delivery waypoint, "
-                f"more than ε − γ = {arrival.radius_m:.2f} m"
-            )
-        if not arrival.fallback and item.param2 > arrival.radius_m + 1e-4 and arrival.radius_m >= 1.0:
-            problems.append(f"site {note.site}: acceptance radius {item.param2:g} m exceeds ε − γ = {arrival.radius_m:.2f} m")
+        problems.extend(_check_release(problem, mission, note, arrival, item, path, after_s))
+        after_s = arrival.time_s
         follow = by_seq.get(note.seq + 1)
         if follow is None or follow.command not in (CMD_DO_GRIPPER, CMD_DO_SET_SERVO):
             problems.append(f"site {note.site}: no payload release follows the delivery waypoint")

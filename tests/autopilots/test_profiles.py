@@ -116,3 +116,11 @@ def test_a_release_the_profile_cannot_run_is_refused():
     with pytest.raises(InputError, match="no 'servo' release"):
         build_mission(make_plan(), "uav1", MissionOptions(release="servo"), profile=no_servo)
     assert math.isfinite(build_mission(make_plan(), "uav1", profile=no_servo).items[0].param2)
+
+
+def test_profile_names_literal_lists_every_profile():
+    from typing import get_args
+
+    from gcs_planner.autopilots import PROFILES, ProfileName
+
+    assert set(get_args(ProfileName)) == set(PROFILES)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -122,11 +123,47 @@ def test_ardupilot_flavour_puts_home_first_and_whole_metre_radii():
     home = m.items[0]
     assert home.seq == 0 and home.frame == FRAME_GLOBAL and home.z == pytest.approx(400.0)
     assert (home.lat_deg, home.lon_deg) == pytest.approx((34.25, 108.95))
+    pb = plan.problem()
+    by_seq = {it.seq: it for it in m.items}
     for d in m.deliveries:
-        assert d.radius_m == math.floor(d.planned_radius_m)
+        # the waypoint is the release point, its whole-metre radius the slack left inside ε − γ_i
+        assert d.placement == "release_point" and d.radius_m == math.floor(d.radius_m) >= 1
+        off = math.dist(_enu(m, plan, by_seq[d.seq]), pb.site(d.site).xy_m)
+        assert off + d.radius_m <= d.planned_radius_m + 0.02
         assert "rounded down" in d.note
     assert any("finish line" in w for w in m.warnings)
     assert check_mission(plan, m) == []
+    # the baseline placement keeps the waypoint at the site with ε − γ_i rounded down
+    site = build_mission(plan, "uav1", MissionOptions(delivery_placement="site"))
+    assert all(d.radius_m == math.floor(d.planned_radius_m) and d.placement == "site" for d in site.deliveries)
+    assert check_mission(plan, site) == []
+
+
+def test_px4_fixed_wing_delivery_leads_the_release_point_by_its_acceptance_radius():
+    """PX4 fixed-wing completes within max(param2, its switch distance): the waypoint goes param2
+    ahead of the release point on the planned course, param2 above PX4's default switch distance."""
+    plan = make_plan(autopilot="px4")
+    m = build_mission(plan, "uav1")
+    pb = plan.problem()
+    by_seq = {it.seq: it for it in m.items}
+    for d, arrival in zip(m.deliveries, plan.vehicle("uav1").route.arrivals, strict=True):
+        assert d.placement == "lead_point"
+        wp = _enu(m, plan, by_seq[d.seq])
+        lat0, lon0, h0 = pb.origin
+        release = pymap3d.geodetic2enu(d.release_lat_deg, d.release_lon_deg, h0, lat0, lon0, h0)[:2]
+        assert math.dist(release, pb.site(d.site).xy_m) <= d.planned_radius_m
+        assert math.dist(wp, release) == pytest.approx(d.radius_m, abs=0.05)
+        assert d.radius_m >= 0.75 * 20.0 / math.pi * 25.0  # FW_L1_PERIOD 20 s, damping 0.75 at 25 m/s
+        assert by_seq[d.seq + 1].command == CMD_DO_GRIPPER
+        assert arrival.radius_m > 0
+    assert check_mission(plan, m) == []
+    # the lead point moved onto the site with its large radius: PX4 would release far out; caught
+    first = m.deliveries[0]
+    site_item = next(it for it in build_mission(plan, "uav1", MissionOptions(delivery_placement="site")).items
+                     if it.command == CMD_NAV_WAYPOINT and it.param2 > 5.0)
+    moved = dataclasses.replace(by_seq[first.seq], x=site_item.x, y=site_item.y)
+    bad = dataclasses.replace(m, items=tuple(moved if it.seq == first.seq else it for it in m.items))
+    assert any("lead point" in p for p in check_mission(plan, bad))
 
 
 @pytest.mark.parametrize(
@@ -236,3 +273,87 @@ def test_a_real_planned_route_gives_a_sound_mission():
     assert check_mission(plan, m) == []
     assert [d.site for d in m.deliveries] == ["1", "2", "3", "4", "5"]
     assert any(it.command == CMD_DO_CHANGE_SPEED for it in m.items)
+
+
+def _path_points(plan, m):
+    """The waypoints that shape the path: every NAV_WAYPOINT but a delivery waypoint off the path (at
+    the site behind an approach point, or a lead point), consecutive repeats dropped."""
+    releases = _release_points(plan, m)
+    off_path = {d.seq for d, r in zip(m.deliveries, releases, strict=True)
+                if math.dist(_enu(m, plan, next(it for it in m.items if it.seq == d.seq)), r) > 0.5}
+    pts = [tuple(plan.problem().vehicle(m.vehicle_id).start_xy_m)]  # the mission starts where the UAV is
+    for it in m.items:
+        if it.command == CMD_NAV_WAYPOINT and it.frame == FRAME_GLOBAL_RELATIVE_ALT_INT and it.seq not in off_path:
+            p = _enu(m, plan, it)
+            if not pts or math.dist(p, pts[-1]) > 0.05:
+                pts.append(p)
+    return pts
+
+
+def _distance_to_polyline(xy, pts):
+    """Distance of each point of ``xy`` (n × 2) from the polyline ``pts``."""
+    import numpy as np
+
+    p = np.asarray(xy, float)[:, None, :]
+    a, b = np.asarray(pts[:-1], float)[None], np.asarray(pts[1:], float)[None]
+    ab = b - a
+    L2 = np.maximum((ab**2).sum(-1), 1e-12)
+    f = np.clip(((p - a) * ab).sum(-1) / L2, 0.0, 1.0)
+    return np.linalg.norm(p - a - f[..., None] * ab, axis=-1).min(axis=1)
+
+
+def _check_legs_and_track(plan, m, options):
+    from gcs_planner.mission._build import min_leg_m
+
+    route = plan.vehicle("uav1").route
+    traj = route.trajectory
+    pts = _path_points(plan, m)
+    shortest = min_leg_m(float(min(traj.speed_m_s)), options)
+    legs = [math.dist(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True)]
+    releases = _release_points(plan, m)
+    # legs that end or start at a release point are the plan's own geometry around a site, not spacing
+    spacing_legs = [L for L, a, b in zip(legs, pts[:-1], pts[1:], strict=True)
+                    if not any(math.dist(q, r) < 0.5 for q in (a, b) for r in releases)]
+    assert min(spacing_legs) >= shortest - 0.05, (min(spacing_legs), shortest)
+    # the path the waypoints draw stays near the plan's: chord tolerance, plus the approach point's
+    # inset at a delivery and the last leg's extra bow before one (min_leg²/(2R) at the turn radius)
+    omega = max(abs(w) for w in plan.problem().vehicle("uav1").turn_rate_bounds_rad_s)
+    bow = shortest**2 * omega / (2.0 * float(max(traj.speed_m_s)))
+    tol = options.chord_tolerance_m + 10.0 + bow + 0.1
+    worst = float(_distance_to_polyline(list(zip(traj.x_m, traj.y_m, strict=True)), pts).max())
+    assert worst <= tol, (worst, tol)
+
+
+def _release_points(plan, m):
+    lat0, lon0, h0 = plan.problem().origin
+    return [pymap3d.geodetic2enu(d.release_lat_deg, d.release_lon_deg, h0, lat0, lon0, h0)[:2] for d in m.deliveries]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    offset=st.floats(0.0, 20.0),
+    spacing=st.floats(60.0, 400.0),
+    min_leg_s=st.floats(0.2, 3.0),
+    autopilot=st.sampled_from(["generic", "px4", "ardupilot"]),
+    kind=st.sampled_from(["plane", "copter"]),
+)
+def test_no_leg_is_shorter_than_the_uav_can_fly_and_the_path_stays_on_the_plan(offset, spacing, min_leg_s, autopilot, kind):
+    plan = make_plan(offset_m=offset, autopilot=autopilot)
+    options = MissionOptions(waypoint_spacing_m=spacing, min_leg_s=min_leg_s, vehicle_kind=kind)
+    m = build_mission(plan, "uav1", options)
+    _check_legs_and_track(plan, m, options)
+    assert check_mission(plan, m) == []
+
+
+def test_a_turning_route_keeps_its_legs_and_its_track():
+    from gcs_planner.model import problem_from_scenario
+    from gcs_planner.plan import PlanStatus, VehiclePlan
+    from gcs_planner.scenario import load_scenario
+    from gcs_planner.trajectory import plan_route
+
+    sc = load_scenario("paper-single-uav-5-sites")
+    route = plan_route(problem_from_scenario(sc), "uav1", ("1", "2", "3", "4", "5"))
+    plan = Plan(PlanStatus.FEASIBLE, "", route.total_time_s, 5.0, 0.0, (VehiclePlan("uav1", 1, route),), sc.model_dump(mode="json"))
+    for autopilot in ("generic", "ardupilot", "px4"):
+        options = MissionOptions(autopilot=autopilot)
+        _check_legs_and_track(plan, build_mission(plan, "uav1", options), options)

@@ -86,6 +86,21 @@ def test_plan_sub_resources(client, two_uav_plan):
     assert r.status_code == 422 and r.json()["path"] == "query.format"
 
 
+def test_a_mission_is_built_for_the_named_autopilot(client, two_uav_plan):
+    pid = client.post("/api/plans", json=two_uav_plan).json()["id"]
+    plane = client.get(f"/api/plans/{pid}/missions/uav1", params={"autopilot": "arduplane"}).json()
+    assert plane["autopilot"] == "ardupilot" and plane["items"][0]["frame"] == 0  # seq 0 is home
+    assert {d["placement"] for d in plane["deliveries"]} == {"release_point"}
+    px4 = client.get(f"/api/plans/{pid}/missions/uav1", params={"autopilot": "px4-fixed-wing"}).json()
+    assert px4["autopilot"] == "px4" and {d["placement"] for d in px4["deliveries"]} == {"lead_point"}
+    # the lead point lies param2 ahead of the release point: larger than any delivery radius
+    assert all(d["radius_m"] > d["planned_radius_m"] for d in px4["deliveries"])
+    copter = client.get(f"/api/plans/{pid}/missions/uav1", params={"autopilot": "arducopter", "format": "qgc"}).json()
+    assert copter["mission"]["vehicleType"] == 2
+    r = client.get(f"/api/plans/{pid}/missions/uav1", params={"autopilot": "apm"})
+    assert r.status_code == 422 and r.json()["path"] == "query.autopilot" and "arduplane" in r.json()["detail"]
+
+
 def test_bad_job_requests_are_named(client):
     r = client.post("/api/plan-jobs", json={"template": "paper-single-uav-5-sites", "options": {"sequences": {"uav7": ["1"]}}})
     assert r.status_code == 422 and "uav7" in r.json()["detail"]

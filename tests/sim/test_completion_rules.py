@@ -7,6 +7,7 @@ param2 raised to the L1 switch distance; the generic vehicle: inside param2 or p
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -65,8 +66,8 @@ def test_a_waypoint_passed_wide_completes_at_its_finish_line(autopilot):
 
 
 def test_a_mission_built_for_arduplane_releases_inside_param2_under_its_rule():
-    """The builder's approach point sits far enough inside each delivery circle that ArduPlane's
-    rule (inside param2 or past the site's finish line) completes the delivery at once."""
+    """The builder puts each delivery waypoint at the release point, with the slack to ε − γ_i as
+    param2: ArduPlane's rule (inside param2 or past the finish line) releases inside the circle."""
     from gcs_planner.autopilots import profile_for
     from gcs_planner.mission import build_mission
     from gcs_planner.model import problem_from_scenario
@@ -92,6 +93,25 @@ def test_a_mission_built_for_arduplane_releases_inside_param2_under_its_rule():
         if f.mission_complete:
             break
     assert len(f.log.deliveries) == 5
-    assert all(d.miss_distance_m <= d.acceptance_radius_m for d in f.log.deliveries), [
-        (round(d.miss_distance_m, 1), d.acceptance_radius_m) for d in f.log.deliveries
-    ]
+    # the waypoint is the release point (ArduPlane completes it inside its radius or at its finish
+    # line): the release must land inside ε − γ_i of the *site*
+    pb = plan.problem()
+    misses = [(math.dist(d.true_xy_m, pb.site(n.site).xy_m), n.planned_radius_m) for d, n in zip(f.log.deliveries, mission.deliveries, strict=True)]
+    assert all(miss <= radius for miss, radius in misses), misses
+
+
+@pytest.mark.parametrize(("autopilot", "radius_m", "completes_m"), [("ardupilot", 5.0, 2.0), ("px4", 5.0, 5.0), ("px4", 0.0, 10.0)])
+def test_a_copter_completes_where_its_autopilot_says(autopilot, radius_m, completes_m):
+    # ArduCopter ignores param2 (WPNAV_RADIUS 2 m, or its target reaching the waypoint); PX4 MC takes
+    # param2, NAV_ACC_RAD (10 m) for 0
+    cfg = dataclasses.replace(UAV, autopilot=autopilot, kind="copter")
+    f = Flight(cfg, Origin(*ORIGIN), NavigationConfig("gnss"), (0.0, 0.0), np.random.default_rng(0))
+    items = _home_first(autopilot, [wp(0, 1000.0, 0.0, radius_m=radius_m), wp(1, 3000.0, 0.0, radius_m=radius_m)])
+    f.load_mission([MissionItem(**it) for it in items])
+    f.arm()
+    f.set_mode("AUTO")
+    for _ in range(int(60.0 / 0.05)):
+        f.step(0.05, 0.0, 0.0)
+    first = 1 if autopilot == "ardupilot" else 0
+    [(_seq, _t, dist)] = [r for r in f.log.reached if r[0] == first]
+    assert completes_m - 1.1 <= dist <= completes_m + 0.1
