@@ -8,6 +8,10 @@ is flown twice: with the delivery placed for its own completion rule (``delivery
 and with the waypoint at the site for every flavour (``"site"``, the placement before, as the baseline).
 
     python bench/releases.py [--flights 20] [--scenario 5|12] [--budget 20] [--flavours arduplane,px4-fixed-wing]
+        [--save-plan plan.json | --plan plan.json]
+
+The 12-site plan comes from a budgeted search, so on a loaded machine it can differ between runs:
+``--save-plan`` keeps the one flown, ``--plan`` flies a saved one again.
 """
 
 from __future__ import annotations
@@ -100,6 +104,8 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=20.0, help="planning budget for the 12-site plan, s")
     ap.add_argument("--flavours", default=",".join(FLAVOURS), help=f"comma-separated, of {', '.join(FLAVOURS)}")
     ap.add_argument("--placements", default="site,flavour", help="site (before), flavour (after), or both")
+    ap.add_argument("--plan", default=None, help="fly this saved plan (gcs-plan plan --out) instead of planning")
+    ap.add_argument("--save-plan", default=None, help="save the plan flown here")
     args = ap.parse_args()
     flavours = [f.strip() for f in args.flavours.split(",") if f.strip()]
     bad = [f for f in flavours if f not in PROFILES]
@@ -108,8 +114,12 @@ def main() -> None:
     placements = [p.strip() for p in args.placements.split(",") if p.strip()]
     if any(p not in ("site", "flavour") for p in placements):
         ap.error("--placements: use site, flavour or site,flavour")
-    plan = _plan(args.scenario, args.budget)
+    plan = Plan.load(args.plan) if args.plan else _plan(args.scenario, args.budget)
+    if args.save_plan:
+        plan.save(args.save_plan)
     uavs = [v.vehicle_id for v in plan.vehicles if v.route.ok]
+    if not uavs:
+        raise SystemExit(f"the plan has no flyable route ({plan.status.value}: {plan.reason}); try a larger --budget")
     table = Table("flavour", "placement", "releases", "outside ε − γ_i", "worst beyond ε − γ_i m",
                   "outside param2", "outside ε", "median miss m", "s per flight")
     for flavour in flavours:

@@ -49,6 +49,10 @@ MODE_FLAG_STABILIZE_ENABLED = 16
 MODE_FLAG_MANUAL_INPUT_ENABLED = 64
 MODE_FLAG_SAFETY_ARMED = 128
 
+# A lead point's radius is the autopilot's switch distance at the planned ground speed times this:
+# a gust that raises the ground speed must not lift the switch distance above param2.
+LEAD_RADIUS_FACTOR = 1.1
+
 # DO_CHANGE_SPEED param1 (SPEED_TYPE)
 SPEED_TYPE_AIRSPEED = 0
 SPEED_TYPE_GROUNDSPEED = 1
@@ -237,7 +241,7 @@ class AutopilotProfile:
     turn_distance_s: float = 0.0
     turn_distance_max_m: float = math.inf
 
-    def approach_inset_m(self, placement: DeliveryPlacement | None = None) -> float:
+    def approach_inset_m(self, placement: DeliveryPlacement | None = None, radius_m: float = 0.0) -> float:
         """How far inside the delivery circle the point the release is aimed at lies, in metres.
 
         With the waypoint at the site (``placement`` SITE) under ArduPlane's rule the delivery completes
@@ -248,13 +252,19 @@ class AutopilotProfile:
         (ArduPlane's finish line), a deeper point kinks the planned path, which a vehicle in a max-rate
         turn cannot follow: 6 m (5-site plan, 10 gusty flights: 4 m left 11 of 50 releases up to 1 m
         beyond ε − γ_i, 6 m none; the 12-site plan does no better at 10 m). The generic rule: 4 m.
-        The copters and PX4 fixed-wing: 10 m (docs/emulator.md, the releases table).
+        The copters: 10 m. PX4 fixed-wing: 10 m or 0.4·``radius_m`` (the delivery radius ε − γ_i) if
+        larger, because after its early switch it heads for the lead point on the tangent, outside the
+        planned arc (5-site plan, 8 gusty flights: 10 m left 23 of 40 releases up to 2.9 m beyond
+        ε − γ_i, 0.4·r none; the 12-site plan, whose radii are 24-31 m, 15 and 18 of 96 up to 16 m).
+        docs/emulator.md, the releases table.
         """
         placement = self.delivery if placement is None else placement
         if self.completion == Completion.RADIUS_OR_ABEAM_PREVIOUS:
             return 4.0
         if self.completion == Completion.RADIUS_OR_FINISH_LINE and placement == DeliveryPlacement.RELEASE_POINT:
             return 6.0
+        if placement == DeliveryPlacement.LEAD_POINT:
+            return max(10.0, 0.4 * radius_m)
         return 10.0
 
     def acceptance_radius_m(self, param2_m: float, ground_speed_m_s: float) -> float:
@@ -281,7 +291,9 @@ class AutopilotProfile:
         if self.param2 == Param2Rule.LOWER_BOUND:
             return (
                 f"{vehicle_id}: {self.title} treats a waypoint's acceptance radius as a lower bound (it raises it "
-                "to its own turn distance / NAV_ACC_RAD), so the delivery radius ε − γ_i is not guaranteed to be honoured"
+                "to its position controller's switch distance), so each delivery waypoint is a lead point param2 "
+                f"ahead of the release point, param2 = {self.turn_distance_s * LEAD_RADIUS_FACTOR:.2f} s of ground speed (the default "
+                "L1 switch distance, FW_L1_PERIOD 20 s); a vehicle tuned for a longer one releases early"
             )
         if self.param2 == Param2Rule.IGNORED:
             return (

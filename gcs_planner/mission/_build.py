@@ -15,6 +15,7 @@ import numpy as np
 
 from gcs_planner.autopilots import (
     FAMILIES,
+    LEAD_RADIUS_FACTOR,
     SPEED_TYPE_GROUNDSPEED,
     AutopilotProfile,
     Completion,
@@ -48,9 +49,6 @@ MissionEnd = Literal["loiter", "rtl"]
 # "flavour": each profile's DeliveryPlacement; "site": the waypoint at the site for every flavour (the
 # placement before the per-flavour rules, kept as the baseline bench/releases.py compares against)
 Placement = Literal["flavour", "site"]
-# A lead point's radius is the autopilot's switch distance at the planned ground speed times this:
-# a gust that raises the ground speed must not lift the switch distance above param2.
-LEAD_RADIUS_FACTOR = 1.1
 
 @dataclass(frozen=True)
 class MissionOptions:
@@ -482,7 +480,7 @@ def _place(b: _Build, arrival: Arrival, hi: int) -> _Placed:
     site_xy = b.problem.site(arrival.site).xy_m
     radius, note = _radius_for_autopilot(arrival.radius_m, b.profile, b.options)
     placement = b.profile.delivery if b.options.delivery_placement == "flavour" else DeliveryPlacement.SITE
-    inset = b.profile.approach_inset_m(placement) if b.options.arrival_inset_m is None else b.options.arrival_inset_m
+    inset = b.profile.approach_inset_m(placement, radius) if b.options.arrival_inset_m is None else b.options.arrival_inset_m
     release = _approach_point(arrival.nominal_xy_m, site_xy, radius, inset)
     if placement == DeliveryPlacement.SITE:
         mark = b.options.mark_arrivals and math.dist(release, site_xy) >= 1.0

@@ -319,7 +319,8 @@ def _check_legs_and_track(plan, m, options):
     # inset at a delivery and the last leg's extra bow before one (min_leg²/(2R) at the turn radius)
     omega = max(abs(w) for w in plan.problem().vehicle("uav1").turn_rate_bounds_rad_s)
     bow = shortest**2 * omega / (2.0 * float(max(traj.speed_m_s)))
-    tol = options.chord_tolerance_m + 10.0 + bow + 0.1
+    inset = max(math.dist(r, a.nominal_xy_m) for r, a in zip(releases, route.arrivals, strict=True))
+    tol = options.chord_tolerance_m + inset + bow + 0.1
     worst = float(_distance_to_polyline(list(zip(traj.x_m, traj.y_m, strict=True)), pts).max())
     assert worst <= tol, (worst, tol)
 
