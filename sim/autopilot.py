@@ -18,6 +18,20 @@ G_M_S2 = 9.80665
 
 ARDUPLANE_MODES = {"MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
 _ARDUPLANE_BY_NUMBER = {v: k for k, v in ARDUPLANE_MODES.items()}
+# ArduCopter's Mode::Number (mode.h); the vehicle's MANUAL (disarmed on the launcher) is STABILIZE
+ARDUCOPTER_MODES = {"MANUAL": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "CIRCLE": 7}
+_ARDUCOPTER_BY_NUMBER = {v: k for k, v in ARDUCOPTER_MODES.items()}
+
+
+def _ardupilot_modes(kind: str) -> tuple[dict[str, int], dict[int, str]]:
+    if kind == "copter":
+        return ARDUCOPTER_MODES, _ARDUCOPTER_BY_NUMBER
+    return ARDUPLANE_MODES, _ARDUPLANE_BY_NUMBER
+
+
+def mav_type(kind: str) -> int:
+    """HEARTBEAT.type of a vehicle of this kind (what a ground station builds its mission for)."""
+    return d.MAV_TYPE_QUADROTOR if kind == "copter" else d.MAV_TYPE_FIXED_WING
 PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
 _PX4_SUB = {"LOITER": 3, "AUTO": 4, "RTL": 5}
 _PX4_SUB_BY_NUMBER = {v: k for k, v in _PX4_SUB.items()}
@@ -32,7 +46,7 @@ AUTOPILOT_IDS = {
 }
 
 
-def heartbeat_mode(autopilot: str, mode: str, armed: bool) -> tuple[int, int]:
+def heartbeat_mode(autopilot: str, mode: str, armed: bool, kind: str = "plane") -> tuple[int, int]:
     """(base_mode, custom_mode) a HEARTBEAT of this flavour carries in ``mode``."""
     base = d.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
     if autopilot == "generic":
@@ -43,13 +57,13 @@ def heartbeat_mode(autopilot: str, mode: str, armed: bool) -> tuple[int, int]:
     if mode in _AUTOMATIC:
         base |= _GENERIC_AUTO
     if autopilot == "ardupilot":
-        return base, ARDUPLANE_MODES.get(mode, 0)
+        return base, _ardupilot_modes(kind)[0].get(mode, 0)
     if mode in _PX4_SUB:
         return base, (PX4_MAIN_AUTO << 16) | (_PX4_SUB[mode] << 24)
     return base, PX4_MAIN_MANUAL << 16
 
 
-def decode_set_mode(autopilot: str, param1: float, param2: float, param3: float) -> str | None:
+def decode_set_mode(autopilot: str, param1: float, param2: float, param3: float, kind: str = "plane") -> str | None:
     """The mode a MAV_CMD_DO_SET_MODE asks for, read the way this flavour reads it (None: refused).
 
     ArduPilot takes its mode number in param2 (custom-mode flag set); PX4 its main mode in param2 and
@@ -65,20 +79,22 @@ def decode_set_mode(autopilot: str, param1: float, param2: float, param3: float)
         return None
     custom, sub = int(param2), int(param3)
     if autopilot == "ardupilot":
-        return _ARDUPLANE_BY_NUMBER.get(custom)
+        return _ardupilot_modes(kind)[1].get(custom)
     if custom >= (1 << 16):
-        return decode_custom_mode(autopilot, custom)
+        return decode_custom_mode(autopilot, custom, kind=kind)
     if custom == PX4_MAIN_AUTO:
         return _PX4_SUB_BY_NUMBER.get(sub)
     return "MANUAL" if custom == PX4_MAIN_MANUAL else None
 
 
-def decode_custom_mode(autopilot: str, custom_mode: int, base_mode: int = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) -> str | None:
+def decode_custom_mode(
+    autopilot: str, custom_mode: int, base_mode: int = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, kind: str = "plane"
+) -> str | None:
     """The mode a SET_MODE message (or a packed custom mode) asks for, in this flavour's encoding."""
     if autopilot == "generic":
         return decode_set_mode(autopilot, float(base_mode), 0.0, 0.0)
     if autopilot == "ardupilot":
-        return _ARDUPLANE_BY_NUMBER.get(custom_mode)
+        return _ardupilot_modes(kind)[1].get(custom_mode)
     main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
     if main == PX4_MAIN_AUTO:
         return _PX4_SUB_BY_NUMBER.get(sub)

@@ -32,6 +32,7 @@ from sim.autopilot import (
     decode_set_mode,
     encode_param,
     heartbeat_mode,
+    mav_type,
     throttle_percent,
 )
 from sim.config import (
@@ -513,10 +514,10 @@ class EmulatedVehicle:
 
     def _send_heartbeat(self) -> None:
         f = self.flight
-        base, custom = heartbeat_mode(self.config.autopilot, f.mode, f.armed)
+        base, custom = heartbeat_mode(self.config.autopilot, f.mode, f.armed, self.config.kind)
         self._send(
             "heartbeat",
-            type=d.MAV_TYPE_FIXED_WING,
+            type=mav_type(self.config.kind),
             autopilot=AUTOPILOT_IDS[self.config.autopilot],
             base_mode=base,
             custom_mode=custom,
@@ -664,7 +665,7 @@ class EmulatedVehicle:
             self._send("wind_cov", **px4_wind_cov_fields(wind, var, int(f.time_s * 1e6), self.origin.alt_m + f.alt))
 
     def _requested_mode(self, p: list[float]) -> str | None:
-        return decode_set_mode(self.config.autopilot, p[0], p[1], p[2])
+        return decode_set_mode(self.config.autopilot, p[0], p[1], p[2], self.config.kind)
 
     def _mission_total(self) -> int:
         return len(self.missions.items(d.MAV_MISSION_TYPE_MISSION))
@@ -795,7 +796,7 @@ class EmulatedVehicle:
         elif kind == "COMMAND_INT":
             self._command(msg, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z])
         elif kind == "SET_MODE":
-            mode = decode_custom_mode(self.config.autopilot, int(msg.custom_mode), int(msg.base_mode))
+            mode = decode_custom_mode(self.config.autopilot, int(msg.custom_mode), int(msg.base_mode), self.config.kind)
             if mode is not None:
                 self.flight.set_mode(mode)
                 self._send_heartbeat()

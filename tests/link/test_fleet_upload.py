@@ -21,6 +21,20 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.parametrize(("autopilot", "placement"), [("ardupilot", "release_point"), ("px4", "release_point")])
+def test_a_copter_gets_the_copter_mission(emulator_factory, connect, autopilot, placement):
+    """An emulated copter says MAV_TYPE_QUADROTOR: the mission is built for ArduCopter / PX4 MC."""
+    import dataclasses
+
+    plan = make_plan()
+    emu = emulator_factory([dataclasses.replace(vehicle_config(autopilot), kind="copter")], speedup=50.0)
+    [res] = upload_plan(plan, [UploadTarget("uav1", connect(emu))], timeout_s=20.0, heartbeat_timeout_s=5.0)
+    assert res.status == UploadStatus.VERIFIED, res.reason
+    profile = profile_for(autopilot, "copter")
+    assert res.profile == profile.name and res.mission is not None
+    assert {d.placement for d in res.mission.deliveries} == {placement}
+
+
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
 def test_a_generic_plan_is_built_for_the_vehicle_that_answers(emulator_factory, connect, autopilot):
     plan = make_plan()  # the template's autopilot: generic

@@ -63,6 +63,18 @@ def test_the_heartbeat_mode_is_the_flavours_own(emulator_factory, gcs_for, autop
         assert hb.custom_mode == 0  # ArduPlane MANUAL
 
 
+def test_an_arducopter_speaks_arducopter(emulator_factory, gcs_for):
+    emu = emulator_factory([VehicleConfig("uav1", 1, autopilot="ardupilot", kind="copter", **UAV)], speedup=20.0)
+    g = gcs_for(emu)
+    g.connect()
+    hb = g.recv("HEARTBEAT", 2.0)
+    assert hb.type == d.MAV_TYPE_QUADROTOR and hb.custom_mode == 0  # STABILIZE
+    assert g.command(d.MAV_CMD_DO_SET_MODE, 1.0, 10.0) == d.MAV_RESULT_DENIED  # ArduPlane's AUTO
+    assert g.command(d.MAV_CMD_DO_SET_MODE, 1.0, 3.0) == d.MAV_RESULT_DENIED  # ArduCopter's AUTO: no mission yet
+    assert g.command(d.MAV_CMD_DO_SET_MODE, 1.0, 6.0) == d.MAV_RESULT_ACCEPTED  # ArduCopter RTL (ArduPlane: FBWB)
+    assert any(h.custom_mode == 6 for h in (g.recv("HEARTBEAT", 2.0) for _ in range(3)))
+
+
 def test_attitude_and_throttle_follow_the_flight(emulator_factory, gcs_for):
     # a circle at the turn-rate limit: banked, and the throttle holds the commanded airspeed
     emu = emulator_factory([VehicleConfig("uav1", 1, autopilot="ardupilot", **UAV)], speedup=20.0)
