@@ -303,7 +303,8 @@ class AutopilotProfile:
         if self.completion == Completion.RADIUS_OR_FINISH_LINE:
             return (
                 f"{vehicle_id}: {self.title} also completes a waypoint when it crosses the waypoint's finish line, "
-                "which can release a payload outside the acceptance radius if the vehicle is blown off track"
+                "so each delivery waypoint is the release point itself (a vehicle blown off track releases abeam it); "
+                "a delivery waypoint at the site would release wherever that line is crossed, possibly far outside"
             )
         return None
 

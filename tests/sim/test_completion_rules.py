@@ -65,39 +65,55 @@ def test_a_waypoint_passed_wide_completes_at_its_finish_line(autopilot):
     assert reached[first + 1] > 2.0
 
 
-def test_a_mission_built_for_arduplane_releases_inside_param2_under_its_rule():
-    """The builder puts each delivery waypoint at the release point, with the slack to ε − γ_i as
-    param2: ArduPlane's rule (inside param2 or past the finish line) releases inside the circle."""
-    from gcs_planner.autopilots import profile_for
-    from gcs_planner.mission import build_mission
+@pytest.fixture(scope="module")
+def five_site_plan():
     from gcs_planner.model import problem_from_scenario
     from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
     from gcs_planner.scenario import load_scenario
     from gcs_planner.trajectory import plan_route
-    from sim import setup_from_scenario
 
     sc = load_scenario("paper-single-uav-5-sites")
     route = plan_route(problem_from_scenario(sc), "uav1", ("1", "2", "3", "4", "5"))
-    plan = Plan(PlanStatus.FEASIBLE, "", route.total_time_s, 5.0, 0.0, (VehiclePlan("uav1", 1, route),), sc.model_dump(mode="json"))
-    mission = build_mission(plan, "uav1", profile=profile_for("ardupilot", "plane"))
+    return Plan(PlanStatus.FEASIBLE, "", route.total_time_s, 5.0, 0.0, (VehiclePlan("uav1", 1, route),), sc.model_dump(mode="json"))
+
+
+def _fly_built(plan, profile_name: str, placement: str = "flavour"):
+    from gcs_planner.autopilots import PROFILES
+    from gcs_planner.mission import MissionOptions, build_mission
+    from sim import setup_from_scenario
+
+    profile = PROFILES[profile_name]
+    mission = build_mission(plan, "uav1", MissionOptions(delivery_placement=placement), profile=profile)  # type: ignore[arg-type]
     setup = setup_from_scenario(plan.scenario)
-    cfg = dataclasses.replace(setup.vehicles[0], autopilot="ardupilot")
+    cfg = dataclasses.replace(setup.vehicles[0], autopilot=profile.family, kind=profile.kind)
     f = Flight(cfg, setup.origin, NavigationConfig("gnss"), setup.wind.mean_m_s, np.random.default_rng(0))
     f.load_mission([MissionItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
                                 it.param4, it.x, it.y, it.z, it.mission_type) for it in mission.items])
     f.arm()
     f.set_mode("AUTO")
     mu = setup.wind.mean_m_s
-    for _ in range(int(2 * route.total_time_s / 0.05)):
+    for _ in range(int(2 * plan.vehicle("uav1").route.total_time_s / 0.05)):
         f.step(0.05, mu[0], mu[1])
         if f.mission_complete:
             break
-    assert len(f.log.deliveries) == 5
-    # the waypoint is the release point (ArduPlane completes it inside its radius or at its finish
-    # line): the release must land inside ε − γ_i of the *site*
     pb = plan.problem()
-    misses = [(math.dist(d.true_xy_m, pb.site(n.site).xy_m), n.planned_radius_m) for d, n in zip(f.log.deliveries, mission.deliveries, strict=True)]
+    by_seq = {d.waypoint_seq: d for d in f.log.deliveries}
+    return [(math.dist(by_seq[n.seq].true_xy_m, pb.site(n.site).xy_m) if n.seq in by_seq else math.inf, n.planned_radius_m)
+            for n in mission.deliveries]
+
+
+@pytest.mark.parametrize("profile_name", ["arduplane", "px4-fixed-wing", "arducopter", "px4-multicopter"])
+def test_a_mission_built_for_the_flavour_releases_inside_its_delivery_radius(five_site_plan, profile_name):
+    """Each delivery placed for the flavour's completion rule (ArduPlane: the release point, inside
+    its radius or at its finish line; PX4 fixed-wing: a lead point its switch distance ahead; the
+    copters: the release point) releases inside ε − γ_i of the *site* in the mean wind; with the
+    waypoint at the site, the same vehicle does not (PX4 fixed-wing switches its L1 distance early,
+    ArduCopter ignores param2 and flies to the site)."""
+    misses = _fly_built(five_site_plan, profile_name)
     assert all(miss <= radius for miss, radius in misses), misses
+    if profile_name in ("px4-fixed-wing", "arducopter"):
+        before = _fly_built(five_site_plan, profile_name, "site")
+        assert all(miss > radius for miss, radius in before), before
 
 
 @pytest.mark.parametrize(("autopilot", "radius_m", "completes_m"), [("ardupilot", 5.0, 2.0), ("px4", 5.0, 5.0), ("px4", 0.0, 10.0)])
