@@ -153,6 +153,8 @@ def load_checkpoint(op: Operation, ckpt: dict[str, Any]) -> None:
         op._known_deliveries = int(ckpt.get("known_deliveries", len(op.deliveries)))
         op._improve_due = bool(ckpt.get("improve_due", False))
         op._next_seq = max(op._next_seq, int(ckpt["seq"]))
+        if ckpt.get("finished"):  # it ended before the stop (its FINISHED is logged): not again
+            op.finished.set()
         for uid, d in ckpt["uavs"].items():
             if uid in op._uavs:
                 _load_uav(op._uavs[uid], d)

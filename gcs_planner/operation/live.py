@@ -370,6 +370,8 @@ class Operation:
         dict of str to VehicleFound
             What each UAV still flying showed.
         """
+        if self.finished.is_set():  # it had ended before the stop: nothing to attach to, nothing to log
+            return {}
         active = [u for u in self._uavs.values() if u.state.active]
         with ThreadPoolExecutor(max_workers=max(1, len(active))) as pool:
             found = dict(zip([u.state.uav_id for u in active], pool.map(lambda u: self._find(u, timeout_s), active),

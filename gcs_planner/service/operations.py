@@ -226,7 +226,9 @@ class OperationManager:
             if self._closing.is_set():
                 op.stop()
                 return
-            if not op.running:
+            if op.finished.is_set():  # it had ended before the stop: _follow marks the row finished
+                logs.info("operation had ended before the stop")
+            elif not op.running:
                 live.state = OperationState.DETACHED
                 live.error = live.error or ("none of its vehicles answered at the restart: "
                                             + "; ".join(f"{u}: {f.reason}" for u, f in found.items()))

@@ -71,6 +71,10 @@ def test_no_vehicle_answering_leaves_it_detached_and_abort_still_ends_it(small_p
     assert "RTL not sent" in op.uav("uav1").phase_reason
     assert [e.seq for e in op.events] == list(range(len(op.events)))
     op.stop()
+    # restored after its end (a service killed before it marked the row finished): it stays ended, logs nothing
+    ended = Operation.restore(json.loads(json.dumps(op.checkpoint())), events=op.events)
+    assert ended.attach(timeout_s=0.5) == {} and ended.finished.is_set() and not ended.running
+    assert ended.events == op.events
 
 
 @settings(max_examples=40)
