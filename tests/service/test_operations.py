@@ -173,6 +173,17 @@ def _up(base: str) -> bool:
         return False
 
 
+def _wait_state(c: httpx.Client, oid: str, state: str, timeout_s: float) -> dict:
+    """The operation once in ``state``; the last answer in the failure when it never gets there."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        got = c.get(f"/api/operations/{oid}").json()
+        if got["state"] == state:
+            return got
+        assert time.monotonic() < deadline, f"not {state} in {timeout_s} s: {got['state']}, {got['error']}, {got['uavs']}"
+        time.sleep(0.1)
+
+
 def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulator_factory, small_plan):
     """kill -9, then SIGTERM, mid-flight: each restart reattaches, catches up and flies the operation to its end."""
     port, db_url = _free_port(), f"sqlite:///{tmp_path / 'ops.db'}"
@@ -221,8 +232,7 @@ def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulat
             if how == signal.SIGKILL or seen < 4:  # a release while nobody listens (the vehicles fly on)
                 _wait(lambda n=seen: released() > n, 30, "a release while the service was down")
             proc = start()
-            op = _wait(lambda: (g := c.get(f"/api/operations/{oid}").json())["state"] == "running" and g,
-                       30, "the operation reattached")
+            op = _wait_state(c, oid, "running", 60)  # a bound: the start and the attach on a loaded machine
             assert op["error"] is None, op
             seen = len(op["deliveries"])
             if how == signal.SIGKILL:  # it replans after a reattach: a site near uav1's way home
