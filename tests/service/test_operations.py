@@ -173,14 +173,14 @@ def _up(base: str) -> bool:
         return False
 
 
-def _wait_state(c: httpx.Client, oid: str, state: str, timeout_s: float) -> dict:
-    """The operation once in ``state``; the last answer in the failure when it never gets there."""
+def _wait_state(c: httpx.Client, oid: str, states: tuple[str, ...], timeout_s: float) -> dict:
+    """The operation once in one of ``states`` (a bound: a start and an attach on a loaded machine); else what it was."""
     deadline = time.monotonic() + timeout_s
     while True:
         got = c.get(f"/api/operations/{oid}").json()
-        if got["state"] == state:
+        if got["state"] in states:
             return got
-        assert time.monotonic() < deadline, f"not {state} in {timeout_s} s: {got['state']}, {got['error']}, {got['uavs']}"
+        assert time.monotonic() < deadline, f"not {states} in {timeout_s} s: {got['state']}, {got['error']}, {got['uavs']}"
         time.sleep(0.1)
 
 
@@ -229,10 +229,12 @@ def test_an_operation_survives_a_stop_and_a_kill_of_the_service(tmp_path, emulat
         for how in (signal.SIGKILL, signal.SIGTERM):
             assert not all(emu.vehicle(u).flight.mission_complete for u in ("uav1", "uav2")), f"not mid-flight at {how!r}: {released()} released"
             stop(proc, how)
-            if how == signal.SIGKILL or seen < 4:  # a release while nobody listens (the vehicles fly on)
+            if how == signal.SIGKILL or seen < 5:  # a release while nobody listens (the vehicles fly on)
                 _wait(lambda n=seen: released() > n, 30, "a release while the service was down")
             proc = start()
-            op = _wait_state(c, oid, "running", 60)  # a bound: the start and the attach on a loaded machine
+            # (after the second stop, on a loaded machine the vehicles may have finished meanwhile: the
+            # reattach then finds their missions complete, catches up and ends the operation)
+            op = _wait_state(c, oid, ("running",) if how == signal.SIGKILL else ("running", "finished"), 60)
             assert op["error"] is None, op
             seen = len(op["deliveries"])
             if how == signal.SIGKILL:  # it replans after a reattach: a site near uav1's way home
