@@ -3,7 +3,7 @@
     python bench/wind.py --only margins   [--samples 100000]   # per-T and 5-site-plan success, τ ∈ {0, 5, 20, 60} s
     python bench/wind.py --only coverage  [--windows 100]      # estimator vs known truth, synthetic windows
     python bench/wind.py --only emulator  [--seeds 100] [--window-s 60]   # estimate vs the emulator's true wind
-    python bench/wind.py --only live-shift [--flights 10] [--speedup 8] [--shift-at 20]   # shift → wind replan
+    python bench/wind.py --only live-shift [--flights 10] [--speedup 8] [--shift-at 20] [--first-seed 0]   # shift → wind replan
     python bench/wind.py --only flights   [--windows 50] [--flights 5] [--window-s 300] [--tau 5]
                                           # plans made from the estimate, flown in the same wind
     python bench/wind.py --only emulator-margins [--flights 300]  # white vs correlated, flown, τ ∈ {0, 5, 20, 60} s
@@ -267,7 +267,7 @@ def _fly_square(Emulator: Any, VehicleConfig: Any, Origin: Any, uav: Any, wind: 
         return dict(v.flight_log)
 
 
-def live_shift(flights: int, speedup: float, shift_at_s: float, shift_m_s: tuple[float, float]) -> None:
+def live_shift(flights: int, speedup: float, shift_at_s: float, shift_m_s: tuple[float, float], first_seed: int = 0) -> None:
     import statistics
     import tempfile
     from pathlib import Path
@@ -284,7 +284,7 @@ def live_shift(flights: int, speedup: float, shift_at_s: float, shift_m_s: tuple
     print("| seed | checked at − shift s | trigger − shift s | window s | replan | trigger → missions wall s "
           "| wind triggers before / after | sites within ε |")
     print("|---|---|---|---|---|---|---|---|")
-    for seed in range(flights):
+    for seed in range(first_seed, first_seed + flights):
         op = fly_trial(plan, events, seed=seed, closed_loop=True, speedup=speedup)
         trig = [e for e in op.events if e.kind.value == "TRIGGER" and e.data["kind"] == "WIND_ESTIMATE"]
         before = [t for t in trig if t.time_s < shift_at_s]
@@ -429,6 +429,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=("margins", "coverage", "emulator", "live-shift", "flights", "emulator-margins"),
                     default=None)
+    ap.add_argument("--first-seed", type=int, default=0, help="live-shift: the first flight's seed (to split a run)")
     ap.add_argument("--speedup", type=float, default=8.0)
     ap.add_argument("--shift-at", type=float, default=20.0)
     ap.add_argument("--shift", type=lambda v: tuple(float(x) for x in v.split(",")), default=(3.0, -2.0))
@@ -447,7 +448,7 @@ def main() -> None:
     if args.only in (None, "emulator"):
         emulator(args.seeds, args.window_s)
     if args.only == "live-shift":  # flies the emulator for minutes: asked for by name only
-        live_shift(args.flights or 10, args.speedup, args.shift_at, args.shift)
+        live_shift(args.flights or 10, args.speedup, args.shift_at, args.shift, args.first_seed)
     if args.only in (None, "flights"):
         flights(min(args.windows, 50), args.flights or 5, args.window_s if args.only == "flights" else 300.0, args.tau)
     if args.only in (None, "emulator-margins"):
