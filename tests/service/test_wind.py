@@ -48,5 +48,9 @@ def test_a_flying_vehicle_has_a_wind_estimate_and_a_parked_one_says_why_not(clie
     mean = two_uav_plan["scenario"]["disturbance"]["mean_m_s"]
     assert abs(est["mean_m_s"][0] - mean[0]) < 1.0 and abs(est["mean_m_s"][1] - mean[1]) < 1.0
 
+    # the same flying vehicle, asked for a window too short to hold an estimate: 409 naming what is missing
+    short = client.get(f"/api/vehicles/{vid}/wind", params={"window_s": 5})
+    assert short.status_code == 409, short.text
+    assert "too few wind samples" in short.json()["detail"] and "at least 20 are needed" in short.json()["detail"]
     assert client.get(f"/api/vehicles/{vid}/wind", params={"confidence": 1.5}).status_code == 422
     assert client.get("/api/vehicles/nope/wind").status_code == 404

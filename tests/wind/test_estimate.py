@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from wind_data import MEAN, SIGMA_W, gauss_markov, true_accumulated
 
 from gcs_planner.errors import InputError
+from gcs_planner.margins import margin
 from gcs_planner.model import gauss_markov_time_s
 from gcs_planner.wind import (
     InsufficientWindData,
@@ -177,7 +178,10 @@ def test_stated_sensor_noise_the_samples_cannot_hold_is_refused_not_subtracted()
     with pytest.raises(InputError, match="sensor_noise_m_s = 1 m/s is larger than the samples allow"):
         estimate_wind(_samples(x, 0.5), sensor_noise_m_s=1.0)
     # exact sensors (0) are a statement too, and unknown (None) keeps the noise in the set
-    assert estimate_wind(_samples(x, 0.5), sensor_noise_m_s=0.0).sensor_noise_m2_s2 == ((0.0, 0.0), (0.0, 0.0))
+    exact = estimate_wind(_samples(x, 0.5), sensor_noise_m_s=0.0)
+    assert exact.sensor_noise_m2_s2 == ((0.0, 0.0), (0.0, 0.0))
+    # a returned set is never a calm wind: its margin grows from 0 with the time flown
+    assert 0.0 < margin(10.0, 0.1, exact.disturbance(), "correlated") < margin(60.0, 0.1, exact.disturbance(), "correlated")
     with pytest.raises(InputError, match="or None"):
         estimate_wind(_samples(x, 0.5), sensor_noise_m_s=True)
 
