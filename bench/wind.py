@@ -184,6 +184,16 @@ def coverage(windows: int) -> None:
             print(_coverage_case(windows, tau, n, h, noise, known), flush=True)
 
 
+def _sensor_noise_per_axis_m_s(airspeed_m_s: float) -> float:
+    """1σ per axis of one wind sample from the emulator's default sensors (sim.sensors.SensorNoise).
+
+    The airspeed noise lies along the heading and the yaw noise across it (V·σ_ψ); a flight that
+    turns through every heading shares each equally between east and north, the GNSS velocity noise
+    is per axis: σ² = (σ_V² + (V·σ_ψ)²)/2 + σ_vg².
+    """
+    return math.sqrt((0.3**2 + (airspeed_m_s * math.radians(1.0)) ** 2) / 2 + 0.1**2)
+
+
 def _square_items(origin: tuple[float, float, float], side_m: float = 1500.0) -> list:
     import pymap3d
 
@@ -212,7 +222,7 @@ def emulator(seeds: int, window_s: float) -> None:
         ("white, held 1 s", WindConfig(mean_m_s=(3.0, -2.0), covariance_m2_s=((0.6, 0.1), (0.1, 0.4)), gust_hold_s=1.0)),
         ("Gauss–Markov τ = 5 s", WindConfig(mean_m_s=(3.0, -2.0), covariance_m2_s=((0.6, 0.1), (0.1, 0.4)), correlation_time_s=5.0)),
     ]
-    noise_m_s = math.sqrt(0.3**2 + (18.0 * math.radians(1.0)) ** 2 + 0.1**2)  # the emulator's default sensors
+    noise_m_s = _sensor_noise_per_axis_m_s(18.0)
     print(f"\n### Estimate vs the emulator's true wind, {window_s:g} s of flight of one UAV, {seeds} seeds, confidence 0.95\n")
     print("Truth: μ = (3, −2) m/s, long-run intensity Σc = [[0.6, 0.1], [0.1, 0.4]] m²/s. `covered`: the set's")
     print("second-moment bound ⪰ the true accumulated covariance at T = 10, 60 and 300 s and μ in the mean set.\n")
@@ -369,7 +379,7 @@ def flights(windows: int, per_window: int, window_s: float, tau: float) -> None:
 
     ctx = _flight_context(tau)
     problem, truth, mu = ctx["problem"], ctx["truth"], ctx["truth"].mean_m_s
-    noise_m_s = math.sqrt(0.3**2 + (ctx["uav"].start_speed_m_s * math.radians(1.0)) ** 2 + 0.1**2)
+    noise_m_s = _sensor_noise_per_axis_m_s(ctx["uav"].start_speed_m_s)
     n = windows * per_window
     print(f"\n### Plans from a {window_s:g} s window's estimate (confidence 0.95, sensor noise {noise_m_s:.2f} m/s known), "
           f"flown in the same wind: τ = {tau:g} s, δ = {DELTA}, ε = {ctx['eps']:g} m, {windows} windows × {per_window} flights\n")
