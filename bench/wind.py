@@ -340,7 +340,7 @@ def _flown(plan: Any, route: Any, flights: list[tuple[int, tuple[float, float]]]
     eps = ctx["eps"]
     within = all_ok = total = 0
     for seed, mean in flights:
-        misses = wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], mean, seed)
+        misses = [m for m, _dev in wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], mean, seed)]
         ok = [m <= eps for m in misses] + [False] * (len(route.arrivals) - len(misses))
         within += sum(ok)
         all_ok += all(ok)
@@ -410,29 +410,46 @@ def flights(windows: int, per_window: int, window_s: float, tau: float) -> None:
     print(_flight_row("estimate, paper's white margin (Σc = Σ̂·1 s)", tuple(counts["exact"]), flown, est_routes["exact"], "exact"))  # type: ignore[arg-type]
 
 
+def _margin_flights(ctx: dict[str, Any], route: Any, n: int, seed0: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, sites) arrays of the true miss and of the deviation ‖true − believed‖ at each release (nan: none)."""
+    import wind_flights as wf
+
+    plan = wf.as_plan(route, ctx["sc"])
+    miss = np.full((n, len(route.arrivals)), np.nan)
+    dev = np.full_like(miss, np.nan)
+    for k in range(n):
+        got = wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], ctx["truth"].mean_m_s, seed0 + k)
+        for i, (m, d) in enumerate(got[: miss.shape[1]]):
+            miss[k, i], dev[k, i] = m, d
+    return miss, dev
+
+
 def emulator_margins(n: int) -> None:
-    """White (``exact``, true long-run Σc) vs ``correlated`` (true τ) plans, flown in Gauss–Markov gusts."""
+    """White (``exact``) vs ``correlated`` plans flown in Gauss–Markov gusts: does ‖η‖ ≤ γ hold with 1 − δ?"""
     import wind_flights as wf
 
     print(f"\n### White vs correlated margins flown in the emulator's gusts: 5-site plan, δ = {DELTA}, dead reckoning, {n} flights each\n")
-    print("| τ s | margin | plan time s | margins at sites m | deliveries within ε | all 5 within ε (95 % lower) | site 1 / site 5 within ε |")
-    print("|---|---|---|---|---|---|---|")
+    print("`η ≤ γ`: the release's deviation ‖true − believed‖ within the site's margin, worst site (claim: ≥ 1 − δ);")
+    print("`q90(η)/γ`: the deviation's 90th percentile over the margin at the first / last site (1: margin exactly")
+    print("sized; < 1: over-covers — radius given away; > 1: under-covers).\n")
+    print("| τ s | margin | plan time s | margins at sites m | η ≤ γ, worst site | q90(η)/γ site 1 / 5 | deliveries within ε | all 5 within ε |")
+    print("|---|---|---|---|---|---|---|---|")
     for tau in TAUS_S:
         ctx = _flight_context(tau)
-        for method, dist in (("exact", _with(ctx["truth"], tau=0.0)), ("correlated", ctx["truth"])):
+        for name, (method, dist) in _models(ctx["truth"], tau).items():
+            if name == "white-fitted" and tau == 0:
+                continue
+            dist = _with(dist, tau=tau if method == "correlated" else 0.0)
             route = wf.route_for(ctx["problem"], dist, method)
-            plan = wf.as_plan(route, ctx["sc"])
-            per_site = np.zeros(len(route.arrivals))
-            all_ok = 0
-            for seed in range(n):
-                misses = wf.fly(plan, ctx["uav"], ctx["origin"], ctx["wind"], ctx["truth"].mean_m_s, 1000 * int(tau) + seed)
-                ok = np.array([m <= ctx["eps"] for m in misses] + [False] * (len(route.arrivals) - len(misses)))
-                per_site += ok
-                all_ok += bool(ok.all())
-            margins = " / ".join(f"{a.margin_m:.1f}" for a in route.arrivals)
-            print(f"| {tau:g} | {'white' if method == 'exact' else method} | {route.total_time_s:.2f} | {margins} | "
-                  f"{int(per_site.sum())}/{n * per_site.size} | {all_ok / n:.4f} (≥ {_wilson_lo(all_ok, n):.3f}) | "
-                  f"{per_site[0] / n:.4f} / {per_site[-1] / n:.4f} |")
+            miss, dev = _margin_flights(ctx, route, n, 1000 * int(tau))
+            gam = np.array([a.margin_m for a in route.arrivals])
+            within_gamma = np.nanmin(np.mean(dev <= gam, axis=0))
+            q90 = np.nanquantile(dev, 0.9, axis=0) / gam
+            ok = miss <= ctx["eps"]  # nan (no release) counts as a miss
+            margins = " / ".join(f"{g:.1f}" for g in gam)
+            print(f"| {tau:g} | {name} | {route.total_time_s:.2f} | {margins} | {within_gamma:.3f} | {q90[0]:.2f} / {q90[-1]:.2f} | "
+                  f"{int(ok.sum())}/{ok.size} | {np.mean(ok.all(axis=1)):.3f} (≥ {_wilson_lo(int(ok.all(axis=1).sum()), n):.3f}) |",
+                  flush=True)
 
 
 def main() -> None:

@@ -53,8 +53,10 @@ def as_plan(route: RouteResult, scenario: dict[str, Any]) -> Plan:
 
 
 def fly(plan: Plan, uav: VehicleConfig, origin: Origin, wind: WindConfig, believed_mean_m_s: tuple[float, float],
-        seed: int) -> list[float]:
-    """True miss distance (m) of each release of one dead-reckoning flight of ``plan`` in ``wind``.
+        seed: int) -> list[tuple[float, float]]:
+    """(true miss from the site, true − believed position) in m, per release of one dead-reckoning flight.
+
+    The second is the deviation η the margin γ bounds (P(‖η‖ > γ) ≤ δ); the first is what ε judges.
 
     ``believed_mean_m_s`` is the mean wind the vehicle's navigation assumes (the plan's μ: the
     estimate's μ̂ for a plan made from an estimate).
@@ -71,7 +73,7 @@ def fly(plan: Plan, uav: VehicleConfig, origin: Origin, wind: WindConfig, believ
         flight.step(STEP_S, float(winds[k, 0]), float(winds[k, 1]))
         if flight.mission_complete:
             break
-    return [dl.miss_distance_m for dl in flight.log.deliveries]
+    return [(dl.miss_distance_m, math.dist(dl.true_xy_m, dl.believed_xy_m)) for dl in flight.log.deliveries]
 
 
 def _square(origin: Origin, side_m: float = 1500.0) -> list[MissionItem]:
