@@ -31,7 +31,7 @@ def demo(
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the report as JSON")] = False,
     live: Annotated[bool, typer.Option("--live", help="fly as a live operation that replans in flight (docs/operations.md)")] = False,
-    events: Annotated[str, typer.Option("--events", help="with --live: uav-loss,new-sites,wind-shift")] = "uav-loss",
+    events: Annotated[str, typer.Option("--events", help="with --live: uav-loss,new-sites,wind-shift (the shift is found by the operation's own wind estimate, not told)")] = "uav-loss",
     compare_static: Annotated[bool, typer.Option("--compare-static", help="with --live: also fly the static plan in the same wind")] = False,
 ) -> None:
     """The whole chain on embedded defaults: plan, upload over MAVLink, fly in wind, report deliveries."""

@@ -68,7 +68,7 @@ class WindOptionsIn(BaseModel):
     confidence: float = Field(default=0.95, ge=0.5, lt=1.0, description="1 − β of each estimate's ambiguity set")
     check_s: float = Field(default=5.0, gt=0, le=600, description="operation seconds between checks")
     confirm: int = Field(default=2, ge=1, le=10, description="OUTSIDE verdicts in a row before a WIND_ESTIMATE replan")
-    tau_max_s: float | None = Field(default=None, gt=0, description="an outside bound on the gusts' correlation time")
+    tau_max_s: float | None = Field(default=None, gt=0, le=3600, description="an outside bound on the gusts' correlation time")
 
     @model_validator(mode="after")
     def _windows(self) -> WindOptionsIn:
