@@ -5,14 +5,17 @@
 2. The pool is solved by the real lower level at a coarse K (a few × cheaper than the default K and
    within about half a percent of it); the best admissible one is the incumbent.
 3. Local search on coarse solves: every relocate / swap / 2-opt / or-opt neighbour is ranked by the
-   surrogate calibrated to the coarse times seen so far; the best ``batch_size`` unseen ones are
-   solved in parallel; the best improvement is taken. A round whose ``patience`` batches bring no
-   improvement ends the descent at a local optimum.
+   surrogate anchored at the incumbent's solved routes; those predicted more than ``screen_tol``
+   slower than the incumbent are not solved (most neighbours are far worse, and solving them was
+   most of the search's time); the best ``batch_size`` unseen ones are solved in parallel; the best
+   improvement is taken. A round whose ``patience`` batches bring no improvement ends the descent
+   at a local optimum.
 3b. Iterated local search: the local optimum is perturbed (destroy a few related sites around the
    makespan UAV's route, repair by regret insertion on the corrected surrogate) and descended
    again; ``kicks`` perturbations in a row without improvement end the search ("stalled"), as does
    the budget ("budget").
-4. The best few solutions are solved at the default K; the plan is the best admissible one there.
+4. The best few solutions (within ``final_gap`` of the best) are solved at the default K; the plan
+   is the best admissible one there.
 
 Small instances (few enough orders to enumerate) are solved exhaustively at the default K instead,
 pruned by a valid lower bound, and reported OPTIMAL.
