@@ -199,7 +199,11 @@ def _ranked_neighbours(
     cost = ctx.anchored(coarse, incumbent.routes) if screened else ctx.calibrated(coarse)
     limit = incumbent.makespan_s * (1.0 + settings.screen_tol) if settings.screen_tol is not None else math.inf
     ranked: dict[Routes, tuple[float, float, float]] = {}
-    for key, admissible, move in scored_neighbours(inst, incumbent.routes, cost, nb):
+    # At scale (a granular neighbourhood) a move that leaves the makespan UAV's route alone can only
+    # shorten Σ t_m: at 96 sites the descent spent 9 rounds of solves on such tie-breaks, the
+    # makespan unchanged, before its first perturbation. Small instances keep them (cheap there).
+    moves = scored_neighbours(inst, incumbent.routes, cost, nb, critical_only=nb.granular and screened)
+    for key, admissible, move in moves:
         if not admissible or move in seen or move in ranked:
             continue
         if screened and (key[0] > 1e-9 or key[1] > limit):

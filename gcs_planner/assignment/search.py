@@ -234,17 +234,22 @@ def local_search(
 
 
 def scored_neighbours(
-    inst: Instance, routes: Routes, cost: RouteCost, nb: Neighbourhood
+    inst: Instance, routes: Routes, cost: RouteCost, nb: Neighbourhood, *, critical_only: bool = False
 ) -> Iterator[tuple[Key, bool, Routes]]:
     """Every neighbour of ``routes`` with its key and whether it is admissible (capacity, V_min).
 
     Each is scored from the one or two routes it changes, as in :func:`local_search`: at 96 sites
     scoring every neighbour as a whole solution (16 routes, a demand count each) was 48 s of a
-    descent's ranking (profiled), against the solves it chose between.
+    descent's ranking (profiled), against the solves it chose between. With ``critical_only`` only
+    the moves that change the route of the UAV flying the makespan (on ``cost``) are given: no other
+    move can shorten the makespan.
     """
     rp = RouteParts(inst, cost)
     state = _Totals(rp, [rp(m, r) for m, r in enumerate(routes)])
-    for change in nb.changes(routes):
+    critical = state.critical
+    for change in nb.changes(routes, critical=critical):
+        if critical_only and critical not in change:
+            continue
         parts = {m: rp(m, r) for m, r in change.items()}
         yield state.key_after(parts), state.admissible_after(parts), _replace(routes, change)
 

@@ -41,6 +41,12 @@ def test_a_neighbour_scored_from_its_changed_routes_equals_the_whole_solution_sc
         assert admissible == (not assignment_problems(inst, move)), move
         seen += 1
     assert seen == sum(1 for _ in nb.moves(routes))
+    # only the makespan UAV's moves can shorten the makespan: those are what critical_only keeps
+    times = [cost(m, r) for m, r in enumerate(routes)]
+    critical = max(range(len(routes)), key=lambda m: times[m])
+    kept = [move for _, _, move in scored_neighbours(inst, routes, cost, nb, critical_only=True)]
+    assert all(move[critical] != routes[critical] for move in kept)
+    assert len(kept) == sum(1 for move in nb.moves(routes) if move[critical] != routes[critical])
 
 
 @given(st.integers(-5, 40))
