@@ -72,6 +72,8 @@ def _time_reasons(ctx: SearchContext, best: Evaluated, reasons: dict[str, str], 
     inst = ctx.inst
     out = dict(reasons)
     for m in inst.free_vehicles:
+        if best.routes[m]:
+            continue  # not idle: every tried move also holds its own sites
         tried = [e for e in results if e.routes[m]]
         if not tried:
             continue

@@ -201,6 +201,20 @@ def test_an_idle_uav_is_justified_by_the_constraint_that_keeps_it_idle():
     assert "needs 'relief', which tanker cannot carry" in why and "carrier flies the makespan" in why
 
 
+def test_only_idle_uavs_are_named_idle():
+    # "far" starts 6 km out: moving a makespan site to it is tried and gives no shorter plan; the two
+    # UAVs that fly sites must not be reported idle beside it
+    sites = [("1", 800.0, 0.0), ("2", 1400.0, 300.0), ("3", 800.0, 2000.0), ("4", 1400.0, 2300.0)]
+    fleet = [vehicle("south", 1, 0, 0), vehicle("north", 2, 0, 2000.0), vehicle("far", 3, -6000.0, 1000.0)]
+    sc, pb = build(scenario_dict(sites, fleet))
+    options = PlannerOptions(executor="inline", deterministic=True, bilevel=BilevelSettings(exhaustive_limit=0, restarts=1, kicks=1))
+    plan = plan_problem(pb, options, scenario=sc)
+    assert plan.ok, plan.reason
+    idle = {v.vehicle_id for v in plan.vehicles if not v.sequence}
+    assert idle and set(plan.search["idle"]) == idle, plan.search["idle"]
+    assert all("gives no shorter plan" in why for why in plan.search["idle"].values())
+
+
 def test_ortools_baseline_plans_within_capability_and_capacity_and_honours_the_budget():
     d = scenario_dict(
         [("1", 800.0, 0.0), ("2", 1400.0, 300.0), ("3", 900.0, -500.0), ("4", 300.0, 900.0)],
