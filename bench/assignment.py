@@ -120,6 +120,7 @@ def main() -> None:
     ap.add_argument("--vs-ortools", metavar="CASES", help="e.g. 12,48,96: ours vs OR-Tools at equal wall time")
     ap.add_argument("--scaling", metavar="CASES", help="e.g. 24x4,48x8,96x16: cost against N and M")
     ap.add_argument("--plot", help="with --scaling: write the figure here")
+    ap.add_argument("--budget", type=float, default=300.0, help="with --vs-ortools: our search's budget (s)")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
     ap.add_argument("--executor", help="with --search-cost: inline, local, dask://HOST:PORT (default: the planner's)")
     ap.add_argument("--dask-deployment", metavar="CASE", help="e.g. 96: dask scheduler + 1 vs 2 dask worker processes")
@@ -127,7 +128,7 @@ def main() -> None:
     console = Console(width=220)
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
     if args.vs_ortools:
-        return vs_ortools(console, args.vs_ortools.split(","))
+        return vs_ortools(console, args.vs_ortools.split(","), args.budget)
     if args.search_cost:
         return search_cost(console, args.search_cost.split(","), args.executor)
     if args.scaling:
@@ -200,14 +201,14 @@ def _case(label: str):
     return parse_scenario(generate(int(n), int(m) if m else max(2, int(n) // 6), 1))
 
 
-def vs_ortools(console: Console, labels: list[str]) -> None:
+def vs_ortools(console: Console, labels: list[str], budget_s: float = 300.0) -> None:
     table = Table(
         "case", "sites / UAVs", "bilevel wall s", "bilevel CPU s", "bilevel makespan s", "stop",
         "ortools wall s", "ortools CPU s", "ortools makespan s", "ortools / bilevel",
     )
     for label in labels:
         sc = _case(label)
-        ours_wall, [ours] = _run(sc, PlannerOptions(), 1)
+        ours_wall, [ours] = _run(sc, PlannerOptions(budget_s=budget_s), 1)
         ours_cpu = LAST_CPU_S[0]
         theirs_wall, [theirs] = _run(sc, PlannerOptions(method="ortools", budget_s=max(ours_wall, 2.0)), 1)
         ratio = theirs.makespan_s / ours.makespan_s if ours.ok and theirs.ok else float("nan")

@@ -126,7 +126,11 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
         if fresh:
             seen.update({e.routes: e for e in ctx.evaluate(fresh, coarse)})
         ev = min((seen[r] for r in starts), key=lambda e: (e.key, e.routes))
-        found, stop, r = _descend(ctx, settings, nb, ev, seen) if ev.ok else (ev, "local optimum", 0)
+        # The repairs were descended on the corrected surrogate already; a coarse descent from one
+        # still more than screen_tol behind the best mostly walks back to the best (three rounds of
+        # solves per such perturbation on the 12-site template), so it is skipped.
+        promising = ev.ok and (settings.screen_tol is None or ev.makespan_s <= best.makespan_s * (1.0 + settings.screen_tol))
+        found, stop, r = _descend(ctx, settings, nb, ev, seen) if promising else (ev, "local optimum", 0)
         rounds += r
         if found.ok and key_better(found.key, best.key):
             best, idle = found, 0
