@@ -371,7 +371,7 @@ def _flight_context(tau: float) -> dict[str, Any]:
             "truth": _with(problem.disturbance, tau=tau)}
 
 
-def flights(windows: int, per_window: int, window_s: float, tau: float) -> None:
+def flights(windows: int, per_window: int, window_s: float, tau: float, baselines: bool = True) -> None:
     """Plans made from a window's estimate, flown (dead reckoning) in the wind the window measured."""
     import wind_flights as wf
 
@@ -386,7 +386,7 @@ def flights(windows: int, per_window: int, window_s: float, tau: float) -> None:
     print("| plan | margin | routes (fell back) | flights | deliveries within ε | flights with all 5 within ε (95 % lower) | plan time median s | margin at site 5 median m |")
     print("|---|---|---|---|---|---|---|---|")
     seeds = [(s, mu) for s in range(n)]
-    for name, method, dist in (("true wind", "correlated", truth), ("true wind, paper's white margin", "exact", _with(truth, tau=0.0))):
+    for name, method, dist in (("true wind", "correlated", truth), ("true wind, paper's white margin", "exact", _with(truth, tau=0.0)))[: 2 * baselines]:
         route = wf.route_for(problem, dist, method)
         print(_flight_row(name, _flown(wf.as_plan(route, ctx["sc"]), route, seeds, ctx), n, [route], method))
     est_routes: dict[str, list[Any]] = {"correlated": [], "exact": []}
@@ -466,6 +466,7 @@ def main() -> None:
     ap.add_argument("--windows", type=int, default=100)
     ap.add_argument("--flights", type=int, default=None, help="flights: per window (flights, 5), per plan (emulator-margins, 300), in all (live-shift, 10)")
     ap.add_argument("--tau", type=float, default=5.0, help="the true gusts' correlation time for --only flights, s")
+    ap.add_argument("--no-baselines", action="store_true", help="flights: skip the plans made from the true wind")
     args = ap.parse_args()
     if args.only in (None, "margins"):
         per_time(args.samples)
@@ -477,7 +478,8 @@ def main() -> None:
     if args.only == "live-shift":  # flies the emulator for minutes: asked for by name only
         live_shift(args.flights or 10, args.speedup, args.shift_at, args.shift, args.first_seed)
     if args.only in (None, "flights"):
-        flights(min(args.windows, 50), args.flights or 5, args.window_s if args.only == "flights" else 300.0, args.tau)
+        flights(min(args.windows, 50), args.flights or 5, args.window_s if args.only == "flights" else 300.0, args.tau,
+                baselines=not args.no_baselines)
     if args.only in (None, "emulator-margins"):
         emulator_margins(args.flights or 300)
 
