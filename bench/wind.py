@@ -424,7 +424,7 @@ def _margin_flights(ctx: dict[str, Any], route: Any, n: int, seed0: int) -> tupl
     return miss, dev
 
 
-def emulator_margins(n: int) -> None:
+def emulator_margins(n: int, taus: tuple[float, ...] = TAUS_S) -> None:
     """White (``exact``) vs ``correlated`` plans flown in Gauss–Markov gusts: does ‖η‖ ≤ γ hold with 1 − δ?"""
     import wind_flights as wf
 
@@ -434,7 +434,7 @@ def emulator_margins(n: int) -> None:
     print("sized; < 1: over-covers — radius given away; > 1: under-covers).\n")
     print("| τ s | margin | plan time s | margins at sites m | η ≤ γ, worst site | q90(η)/γ site 1 / 5 | deliveries within ε | all 5 within ε |")
     print("|---|---|---|---|---|---|---|---|")
-    for tau in TAUS_S:
+    for tau in taus:
         ctx = _flight_context(tau)
         for name, (method, dist) in _models(ctx["truth"], tau).items():
             if name == "white-fitted" and tau == 0:
@@ -466,6 +466,7 @@ def main() -> None:
     ap.add_argument("--windows", type=int, default=100)
     ap.add_argument("--flights", type=int, default=None, help="flights: per window (flights, 5), per plan (emulator-margins, 300), in all (live-shift, 10)")
     ap.add_argument("--tau", type=float, default=5.0, help="the true gusts' correlation time for --only flights, s")
+    ap.add_argument("--taus", type=float, nargs="+", default=list(TAUS_S), help="emulator-margins: the gusts' τ, s")
     ap.add_argument("--no-baselines", action="store_true", help="flights: skip the plans made from the true wind")
     args = ap.parse_args()
     if args.only in (None, "margins"):
@@ -481,7 +482,7 @@ def main() -> None:
         flights(min(args.windows, 50), args.flights or 5, args.window_s if args.only == "flights" else 300.0, args.tau,
                 baselines=not args.no_baselines)
     if args.only in (None, "emulator-margins"):
-        emulator_margins(args.flights or 300)
+        emulator_margins(args.flights or 300, tuple(args.taus))
 
 
 if __name__ == "__main__":
