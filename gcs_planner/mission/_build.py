@@ -144,8 +144,8 @@ class DeliveryNote:
     # DeliveryPlacement: where the waypoint is (the site, the release point, or ahead of it) and
     # where the release is expected (lat/lon of the point the autopilot's rule completes it at)
     placement: str = DeliveryPlacement.SITE.value
-    release_lat_deg: float = math.nan
-    release_lon_deg: float = math.nan
+    release_lat_deg: float | None = None  # None in a mission stored before placements existed
+    release_lon_deg: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
