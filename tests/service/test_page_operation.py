@@ -7,6 +7,7 @@ down), and the scale's outer ring holds the arrow, ellipse and support box."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import shutil
@@ -72,6 +73,16 @@ def _click_map_at(page: Any, x_m: float, y_m: float) -> None:
     page.mouse.click(box[0], box[1])
 
 
+@contextlib.contextmanager
+def _log_on_failure(page: Any) -> Iterator[None]:
+    """A failing step says what the operation's view showed then (a timing failure is otherwise blind)."""
+    try:
+        yield
+    except Exception as exc:  # an expectation, or a click that timed out on a disabled button
+        shown = {k: page.inner_text(k) for k in ("#op-title", "#op-summary", "#op-status", "#op-replans", "#op-log")}
+        raise AssertionError(f"{exc}\n--- the view then: {shown}") from exc
+
+
 def _drop_connections(svc: Any) -> None:
     """Cut every open HTTP connection of the service, as a flaky network would (the page must reconnect)."""
     for conn in list(svc.server.server_state.connections):
@@ -110,9 +121,11 @@ def _wind_inset(page: Any, expect: Any) -> None:
     assert "no estimate yet: " in first_note or "samples" in first_note, first_note
 
 
-def _start_and_fly(page: Any, expect: Any) -> str:
-    """Start an operation from the plan shown; its UAVs move and a delivery is marked. Its id."""
+def _start(page: Any, expect: Any) -> str:
+    """Start an operation from the plan shown; its UAVs move along their routes. Its id."""
     # start: the view follows it, and the address names it
+    # uav1's vehicle chosen by name, uav2's left to its system id (the page completes the mapping)
+    page.select_option("#op-assign select[data-uav='uav1']", label="uav1")
     page.fill("#op-lost", "2.5")
     page.fill("#op-budget", "3")
     page.click("#op-start")
@@ -128,39 +141,53 @@ def _start_and_fly(page: Any, expect: Any) -> str:
     time.sleep(1.0)
     after = [markers.nth(i).get_attribute("transform") for i in range(2)]
     assert all(a != b for a, b in zip(before, after, strict=True)), (before, after)
+    # a site far out, early: its replan sends a UAV a long way while both are still on their first
+    # routes, so the operation still flies when the later steps reach it on a loaded machine (where a
+    # replan can take 10 s, and the operation's positions stand still meanwhile: one thread does both)
+    _add_site(page, expect, "f", -2500, 2500)
     expect(page.locator("#op-uavs tbody tr").first).to_contain_text("relief")  # capacity left
     expect(page.locator("polyline.op-route.current")).to_have_count(2)
     expect(page.locator("polyline.op-route.old")).to_have_count(0)
     # the wind inset follows the operation's own check: its verdict, or what it still lacks
     expect(page.locator("#wind-notes .op-wind")).to_contain_text(re.compile(r"operation: (INSIDE|OUTSIDE|no estimate yet: \S)"),
                                                                   timeout=15_000)
-    # a delivery is marked on the map (within ε or missed, with its miss) and in the table
+    return op_id
+
+
+def _add_site(page: Any, expect: Any, site_id: str, x_m: float, y_m: float) -> None:
+    """A site typed in the form."""
+    page.fill("#op-site-id", site_id)
+    page.fill("#op-site-x", str(x_m))
+    page.fill("#op-site-y", str(y_m))
+    page.click("#op-site-add")
+    expect(page.locator("#op-status")).to_contain_text(f"site {site_id} added", timeout=10_000)
+
+
+def _far_site_replanned(page: Any, expect: Any) -> None:
+    """The replan the far site caused: drawn, listed."""
+    # the replan it causes: drawn (the replaced route faded, the new one solid), listed, logged
+    expect(page.locator("polyline.op-route.old").first).to_be_attached(timeout=40_000)
+    expect(page.locator("polyline.op-route.current")).to_have_count(2)
+    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site f", timeout=10_000)
+    expect(page.locator("#op-replans tbody")).to_contain_text("→")
+
+
+def _delivery_marked(page: Any, expect: Any) -> None:
+    """A delivery ringed on the map (within ε or missed, with its miss) and listed."""
     expect(page.locator("circle.delivered-site").first).to_be_attached(timeout=30_000)
     miss = float(page.locator("circle.delivered-site").first.get_attribute("data-miss-m") or "nan")
     assert math.isfinite(miss) and miss >= 0
     expect(page.locator("#op-deliveries tbody tr").first).to_be_visible()
-    return op_id
 
 
-def _add_site_and_replan(page: Any, expect: Any) -> None:
-    """Add a site typed in the form, then one picked on the map; each replan is drawn, listed and logged."""
-    # typed in the form, far out: its replan sends a UAV on a long way, so the operation is still
-    # flying when the later steps reach it on a loaded machine
-    page.fill("#op-site-id", "f")
-    page.fill("#op-site-x", "-2500")
-    page.fill("#op-site-y", "2500")
-    page.click("#op-site-add")
-    expect(page.locator("#op-status")).to_contain_text("site f added", timeout=10_000)
-    # the replan it causes: drawn (the replaced route faded, the new one solid), listed, logged
-    expect(page.locator("polyline.op-route.old").first).to_be_attached(timeout=30_000)
-    expect(page.locator("polyline.op-route.current")).to_have_count(2)
-    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site f", timeout=10_000)
-    expect(page.locator("#op-replans tbody")).to_contain_text("→")
+def _pick_site(page: Any, expect: Any) -> None:
+    """A site picked on the map (a taken id refused first); its replan listed, the log in order."""
     # picked on the map; a taken id is refused by its field name, then a new one is added
     page.click("#op-site-pick")
     _click_map_at(page, -600.0, 700.0)
-    assert abs(float(page.input_value("#op-site-x")) + 600) < 5, page.input_value("#op-site-x")
-    assert abs(float(page.input_value("#op-site-y")) - 700) < 5, page.input_value("#op-site-y")
+    tol_m = 2 * float(page.get_attribute("#map", "data-px") or "inf")  # two screen pixels at the map's scale
+    assert abs(float(page.input_value("#op-site-x")) + 600) <= tol_m, (page.input_value("#op-site-x"), tol_m)
+    assert abs(float(page.input_value("#op-site-y")) - 700) <= tol_m, (page.input_value("#op-site-y"), tol_m)
     page.fill("#op-site-id", "a")
     page.click("#op-site-add")
     expect(page.locator("#op-status")).to_contain_text("body.id", timeout=10_000)
@@ -169,12 +196,12 @@ def _add_site_and_replan(page: Any, expect: Any) -> None:
     page.click("#op-site-add")
     expect(page.locator("#op-status")).to_contain_text("site e added", timeout=10_000)
     expect(page.locator("circle.site.op-added")).to_have_count(2, timeout=10_000)
-    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site e", timeout=30_000)
-    log = page.locator("#op-log li")
-    assert log.count() >= 4
-    seqs = [int(log.nth(i).get_attribute("data-seq") or "-1") for i in range(log.count())]
-    assert seqs == sorted(set(seqs), reverse=True) and seqs[-1] == 0, seqs  # newest first, from the start, once each
-    assert "REPLAN" in [log.nth(i).get_attribute("data-kind") for i in range(log.count())]
+    expect(page.locator("#op-replans tbody")).to_contain_text("SITE_ADDED: site e", timeout=40_000)
+    # read in one go: the list is redrawn whenever an event comes in
+    entries = page.eval_on_selector_all("#op-log li", "els => els.map((e) => [Number(e.dataset.seq), e.dataset.kind])")
+    seqs = [seq for seq, _ in entries]
+    assert len(seqs) >= 4 and seqs == sorted(set(seqs), reverse=True) and seqs[-1] == 0, seqs  # newest first, from 0, once each
+    assert "REPLAN" in [kind for _, kind in entries], entries
     _no_horizontal_overflow(page)
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "service-page-operation.png"), full_page=True)
@@ -187,7 +214,8 @@ def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
     page.reload()
     expect(page.locator("#op-view")).to_be_visible(timeout=20_000)
     assert op_id in page.url
-    expect(page.locator("polyline.op-route.old")).to_have_count(old_routes, timeout=20_000)
+    # (as many again at least: a replan may have come in meanwhile)
+    expect(page.locator("polyline.op-route.old").nth(old_routes - 1)).to_be_attached(timeout=20_000)
     expect(page.locator("#op-log li[data-seq='0']")).to_have_count(1)
     # every change needs the key: said next to the key field before anything is sent
     page.fill("#api-key", "")
@@ -196,10 +224,12 @@ def _reload_and_abort(page: Any, expect: Any, op_id: str) -> None:
     page.fill("#api-key", API_KEY)
     page.click("#op-replan")
     expect(page.locator("#op-log li[data-kind='TRIGGER']", has_text="OPERATOR")).to_have_count(1, timeout=10_000)
-    page.select_option("#op-cancel-site", "f", timeout=10_000)
+    # a site added by mistake, cancelled at once (before the operation has even applied it)
+    _add_site(page, expect, "g", -2500, -500)
+    page.select_option("#op-cancel-site", "g", timeout=10_000)
     page.click("#op-site-cancel")
-    expect(page.locator("#op-log li[data-kind='TRIGGER']", has_text="SITE_CANCELLED")).to_have_count(1, timeout=10_000)
-    expect(page.locator("path.site-cancelled[data-site='f']")).to_have_count(1, timeout=10_000)
+    expect(page.locator("#op-log li[data-kind='TRIGGER']", has_text="SITE_CANCELLED")).to_have_count(1, timeout=30_000)
+    expect(page.locator("path.site-cancelled[data-site='g']")).to_have_count(1, timeout=10_000)
     # abort needs a second click; the view then shows the operation ended
     page.click("#op-abort")
     expect(page.locator("#op-abort")).to_contain_text("Confirm")
@@ -240,15 +270,18 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan, c
         expect(page.locator("polyline.trajectory")).to_have_count(2)
         expect(page.locator("#vehicles tbody .alive")).to_have_count(2, timeout=20_000)
 
-        _wind_inset(page, expect)
-        op_id = _start_and_fly(page, expect)
-        # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
-        resumed = len(streams)
-        _drop_connections(svc)
-        _add_site_and_replan(page, expect)
-        afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
-        assert afters and afters[0] >= 0, streams
-        _reload_and_abort(page, expect, op_id)
+        with _log_on_failure(page):
+            _wind_inset(page, expect)
+            op_id = _start(page, expect)
+            _far_site_replanned(page, expect)
+            _delivery_marked(page, expect)
+            # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
+            resumed = len(streams)
+            _drop_connections(svc)
+            _pick_site(page, expect)
+            afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
+            assert afters and afters[0] >= 0, streams
+            _reload_and_abort(page, expect, op_id)
         page.close()
         assert not errors, errors
         # the only refusals: the taken site id, and the wind estimates a vehicle cannot give yet

@@ -22,6 +22,7 @@ const opv = {
   poll: null,
   picking: false,   // the next click on the map gives the new site's position
   pending: null,    // [x, y] picked on the map for the next site, drawn until it is added
+  queued: new Map(),  // sites the service took but the operation has not applied yet (it may be replanning)
   streamTrouble: false,
   abortArmed: 0,    // time until which a second click on abort sends it
   renderQueued: false,
@@ -37,7 +38,7 @@ function opVehicleIds() {
 function opExtentPoints() {
   if (!opShowing()) return [];
   const pts = [];
-  for (const s of (opv.row && opv.row.sites) || []) pts.push([s.x_m, s.y_m]);
+  for (const s of [...((opv.row && opv.row.sites) || []), ...opv.queued.values()]) pts.push([s.x_m, s.y_m]);
   for (const list of opv.routes.values()) for (const r of list) pts.push(...r.path);
   return pts;
 }
@@ -97,10 +98,14 @@ async function startOperation() {
     },
   };
   if (chosen.length) {
-    // a partial choice: the others by their registered name, which the service takes as well as ids
+    // a mapping must name every UAV: the ones left "by system id" get the vehicle the service would
+    // pick (the last registered with that id); none such, and the service names the UAV left out
     body.vehicles = {};
     for (const s of document.querySelectorAll("#op-assign select")) {
-      body.vehicles[s.dataset.uav] = s.value || s.dataset.uav;
+      const sysid = (state.plan.vehicles.find((v) => v.id === s.dataset.uav) || {}).system_id;
+      const same = [...state.vehicles.entries()].filter(([, v]) => v.row.system_id === sysid);
+      const id = s.value || (same.length ? same[same.length - 1][0] : null);
+      if (id) body.vehicles[s.dataset.uav] = id;
     }
   }
   say("op-start-status", "starting…");
@@ -125,7 +130,7 @@ function closeOperation() {
   if (opv.stream) opv.stream.close();
   if (opv.poll) clearInterval(opv.poll);
   Object.assign(opv, { id: null, row: null, plan: null, routes: new Map(), log: [], lastSeq: -1, stream: null, poll: null,
-    pending: null, streamTrouble: false });
+    pending: null, streamTrouble: false, queued: new Map() });
   setPicking(false);
   say("op-stream", "");
   $("op-view").hidden = true;
@@ -258,6 +263,7 @@ async function addSite() {
     say("op-status", `site ${body.id} added at (${body.x_m.toFixed(0)}, ${body.y_m.toFixed(0)}) m; the replan follows on the log`);
     $("op-site-id").value = "";
     opv.pending = null;
+    opv.queued.set(body.id, body);
     setPicking(false);
     await pollOperation().catch(() => {});
   }
@@ -328,8 +334,10 @@ function renderOperation() {
   }
   const sel = $("op-cancel-site");
   const keep = sel.value;
-  sel.replaceChildren(...row.sites_left.map((s) => new Option(s, s)));
-  if (row.sites_left.includes(keep)) sel.value = keep;
+  // a site just added can be cancelled before the operation has applied it (the service takes it)
+  const open = [...row.sites_left, ...[...opv.queued.keys()].filter((id) => !(row.sites || []).some((s) => s.id === id))];
+  sel.replaceChildren(...open.map((s) => new Option(s, s)));
+  if (open.includes(keep)) sel.value = keep;
   renderOpUavs(row);
   renderOpReplans(row);
   renderOpDeliveries(row);
@@ -412,26 +420,33 @@ function renderOpLayer() {
   if (!opShowing()) return;
   const px = Number($("map").dataset.px || 1);
   const pts = (path) => path.map(([x, y]) => `${x.toFixed(1)},${(-y).toFixed(1)}`).join(" ");
+  const uavs = (opv.row && opv.row.uavs) || {};
   for (const [uav, list] of opv.routes) {
     const c = uavColour(uav);
+    const lost = uavs[uav] && uavs[uav].phase === "LOST";  // nobody flies its route any more
     list.forEach((r, i) => {
-      const current = i === list.length - 1;
+      const current = i === list.length - 1 && !lost;
       el("polyline", { points: pts(r.path), fill: "none", stroke: c, "stroke-width": (current ? 2.5 : 1.5) * px,
         "stroke-opacity": current ? 1 : 0.3, "stroke-dasharray": current ? "none" : `${6 * px} ${4 * px}`,
-        class: `op-route ${current ? "current" : "old"}`, "data-uav": uav, "data-seq": r.seq }, layer)
-        .appendChild(document.createElementNS(SVGNS, "title")).textContent = `${uav}: ${current ? "flown now" : "replaced"} (${r.why})`;
+        class: `op-route ${current ? "current" : i === list.length - 1 ? "abandoned" : "old"}`, "data-uav": uav, "data-seq": r.seq }, layer)
+        .appendChild(document.createElementNS(SVGNS, "title")).textContent =
+          `${uav}: ${current ? "flown now" : i === list.length - 1 ? "not flown: the UAV is lost" : "replaced"} (${r.why})`;
     });
   }
   const row = opv.row || {};
   const planned = new Set(state.scenario.sites.map((s) => s.id));
   const eps = state.scenario.delivery_radius_m;
-  for (const s of row.sites || []) {
-    if (!planned.has(s.id)) {  // added in flight: drawn like the others, outlined as new
+  const known = new Set((row.sites || []).map((s) => s.id));
+  for (const id of [...opv.queued.keys()]) if (known.has(id)) opv.queued.delete(id);
+  for (const s of [...(row.sites || []), ...opv.queued.values()]) {
+    if (!planned.has(s.id)) {  // added in flight: drawn like the others, outlined as new (or queued)
+      const queued = !known.has(s.id);
       el("circle", { cx: s.x_m, cy: -s.y_m, r: eps, fill: "none", stroke: "#7d5ba6", "stroke-dasharray": `${4 * px} ${3 * px}`,
         "stroke-width": px, class: "delivery-circle" }, layer);
       el("circle", { cx: s.x_m, cy: -s.y_m, r: 5 * px, fill: "#fff", stroke: "#7d5ba6", "stroke-width": 2 * px,
-        class: "site op-added", "data-site": s.id }, layer);
-      el("text", { x: s.x_m + 7 * px, y: -s.y_m - 7 * px, "font-size": 12 * px, fill: "#7d5ba6" }, layer).textContent = `${s.id} (new)`;
+        class: `site op-added${queued ? " queued" : ""}`, "data-site": s.id }, layer);
+      el("text", { x: s.x_m + 7 * px, y: -s.y_m - 7 * px, "font-size": 12 * px, fill: "#7d5ba6" }, layer)
+        .textContent = `${s.id} (${queued ? "queued" : "new"})`;
     }
     if (s.cancelled) {
       el("path", { d: `M${s.x_m - 8 * px},${-s.y_m - 8 * px}l${16 * px},${16 * px}m0,${-16 * px}l${-16 * px},${16 * px}`,
