@@ -1,17 +1,27 @@
-"""Live operations: a UAV lost mid-flight, closed loop (replanning) against the static plan.
+"""Live operations, closed loop (replanning) against the static plan under the same wind seeds.
 
-The 12-site template of the paper (two UAVs), with each UAV's capacity raised to all 12 sites and no
-demand floor, so that one UAV *can* serve the other's sites: the question is whether the operation
-lets it. Each flight starts fresh emulated vehicles (GNSS, the template's wind, seed = flight), the
-chosen UAV fails at ``--loss-at`` mission seconds, and the operation either replans (closed loop) or
-only logs the loss (static: ``OperationOptions(replanning=False)``, the same telemetry and judging).
-Reported per mode: sites delivered within ε of 12 (median, min), flights with every site delivered,
-makespan, and the replan latency trigger → verified new missions in effect (median, max; the quick
-repairs and any search that replaced them). One flight is :func:`gcs_planner.operation.trial.live_trial`,
-the unit ``gcs-plan demo --live`` flies too. The
-emulator runs at ``--speedup``; the machine is shared, so wall-clock latencies are pessimistic.
+The paper's two-UAV 12-site template, each UAV's capacity raised to all 12 sites and no demand floor,
+so that one UAV *can* serve the other's sites: the question is whether the operation lets it. Each
+flight starts fresh emulated vehicles (GNSS, the template's wind, seed = flight) and flies the plan
+twice, closed loop and static (``OperationOptions(replanning=False)``: the same telemetry and
+judging, the plan flown as it is), one of the issue's events scheduled:
 
-    python bench/live.py [--flights 20] [--speedup 8] [--loss-at 30] [--lost uav2] [--json]
+- ``loss``: uav2 fails at ``--loss-at`` mission seconds. Counted: sites within ε of 12, flights where
+  every site the fleet's capacity allows (here all 12) was delivered, and of the lost UAV's sites not
+  served before the loss, how many the other UAV delivered.
+- ``sites``: three urgent sites added at 20 s. Counted: urgent sites delivered; the makespan increase
+  against the static flight of the same seed (which ignores them: the plan's own makespan).
+- ``wind``: the true mean wind shifts to (3, −2) m/s at 20 s, outside the planned support; nobody
+  tells the operation, whose wind trigger must find it in its vehicles' telemetry. Counted: sites
+  within ε, flights with all 12, flights whose wind trigger fired (and when).
+
+Over all closed-loop flights: every replan's latency, trigger → new missions verified and in effect
+on every affected vehicle, split into the quick repair (the first answer) and the search that may
+follow it; with the deliberate wait for each UAV's new start (see docs/operations.md) taken out and
+left in. The emulator runs at ``--speedup``; the flight-seconds-per-wall-second column says how fast
+it really ran (the machine is shared: wall-clock latencies are pessimistic).
+
+    python bench/live.py --scenario loss --flights 20 [--speedup 8] [--seed0 0] [--json] [--out FILE]
 """
 
 from __future__ import annotations
@@ -29,9 +39,16 @@ from rich.table import Table
 
 from gcs_planner.assignment import PlannerOptions, plan_problem
 from gcs_planner.model import problem_from_scenario
-from gcs_planner.operation.trial import TrialEvents, live_trial
+from gcs_planner.operation import Operation
+from gcs_planner.operation.trial import TrialEvents, fly_trial, trial_record
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario, parse_scenario
+
+SCENARIOS: dict[str, TrialEvents] = {
+    "loss": TrialEvents(kinds=("uav-loss",), loss_at_s=30.0, lost_uav="uav2"),
+    "sites": TrialEvents(kinds=("new-sites",), sites_at_s=20.0),
+    "wind": TrialEvents(kinds=("wind-shift",), wind_at_s=20.0, wind_mean_m_s=(3.0, -2.0)),
+}
 
 
 def spare_capacity_plan(budget_s: float, cache: Path | None) -> Plan:
@@ -51,63 +68,170 @@ def spare_capacity_plan(budget_s: float, cache: Path | None) -> Plan:
     return plan
 
 
-def flight(plan: Plan, *, seed: int, closed_loop: bool, speedup: float, loss_at_s: float, lost: str) -> dict[str, Any]:
-    rec = live_trial(plan, TrialEvents(kinds=("uav-loss",), loss_at_s=loss_at_s, lost_uav=lost), seed=seed,
-                     closed_loop=closed_loop, speedup=speedup)
+def _replans(op: Operation) -> list[dict[str, Any]]:
+    out = []
+    for r in op.replans:
+        if r.get("status") != "REPLANNED":
+            continue
+        ups = [u for u in (r.get("uploads") or {}).values() if isinstance(u, dict)]
+        waited = max((float(u.get("waited_wall_s") or 0.0) for u in ups), default=0.0)
+        out.append({"reason": r["reason"].split(":")[0], "mode": r.get("mode"), "latency_s": r["latency_s"],
+                    "ready_s": max(0.0, r["latency_s"] - waited),
+                    "late_s": [u.get("late_s") for u in ups], "committed": [c for u in ups for c in u.get("committed", ())]})
+    return out
+
+
+def flight(plan: Plan, scenario: str, *, seed: int, closed_loop: bool, speedup: float) -> dict[str, Any]:
+    """One flight's record: deliveries, makespan, replans, triggers, the emulator's effective rate."""
+    events = SCENARIOS[scenario]
+    t0 = time.perf_counter()
+    op = fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup)
+    wall_s = time.perf_counter() - t0
+    rec = trial_record(op)
+    within = {d["site_id"] for d in rec["deliveries"] if d["within_eps"]}
+    triggers = [e.data for e in op.events if e.kind.value == "TRIGGER"]
+    lost = events.lost_uav or plan.vehicles[-1].vehicle_id
+    lost_ev = next((e for e in op.events if e.kind.value == "UAV_LOST" and e.data.get("uav_id") == lost), None)
+    orphans = list(lost_ev.data.get("open_sites", [])) if lost_ev is not None else []
+    wind_trig = [t for t in triggers if t.get("kind") == "WIND_ESTIMATE"]
     return {
         "seed": seed,
-        "delivered": len({d["site_id"] for d in rec["deliveries"] if d["within_eps"]}),
+        "delivered": len(within),
         "sites_total": rec["sites_total"],
+        "urgent_delivered": sum(s.startswith("urgent") for s in within),
+        "orphans": len(orphans),
+        "orphans_delivered": sum(s in within for s in orphans),
+        "missed_releases": sum(not d["within_eps"] for d in rec["deliveries"]),
         "makespan_s": rec["makespan_s"],
-        "latencies_s": [r["latency_s"] for r in rec["replans"]],
+        "replans": _replans(op),
+        "wind_trigger_s": wind_trig[0].get("time_s") if wind_trig else None,
+        "triggers": sorted({str(t.get("kind")) for t in triggers}),
+        "flight_s_per_wall_s": op.time_s / wall_s if wall_s > 0 else None,
     }
 
 
-def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    lat = [x for r in rows for x in r["latencies_s"]]
+def _med(xs: list[float]) -> float | None:
+    return statistics.median(xs) if xs else None
+
+
+def summary(rows: list[dict[str, Any]], scenario: str) -> dict[str, Any]:
     got = [r["delivered"] for r in rows]
-    return {
+    out: dict[str, Any] = {
         "flights": len(rows),
-        "delivered_median": statistics.median(got),
-        "delivered_min": min(got),
+        "delivered_median": _med(got),
+        "delivered_min": min(got) if got else None,
         "all_delivered": sum(r["delivered"] == r["sites_total"] for r in rows),
-        "makespan_median_s": statistics.median(r["makespan_s"] for r in rows),
-        "replan_latency_median_s": statistics.median(lat) if lat else None,
-        "replan_latency_max_s": max(lat) if lat else None,
+        "missed_releases": sum(r["missed_releases"] for r in rows),
+        "makespan_median_s": _med([r["makespan_s"] for r in rows]),
+        "replans_per_flight_median": _med([len(r["replans"]) for r in rows]),
+        "flight_s_per_wall_s_median": _med([r["flight_s_per_wall_s"] for r in rows if r["flight_s_per_wall_s"]]),
     }
+    if scenario == "loss":
+        out["orphans"] = sum(r["orphans"] for r in rows)
+        out["orphans_delivered"] = sum(r["orphans_delivered"] for r in rows)
+    if scenario == "sites":
+        out["urgent_delivered"] = sum(r["urgent_delivered"] for r in rows)
+        out["urgent_total"] = 3 * len(rows)
+    if scenario == "wind":
+        fired = [r["wind_trigger_s"] for r in rows if r["wind_trigger_s"] is not None]
+        out["wind_trigger_flights"] = len(fired)
+        out["wind_trigger_time_median_s"] = _med(fired)
+    return out
+
+
+def latency_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Replan latency over every closed-loop replan: quick repairs and the searches after them."""
+    out: dict[str, Any] = {}
+    for name, pick in (("repair", lambda r: r["mode"] != "search"), ("search", lambda r: r["mode"] == "search")):
+        reps = [x for r in rows for x in r["replans"] if pick(x)]
+        lat = [x["latency_s"] for x in reps]
+        ready = [x["ready_s"] for x in reps]
+        out[name] = {"replans": len(reps), "latency_median_s": _med(lat), "latency_max_s": max(lat, default=None),
+                     "ready_median_s": _med(ready), "ready_max_s": max(ready, default=None)}
+    return out
+
+
+def _scenario_record(scenario: str, rows: dict[str, list[dict[str, Any]]], seed0: int) -> dict[str, Any]:
+    d: dict[str, Any] = {"flights": len(rows["closed_loop"]), "seed0": seed0}
+    for mode, rs in rows.items():
+        d[mode] = {"summary": summary(rs, scenario), "flights": rs}
+    if scenario == "sites":
+        d["makespan_increase_median_s"] = _med([c["makespan_s"] - s["makespan_s"]
+                                                for c, s in zip(rows["closed_loop"], rows["static"], strict=True)])
+    return d
+
+
+def _fmt(v: Any, spec: str = ".1f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def print_tables(out: dict[str, Any]) -> None:
+    con = Console(width=170)
+    for scenario, d in out["scenarios"].items():
+        t = Table(title=f"{scenario}: {d['flights']} flights (seeds {d['seed0']}–{d['seed0'] + d['flights'] - 1}), "
+                        f"speed-up {out['speedup']:g}")
+        cols = ["mode", "within ε (median/min of 12+)", "all sites", "missed releases", "makespan median s", "replans/flight",
+                "flight s per wall s"]
+        extra = {"loss": "lost UAV's open sites delivered", "sites": "urgent delivered", "wind": "wind trigger fired (median s)"}[scenario]
+        for c in [*cols, extra]:
+            t.add_column(c)
+        for mode in ("closed_loop", "static"):
+            s = d[mode]["summary"]
+            ex = {"loss": f"{s.get('orphans_delivered')}/{s.get('orphans')}",
+                  "sites": f"{s.get('urgent_delivered')}/{s.get('urgent_total')}",
+                  "wind": f"{s.get('wind_trigger_flights')} ({_fmt(s.get('wind_trigger_time_median_s'))})"}[scenario]
+            t.add_row(mode, f"{_fmt(s['delivered_median'], 'g')} / {s['delivered_min']}", f"{s['all_delivered']}/{s['flights']}",
+                      str(s["missed_releases"]), _fmt(s["makespan_median_s"]), _fmt(s["replans_per_flight_median"], "g"),
+                      _fmt(s["flight_s_per_wall_s_median"]), ex)
+        con.print(t)
+        if scenario == "sites":
+            con.print(f"makespan increase (closed − static, same seed): median {_fmt(d['makespan_increase_median_s'])} s")
+    lt = Table(title="replan latency, trigger → new missions in effect (s), all closed-loop flights")
+    for c in ("kind", "replans", "median", "max", "median without the wait for the start", "max without it"):
+        lt.add_column(c)
+    for kind, s in out["latency"].items():
+        lt.add_row(kind, str(s["replans"]), _fmt(s["latency_median_s"], ".2f"), _fmt(s["latency_max_s"], ".2f"),
+                   _fmt(s["ready_median_s"], ".2f"), _fmt(s["ready_max_s"], ".2f"))
+    con.print(lt)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="loss")
     ap.add_argument("--flights", type=int, default=20)
+    ap.add_argument("--seed0", type=int, default=0, help="first wind seed")
     ap.add_argument("--speedup", type=float, default=8.0)
-    ap.add_argument("--loss-at", type=float, default=30.0, help="mission seconds at which the UAV fails")
-    ap.add_argument("--lost", default="uav2")
     ap.add_argument("--budget", type=float, default=60.0, help="planning budget of the initial plan (s)")
     ap.add_argument("--plan-cache", type=Path, default=None, help="reuse (or write) the initial plan here")
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--json", action="store_true", help="print the whole record as JSON instead of tables")
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON record here (after every pair of flights)")
+    ap.add_argument("--tables", type=Path, default=None, help="print the tables of a record written by --out, fly nothing")
     a = ap.parse_args(argv)
+    if a.tables is not None:
+        print_tables(json.loads(a.tables.read_text()))
+        return 0
+    if a.flights < 1 or a.speedup <= 0:
+        ap.error("--flights must be ≥ 1 and --speedup positive")
     plan = spare_capacity_plan(a.budget, a.plan_cache)
     t0 = time.perf_counter()
-    out: dict[str, Any] = {"template": "paper-two-uav-12-sites (capacity 12, no V_min)", "speedup": a.speedup,
-                           "loss_at_s": a.loss_at, "lost": a.lost, "modes": {}}
-    for mode in ("closed_loop", "static"):
-        rows = [flight(plan, seed=s, closed_loop=mode == "closed_loop", speedup=a.speedup, loss_at_s=a.loss_at, lost=a.lost)
-                for s in range(a.flights)]
-        out["modes"][mode] = {"summary": summary(rows), "flights": rows}
-    out["wall_time_s"] = time.perf_counter() - t0
+    out: dict[str, Any] = {"template": "paper-two-uav-12-sites (capacity 12, no V_min)", "speedup": a.speedup, "scenarios": {}}
+    closed_rows: list[dict[str, Any]] = []
+    for scenario in SCENARIOS if a.scenario == "all" else [a.scenario]:
+        rows: dict[str, list[dict[str, Any]]] = {"closed_loop": [], "static": []}
+        for seed in range(a.seed0, a.seed0 + a.flights):
+            for mode in rows:
+                rows[mode].append(flight(plan, scenario, seed=seed, closed_loop=mode == "closed_loop", speedup=a.speedup))
+            # the record so far, written after every pair of flights: a long run stopped early keeps its figures
+            out["scenarios"][scenario] = _scenario_record(scenario, rows, a.seed0)
+            out["latency"] = latency_summary(closed_rows + rows["closed_loop"])
+            out["wall_time_s"] = time.perf_counter() - t0
+            if a.out is not None:
+                a.out.write_text(json.dumps(out, indent=1))
+        closed_rows += rows["closed_loop"]
     if a.json:
         print(json.dumps(out, indent=1))
-        return 0
-    table = Table(title=f"{a.lost} lost at {a.loss_at:g} s, {a.flights} flights, speed-up {a.speedup:g}")
-    for col in ("mode", "delivered (median/min of 12)", "all 12", "makespan median s", "replan latency median/max s"):
-        table.add_column(col)
-    for mode, d in out["modes"].items():
-        s = d["summary"]
-        lat = "-" if s["replan_latency_median_s"] is None else f"{s['replan_latency_median_s']:.2f} / {s['replan_latency_max_s']:.2f}"
-        table.add_row(mode, f"{s['delivered_median']:g} / {s['delivered_min']}", f"{s['all_delivered']}/{s['flights']}",
-                      f"{s['makespan_median_s']:.1f}", lat)
-    Console().print(table)
+    else:
+        print_tables(out)
     return 0
 
 

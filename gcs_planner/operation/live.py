@@ -938,13 +938,15 @@ class Operation:
         t0_v = self._residual_vehicle_s.get(uid, u.state.vehicle_time_s)
         origin = (t0_v if math.isfinite(t0_v) else 0.0) + lead_s
         silent_s = u.state.heartbeat_age_s
-        waited_v, unreleased, upload_v = 0.0, list[str](), math.nan
+        waited_v, waited_wall, unreleased, upload_v = 0.0, 0.0, list[str](), math.nan
         if silent_s > 2.0:
             # a heartbeat wait would only delay the others' switch; the loss check will decide on it
             res = {"status": "LINK_ERROR", "reason": f"no heartbeat for {silent_s:.1f} s: not sent", "verified": False,
                    "elapsed_s": 0.0}
         else:
+            t_wait = time.monotonic()
             waited_v, unreleased = self._await_start(u, origin)
+            waited_wall = time.monotonic() - t_wait
             upload_v = self._vehicle_time_now(u)
             self._mark_switching(u, mission, plan.vehicle(uid).route, inp.starts[uid].deviation_time_s, origin)
             res = self._upload(u, mission)
@@ -980,7 +982,7 @@ class Operation:
         if learn_from is not None:
             # the lead covers compute and upload, not the wait for the start it chose
             with self._lock:
-                self._lead.record(lag_v - waited_v, time.monotonic() - learn_from - waited_v / max(u.clock_rate(), 1e-3),
+                self._lead.record(lag_v - waited_v, time.monotonic() - learn_from - waited_wall,
                                   effect_v - upload_v)
         with self._lock:
             u.switching = None
@@ -995,6 +997,7 @@ class Operation:
         # late_s: how far past its start the vehicle was then (> 0: it had to join the new route under way)
         res = {**res, "current_seq": first, "current_set": current_ok, "current_detail": detail, "lead_s": lead_s,
                "lag_s": lag_v if math.isfinite(lag_v) else None, "late_s": route_s, "waited_s": waited_v,
+               "waited_wall_s": waited_wall,
                "committed": list(self._committed.get(uid, ()))}
         self._emit(EventKind.UPLOAD, f"{uid}: new mission of {len(mission.items)} items {res['status']}, current item {first}"
                    + ("" if current_ok else f" (set-current failed: {detail})"), {"uav_id": uid, **res})
