@@ -207,6 +207,7 @@ class Operation:
         self._lead = LeadModel(self.options.lead_s)
         self._residual_vehicle_s: dict[str, float] = {}  # each UAV's clock when the last residual was built
         self._committed: dict[str, tuple[str, ...]] = {}  # sites the last residual left to each UAV's old mission
+        self._switching: set[str] = set()  # UAVs whose new mission is being held back, sent or made current
         self._wind_watch = WindWatch(self.options.wind)
         self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
         self._wind_future: Future[WindReading] | None = None
@@ -602,7 +603,8 @@ class Operation:
         if note is not None and math.isfinite(ev.lat_deg):
             self._record_delivery(u, note.site, self._local(ev.lat_deg, ev.lon_deg), ev.time_boot_s)
         last_nav = max((it.seq for it in mission.items if it.command == CMD_NAV_WAYPOINT), default=-1)
-        if ev.seq >= last_nav and u.route is not None and not u.route.open_sites():
+        # (a UAV whose new mission is on its way is not done: it came home early, before its new start)
+        if ev.seq >= last_nav and u.route is not None and not u.route.open_sites() and u.state.uav_id not in self._switching:
             with self._lock:
                 u.state.phase = UavPhase.DONE
                 u.state.phase_reason = "back home, every site of its route served"
@@ -922,9 +924,13 @@ class Operation:
             return {}
         missions = {uid: build_mission(plan, uid, self.options.mission) for uid in changed}
         t0_wall = time.monotonic()
-        with ThreadPoolExecutor(max_workers=len(changed)) as pool:
-            results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid], t0_wall if learn else None),
-                                    changed))
+        self._switching = set(changed)
+        try:
+            with ThreadPoolExecutor(max_workers=len(changed)) as pool:
+                results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid],
+                                                                 t0_wall if learn else None), changed))
+        finally:
+            self._switching = set()
         return dict(zip(changed, results, strict=True))
 
     def _switch(self, uid: str, mission: Mission, plan: Plan, inp: ResidualInput, lead_s: float,

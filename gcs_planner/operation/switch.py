@@ -218,12 +218,14 @@ def start_and_committed(route: ActiveRoute, open_sites: Sequence[str], lead_s: f
     tuple of (float, tuple of str)
         The start's route time and the committed sites in order.
     """
-    tau_start = route.tau_s + max(0.0, lead_s)
+    # never past the route's end: a UAV home before the new mission arrives starts from home
+    end_s = max(route.tau_s, route.route.total_time_s)
+    tau_start = min(route.tau_s + max(0.0, lead_s), end_s)
     committed: list[str] = []
     for site in open_sites:
         arrival = route.arrival_s(site)
         if not arrival <= tau_start + clear_s:
             break
         committed.append(site)
-        tau_start = max(tau_start, arrival + after_s)
+        tau_start = min(max(tau_start, arrival + after_s), end_s)
     return tau_start, tuple(committed)

@@ -55,6 +55,9 @@ def test_sites_inside_the_lead_are_left_to_the_old_mission():
     assert committed == ("s0", "s1") and math.isclose(tau, 15.0)
     tau, committed = start_and_committed(route, ["s2"], lead_s=6.0)
     assert committed == () and math.isclose(tau, 11.0)
+    # a lead past the route's end starts the new route from home, the last site left to the old one
+    tau, committed = start_and_committed(route, ["s2"], lead_s=500.0)
+    assert committed == ("s2",) and math.isclose(tau, 100.0)
 
 
 def test_the_lead_errs_long_and_learns_in_vehicle_seconds():
