@@ -163,6 +163,18 @@ class SearchContext:
         one is solved, else :meth:`calibrated`'s per-UAV ratio. On the 12-site template's descents
         (144 neighbours, docs/assignment.md) the six that solved within 3 % of the incumbent were
         predicted within 5 % this way, against up to 17 % off by the per-UAV ratio.
+
+        Parameters
+        ----------
+        options : TrajectoryOptions
+            The lower level's options whose solves are read (the coarse K while searching).
+        anchor : tuple of tuple of str
+            The solution the neighbours are made from (its routes solved at ``options``).
+
+        Returns
+        -------
+        callable
+            (UAV index, sequence) → predicted route time (s); ``math.inf`` for a route that failed.
         """
         base = self.calibrated(options)
         local: dict[int, float] = {}

@@ -243,6 +243,24 @@ def scored_neighbours(
     descent's ranking (profiled), against the solves it chose between. With ``critical_only`` only
     the moves that change the route of the UAV flying the makespan (on ``cost``) are given: no other
     move can shorten the makespan.
+
+    Parameters
+    ----------
+    inst : Instance
+        The flattened problem.
+    routes : tuple of tuple of str
+        The solution whose neighbours are wanted, one route per UAV.
+    cost : callable
+        Route time (s) of (UAV index, sequence); ``math.inf`` = not flyable.
+    nb : Neighbourhood
+        The moves (full or granular).
+    critical_only : bool
+        Only the moves that change the makespan UAV's route.
+
+    Yields
+    ------
+    tuple
+        (key (violation, makespan s, Σ t s), admissible, neighbour routes), in the neighbourhood's order.
     """
     rp = RouteParts(inst, cost)
     state = _Totals(rp, [rp(m, r) for m, r in enumerate(routes)])
