@@ -27,14 +27,13 @@ _TICKS_PER_S = 100  # OR-Tools works on integers: straight-line times in centise
 def ortools_routes(inst: Instance, time_limit_s: float) -> tuple[Routes | None, str]:
     """Routes from OR-Tools within ``time_limit_s`` (split over at most two solves), and how it went."""
     deadline = time.perf_counter() + time_limit_s
-    # Guided local search runs to its limit, so with a demand rule the first solve gets half: given it
-    # all, the re-solve that meets the rule had 1 s left and found nothing (the 12-site template with
-    # a 190 s budget: routes 1.3 below V_min, no plan at all).
-    first_s = time_limit_s / 2 if inst.required_demand > 0 else time_limit_s
-    routes = _solve(inst, first_s, restrict=False)
-    note = f"guided local search for {first_s:.1f} s"
+    routes = _solve(inst, time_limit_s, restrict=False)
+    note = f"guided local search for {time_limit_s:.1f} s"
     if routes is not None and assignment_problems(inst, routes) and inst.required_demand > 0:
-        left = max(1.0, deadline - time.perf_counter())
+        # Guided local search runs to its limit, so the re-solve that meets the demand rule gets at
+        # least a quarter of it more (the caller keeps 40 % of the budget for the lower level): with
+        # the 1 s that was left, the 12-site template with a 190 s budget ended with no plan at all.
+        left = max(0.25 * time_limit_s, deadline - time.perf_counter(), 1.0)
         again = _solve(inst, left, restrict=True)
         if again is not None:
             routes, note = again, note + "; re-solved with sites limited to UAVs of at least the owner's success rate (demand rule)"
