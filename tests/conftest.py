@@ -2,6 +2,8 @@
 
 Property tests draw fresh examples on a developer's machine, where finding a new counter-example is
 the point; under CI they run derandomized, so whether a run passes never depends on a random draw.
+Neither profile has a deadline: an example's wall time on a loaded machine is not a property of the
+code, and a test that fails on it is a timed assertion.
 """
 
 import os
@@ -10,6 +12,6 @@ from hypothesis import settings
 
 pytest_plugins = ["sim.pytest_plugin"]
 
-settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+settings.register_profile("dev", deadline=None)
+settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
