@@ -68,6 +68,9 @@ class BilevelSettings:
     # median 1.8x on the 12-site template), and solving them was most of the search's time.
     screen_tol: float | None = 0.10
     first_screen_tol: float | None = 0.20  # the same for the first descent, from the seeds
+    # Above this many free sites the descents are not screened: at 96 sites / 16 UAVs (quiet machine)
+    # the screened search stalled at 244.10 s in 110.6 s, the unscreened one at 236.95 s in 147.7 s.
+    screen_max_sites: int = 16
     # Only coarse solutions within this fraction of the best coarse makespan are re-solved at the
     # default K (coarse and default K agree within about 0.3 %); None: the best final_candidates.
     final_gap: float | None = 0.01
@@ -91,6 +94,8 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     if enumerated is not None:
         return exhaustive(ctx, enumerated, settings)
     nb = Neighbourhood(inst)
+    if len(inst.free_sites) > settings.screen_max_sites:
+        settings = replace(settings, screen_tol=None, first_screen_tol=None)
     ctx.report("seeding on the surrogate")
     seeds = _seeds(ctx, settings, rng, nb)
     coarse = ctx.coarse_options
