@@ -22,13 +22,13 @@ from gcs_planner.errors import InputError
 from gcs_planner.mission import Mission
 from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.operation.replan import problem_scenario
-from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState
+from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, VehicleLink
 from gcs_planner.operation.triggers import Trigger
 from gcs_planner.scenario import parse_scenario
 from gcs_planner.trajectory.result import RouteResult
 
 if TYPE_CHECKING:
-    from gcs_planner.operation.live import Operation, VehicleLink, _Uav
+    from gcs_planner.operation.live import Operation, _Uav
 
 CHECKPOINT_FORMAT = "gcs-planner/operation-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -137,8 +137,6 @@ def checkpoint_problem(ckpt: dict[str, Any]) -> Problem:
 
 def checkpoint_links(ckpt: dict[str, Any]) -> list[VehicleLink]:
     """The vehicle links as stored (no signing key: a checkpoint never holds one)."""
-    from gcs_planner.operation.live import VehicleLink  # live imports this module
-
     return [VehicleLink(uid, str(u["link"]["connection"]), int(u["link"]["system_id"])) for uid, u in ckpt["uavs"].items()]
 
 

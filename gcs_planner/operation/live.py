@@ -47,7 +47,7 @@ from gcs_planner.operation.replan import (
     with_disturbance,
     with_sites,
 )
-from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, judge_release
+from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, VehicleLink, judge_release
 from gcs_planner.operation.switch import LeadModel, first_item, start_and_committed
 from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
 from gcs_planner.plan import Plan
@@ -69,16 +69,6 @@ def _path_xy_m(route: RouteResult, max_points: int = PATH_POINTS_MAX) -> list[li
     n = len(tr.x_m)
     idx = np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(int))
     return [[round(float(tr.x_m[i]), 1), round(float(tr.y_m[i]), 1)] for i in idx]
-
-
-@dataclass(frozen=True)
-class VehicleLink:
-    """Where one UAV of the plan is reached."""
-
-    uav_id: str
-    connection: str
-    system_id: int
-    signing_key: bytes | None = None
 
 
 @dataclass(frozen=True)

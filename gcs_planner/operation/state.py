@@ -237,3 +237,13 @@ class ActiveRoute:
         vx = float(np.interp(tau, t, np.asarray(tr.vx_m_s, float)))
         vy = float(np.interp(tau, t, np.asarray(tr.vy_m_s, float)))
         return x, y, math.hypot(vx, vy), math.atan2(vy, vx)
+
+
+@dataclass(frozen=True)
+class VehicleLink:
+    """Where one UAV of the plan is reached."""
+
+    uav_id: str
+    connection: str
+    system_id: int
+    signing_key: bytes | None = None
