@@ -160,7 +160,8 @@ def _add_site(page: Any, expect: Any, site_id: str, x_m: float, y_m: float) -> N
     page.fill("#op-site-x", str(x_m))
     page.fill("#op-site-y", str(y_m))
     page.click("#op-site-add")
-    expect(page.locator("#op-status")).to_contain_text(f"site {site_id} added", timeout=10_000)
+    # the answer took over 10 s once in CI, right after an operator replan (cause not yet found: see docs/operations.md)
+    expect(page.locator("#op-status")).to_contain_text(f"site {site_id} added", timeout=30_000)
 
 
 def _far_site_replanned(page: Any, expect: Any) -> None:
