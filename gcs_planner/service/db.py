@@ -190,6 +190,18 @@ class OperationEventRow(SQLModel, table=True):
     wall_time: float
 
 
+def update_row(engine: Engine, model: type[SQLModel], row_id: str, fields: dict[str, Any]) -> None:
+    """Set ``fields`` on the row ``row_id`` of ``model`` in a transaction of its own; a row gone is left gone."""
+    with Session(engine) as s:
+        row = s.get(model, row_id)
+        if row is None:
+            return
+        for k, v in fields.items():
+            setattr(row, k, v)
+        s.add(row)
+        s.commit()
+
+
 def make_engine(url: str, *, pool_size: int = 5, pool_timeout_s: float = 30.0) -> Engine:
     """The engine for ``url``; ``pool_size`` connections (no overflow), waited for ``pool_timeout_s``.
 

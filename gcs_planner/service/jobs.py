@@ -30,7 +30,7 @@ from gcs_planner.errors import ConflictError, GcsPlannerError, NotFoundError
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import parse_scenario
 from gcs_planner.service import logs
-from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, Session, utcnow
+from gcs_planner.service.db import JobState, PlanJobRow, PlanRow, ScenarioRow, Session, update_row, utcnow
 from gcs_planner.service.settings import Settings
 
 _DB_WRITE_INTERVAL_S = 1.0
@@ -199,14 +199,7 @@ class JobManager:
         )
 
     def _write_row(self, job_id: str, fields: dict[str, Any]) -> None:
-        with Session(self._engine) as s:
-            row = s.get(PlanJobRow, job_id)
-            if row is None:
-                return
-            for k, v in fields.items():
-                setattr(row, k, v)
-            s.add(row)
-            s.commit()
+        update_row(self._engine, PlanJobRow, job_id, fields)
 
     def _write(self, live: LiveJob, **fields: Any) -> None:
         """A state change of the job, retried; raises the database's error once the retries are spent."""

@@ -32,6 +32,7 @@ from gcs_planner.service.db import (
     OperationState,
     Session,
     VehicleRow,
+    update_row,
     utcnow,
 )
 from gcs_planner.service.keys import resolve_signing_key
@@ -249,14 +250,7 @@ class OperationManager:
         self._changed(live.id, retire=True)
 
     def _write_row(self, operation_id: str, **fields: Any) -> None:
-        with Session(self.engine) as s:
-            row = s.get(OperationRow, operation_id)
-            if row is None:
-                return
-            for k, v in fields.items():
-                setattr(row, k, v)
-            s.add(row)
-            s.commit()
+        update_row(self.engine, OperationRow, operation_id, fields)
 
     def _write_changes(self) -> None:
         while True:
