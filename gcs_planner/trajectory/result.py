@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from gcs_planner.trajectory.options import TrajectoryOptions
+
 
 class RouteStatus(StrEnum):
     """How a route came out; ``reason`` beside it says why. Only OPTIMAL and FALLBACK_USED are ok."""
@@ -108,11 +110,13 @@ class MarginBasis:
 
     scheme: str = "single-pass"
     method_options: tuple[tuple[str, Any], ...] = ()
-    kappa: float = 0.5
-    caps: tuple[float, float] = (0.9, 0.95)
-    tol_margin_m: float = 0.1
-    tol_time_s: float = 0.05
-    max_iterations: int = 10
+    # The refinement's defaults are TrajectoryOptions' own, so a plan file that leaves a field out
+    # reads as the options that planned it would have written it.
+    kappa: float = TrajectoryOptions.kappa
+    caps: tuple[float, float] = TrajectoryOptions.caps
+    tol_margin_m: float = TrajectoryOptions.refine_tol_margin_m
+    tol_time_s: float = TrajectoryOptions.refine_tol_time_s
+    max_iterations: int = TrajectoryOptions.refine_max_iterations
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -127,17 +131,18 @@ class MarginBasis:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MarginBasis:
-        caps = d.get("caps", (0.9, 0.95))
+        default = cls()
+        caps = d.get("caps", default.caps)
         if str(d.get("scheme")) not in MARGIN_SCHEMES or len(caps) != 2:
             raise ValueError(f"margin_basis: scheme must be one of {', '.join(MARGIN_SCHEMES)} with two caps, got {d!r}")
         return cls(
             scheme=str(d["scheme"]),
             method_options=tuple(sorted(dict(d.get("method_options") or {}).items())),
-            kappa=float(d.get("kappa", 0.5)),
+            kappa=float(d.get("kappa", default.kappa)),
             caps=(float(caps[0]), float(caps[1])),
-            tol_margin_m=float(d.get("tol_margin_m", 0.1)),
-            tol_time_s=float(d.get("tol_time_s", 0.05)),
-            max_iterations=int(d.get("max_iterations", 10)),
+            tol_margin_m=float(d.get("tol_margin_m", default.tol_margin_m)),
+            tol_time_s=float(d.get("tol_time_s", default.tol_time_s)),
+            max_iterations=int(d.get("max_iterations", default.max_iterations)),
         )
 
 

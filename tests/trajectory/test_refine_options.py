@@ -21,3 +21,12 @@ from gcs_planner.trajectory import TrajectoryOptions, plan_route
 def test_refinement_options_that_cannot_iterate_are_bad_input(five_sites, options, words):
     with pytest.raises(InputError, match=words):
         plan_route(five_sites, "uav1", ["1", "2"], TrajectoryOptions(refine=True, **options))
+
+
+def test_a_plan_file_that_leaves_out_the_refinement_reads_as_the_options_default():
+    from gcs_planner.trajectory.result import MarginBasis
+    from gcs_planner.trajectory.robust import margin_basis
+
+    written = margin_basis(TrajectoryOptions(refine=True))
+    assert written is not None
+    assert MarginBasis.from_dict({"scheme": "refine"}) == written
