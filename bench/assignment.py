@@ -4,7 +4,6 @@
     python bench/assignment.py --vs-ortools 12,48,96      # ours vs OR-Tools at equal wall time
     python bench/assignment.py --search-cost 12 [--executor inline]   # screened vs unscreened search
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
-    python bench/assignment.py --dask-deployment 96       # dask scheduler + 1 vs 2 dask worker processes
 
 ``--vs-ortools`` plans each case with the bi-level search (its default budget), then gives the
 OR-Tools pipeline (``--method ortools``) that wall time as its budget, and prints both makespans and
@@ -15,7 +14,8 @@ plans generated instances and plots wall time and solves against N (and M).
 Prints, per scenario: wall time to the final plan and its makespan (medians over the repeats), the
 Euclidean baseline, the GA given the same wall-clock budget as the bi-level search took, the paper's
 own assignments evaluated by our lower level, and optionally the 48-site template and the Dask
-LocalCluster speed-up with 1 vs 2 workers. Every figure is measured here; nothing is hard-coded
+LocalCluster speed-up with 1 vs 2 workers (a real deployment, `dask scheduler` and `dask worker`
+processes: bench/dask_scaling.py). Every figure is measured here; nothing is hard-coded
 except the paper's numbers printed beside ours.
 """
 
@@ -123,7 +123,6 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=300.0, help="with --vs-ortools: our search's budget (s)")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
     ap.add_argument("--executor", help="with --search-cost: inline, local, dask://HOST:PORT (default: the planner's)")
-    ap.add_argument("--dask-deployment", metavar="CASE", help="e.g. 96: dask scheduler + 1 vs 2 dask worker processes")
     args = ap.parse_args()
     console = Console(width=220)
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
@@ -133,8 +132,6 @@ def main() -> None:
         return search_cost(console, args.search_cost.split(","), args.executor)
     if args.scaling:
         return scaling(console, args.scaling.split(","), args.plot)
-    if args.dask_deployment:
-        return dask_deployment(console, args.dask_deployment)
     # Warm the pool once so no row pays the workers' start-up (each row still builds its own NLPs
     # only if the structure is new to a worker).
     local_pool()
@@ -189,7 +186,7 @@ def _dask_speedup(console: Console, repeats: int) -> None:
     )
 
 
-def _case(label: str):
+def case_scenario(label: str):
     """A scenario for a case label: a template's size, or a generated instance of N sites and N/6 UAVs."""
     if label == "12":
         return _scenario("paper-two-uav-12-sites")
@@ -207,7 +204,7 @@ def vs_ortools(console: Console, labels: list[str], budget_s: float = 300.0) -> 
         "ortools wall s", "ortools CPU s", "ortools makespan s", "ortools / bilevel",
     )
     for label in labels:
-        sc = _case(label)
+        sc = case_scenario(label)
         ours_wall, [ours] = _run(sc, PlannerOptions(budget_s=budget_s), 1)
         ours_cpu = LAST_CPU_S[0]
         theirs_wall, [theirs] = _run(sc, PlannerOptions(method="ortools", budget_s=max(ours_wall, 2.0)), 1)
@@ -230,7 +227,7 @@ def search_cost(console: Console, labels: list[str], executor: str | None) -> No
     """The screened search against the unscreened one, same case, same process, one after the other."""
     table = Table("case", "search", "wall s", "CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
     for label in labels:
-        sc = _case(label)
+        sc = case_scenario(label)
         for name, settings in (("unscreened (before)", UNSCREENED), ("screened (default)", BilevelSettings())):
             wall, [plan] = _run(sc, PlannerOptions(executor=executor, bilevel=settings), 1)
             s = plan.search
@@ -247,7 +244,7 @@ def scaling(console: Console, labels: list[str], plot: str | None) -> None:
     rows = []
     table = Table("sites", "UAVs", "wall s", "CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
     for label in labels:
-        sc = _case(label)
+        sc = case_scenario(label)
         wall, [plan] = _run(sc, PlannerOptions(), 1)
         s = plan.search
         rows.append((len(sc.sites), len(sc.fleet), wall, s["coarse_solves"], s["exact_solves"]))
@@ -279,46 +276,6 @@ def scaling(console: Console, labels: list[str], plot: str | None) -> None:
         fig.tight_layout()
         fig.savefig(plot, dpi=120)
         console.print(f"plot written to {plot}")
-
-
-def dask_deployment(console: Console, label: str) -> None:
-    """``dask scheduler`` and 1 or 2 ``dask worker`` processes (one thread each) on this machine."""
-    import json
-    import os
-    import signal
-    import subprocess
-    import tempfile
-
-    from distributed import Client
-
-    sc = _case(label)
-    walls: dict[int, float] = {}
-    root = str(Path(__file__).resolve().parents[1])
-    env = {**os.environ, "PYTHONPATH": root}
-    for n in (1, 2):
-        with tempfile.TemporaryDirectory() as tmp:
-            sched_file = os.path.join(tmp, "scheduler.json")
-            procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-                                       "--no-dashboard", "--scheduler-file", sched_file], env=env, start_new_session=True,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-            try:
-                while not os.path.exists(sched_file):
-                    time.sleep(0.1)
-                address = json.loads(Path(sched_file).read_text())["address"]
-                procs += [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--host", "127.0.0.1",
-                                            "--nthreads", "1", "--no-nanny", "--no-dashboard"], env=env, start_new_session=True,
-                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]
-                with Client(address) as client:
-                    client.wait_for_workers(n, timeout=120)
-                spec = "dask://" + address.removeprefix("tcp://")
-                walls[n], [plan] = _run(sc, PlannerOptions(executor=spec), 1)
-                console.print(f"{n} worker(s): {walls[n]:.1f} s, makespan {plan.makespan_s:.2f} s")
-            finally:
-                for p in procs:
-                    os.killpg(p.pid, signal.SIGTERM)
-                for p in procs:
-                    p.wait(timeout=30)
-    console.print(f"Dask deployment, {sc.name}: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s; speed-up {walls[1] / walls[2]:.2f}×")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gcs_planner.errors import InputError, SolverError
 from gcs_planner.model import Problem
@@ -47,8 +47,21 @@ class BudgetOverrun(Cancelled):
 
 
 def solve_route(problem: Problem, vehicle_id: str, sequence: tuple[str, ...], options: TrajectoryOptions) -> RouteResult:
-    """The unit of work sent to a worker (module level, so it pickles by reference)."""
+    """One lower-level solve (module level, so it pickles by reference)."""
     return plan_route(problem, vehicle_id, sequence, options)
+
+
+def timed_solve(
+    problem: Problem, vehicle_id: str, sequence: tuple[str, ...], options: TrajectoryOptions
+) -> tuple[RouteResult, float]:
+    """The unit of work sent to a worker: a solve and the CPU seconds it took there.
+
+    The worker's own CPU time (not the wall time the search waited) is what tells, on a shared
+    machine, how much of a search could run in parallel.
+    """
+    t = time.thread_time()
+    result = plan_route(problem, vehicle_id, sequence, options)
+    return result, time.thread_time() - t
 
 
 def _warm_worker(owner_pid: int | None = None) -> None:
@@ -250,9 +263,39 @@ RouteKey = tuple[str, tuple[str, ...], TrajectoryOptions]
 class EvaluationStats:
     solves: dict[int, int]  # K -> solves run
     cache_hits: int = 0
+    task_cpu_s: float = 0.0  # CPU seconds inside the solves, where they ran
+    wait_s: float = 0.0  # wall seconds the search spent waiting for solves
+    # per batch sent (one evaluate call with new routes): each new solve's CPU seconds, in request order
+    batches: list[tuple[float, ...]] = field(default_factory=list)
 
     def count(self, k: int) -> int:
         return self.solves.get(k, 0)
+
+    def span_s(self, workers: int) -> float:
+        """CPU seconds the batches take on ``workers`` equal workers, each batch waited for whole.
+
+        Each solve goes to the worker free first, in request order (what the pool and Dask's
+        scheduler do with equal workers); a batch ends with its last solve. With one worker this is
+        :attr:`task_cpu_s`; the gap to ``task_cpu_s / workers`` is the workers' idling at batch ends.
+        """
+        total = 0.0
+        for batch in self.batches:
+            free = [0.0] * max(1, workers)
+            for cpu in batch:
+                i = free.index(min(free))
+                free[i] += cpu
+            total += max(free, default=0.0)
+        return total
+
+    def to_dict(self) -> dict[str, float | int]:
+        """The plan's ``search["solve_time"]``: the solves' CPU s where they ran, the search's wall s
+        waiting for them, the batches sent, and what those batches would take on two workers."""
+        return {
+            "task_cpu_s": self.task_cpu_s,
+            "wait_s": self.wait_s,
+            "batches": len(self.batches),
+            "span_2_workers_s": self.span_s(2),
+        }
 
 
 class RouteEvaluator:
@@ -292,39 +335,53 @@ class RouteEvaluator:
                 todo.append(key)
         if todo:
             self._check_cancel()
-            if self.executor is None:
-                # in this thread, so a cancel or the hard deadline can stop a solve in progress
-                with stop_solves_when(deadline_or_cancel(self.cancel, self.hard_deadline)):
-                    for key in todo:
-                        self._check_cancel()
-                        result = solve_route(self.problem, *key)
-                        self._check_cancel()  # a solve stopped half-way is no answer: never cached
-                        self._store(key, result)
-            else:
-                futures: list[Future[RouteResult]] = [self.executor.submit(solve_route, self.problem, *k) for k in todo]
-                try:
-                    for key, fut in zip(todo, futures, strict=True):
-                        while True:
-                            self._check_cancel()
-                            try:
-                                result = fut.result(timeout=0.2)
-                                break
-                            except TimeoutError:
-                                continue
-                        self._store(key, result)
-                except Cancelled:
-                    for fut in futures:
-                        fut.cancel()
-                    raise
-                except (InputError, SolverError):
-                    raise
-                except Exception as exc:  # a dead worker, a lost Dask connection
-                    for fut in futures:
-                        fut.cancel()
-                    raise SolverError(f"a lower-level worker failed: {type(exc).__name__}: {exc}") from exc
+            started = time.perf_counter()
+            try:
+                cpu = self._solve(todo)
+            finally:
+                self.stats.wait_s += time.perf_counter() - started
+            self.stats.batches.append(tuple(cpu))
         return [self.cache[k] for k in keys]
 
-    def _store(self, key: RouteKey, result: RouteResult) -> None:
+    def _solve(self, todo: list[RouteKey]) -> list[float]:
+        """Solve ``todo`` (none of it cached), store each answer; the CPU seconds of each solve."""
+        cpu: list[float] = []
+        if self.executor is None:
+            # in this thread, so a cancel or the hard deadline can stop a solve in progress
+            with stop_solves_when(deadline_or_cancel(self.cancel, self.hard_deadline)):
+                for key in todo:
+                    self._check_cancel()
+                    result, c = timed_solve(self.problem, *key)
+                    self._check_cancel()  # a solve stopped half-way is no answer: never cached
+                    self._store(key, result, c)
+                    cpu.append(c)
+            return cpu
+        futures: list[Future[tuple[RouteResult, float]]] = [self.executor.submit(timed_solve, self.problem, *k) for k in todo]
+        try:
+            for key, fut in zip(todo, futures, strict=True):
+                while True:
+                    self._check_cancel()
+                    try:
+                        result, c = fut.result(timeout=0.2)
+                        break
+                    except TimeoutError:
+                        continue
+                self._store(key, result, c)
+                cpu.append(c)
+        except Cancelled:
+            for fut in futures:
+                fut.cancel()
+            raise
+        except (InputError, SolverError):
+            raise
+        except Exception as exc:  # a dead worker, a lost Dask connection
+            for fut in futures:
+                fut.cancel()
+            raise SolverError(f"a lower-level worker failed: {type(exc).__name__}: {exc}") from exc
+        return cpu
+
+    def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
         self.cache[key] = result
+        self.stats.task_cpu_s += cpu_s
         k = key[2].k
         self.stats.solves[k] = self.stats.solves.get(k, 0) + 1

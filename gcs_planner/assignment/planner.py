@@ -155,6 +155,7 @@ def plan_problem(
                 "coarse_solves": ctx.coarse_solves if ctx else 0,
                 "surrogate_evaluations": ctx.estimator.evaluations if ctx else 0,
                 "cache_hits": ctx.evaluator.stats.cache_hits if ctx else 0,
+                "solve_time": ctx.evaluator.stats.to_dict() if ctx else {},
                 "wall_time_s": time.perf_counter() - started,
                 "history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.history if ctx else [])],
                 "coarse_history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.coarse_history if ctx else [])],

@@ -7,13 +7,10 @@ killed mid-search must not lose the search: the scheduler hands its tasks to the
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
-import sys
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,6 +18,7 @@ import pytest
 
 import gcs_planner
 from gcs_planner.assignment import BilevelSettings, PlannerOptions, plan_problem
+from gcs_planner.assignment.dask_deployment import DaskDeployment
 
 from .conftest import build, scenario_dict, vehicle
 
@@ -28,48 +26,12 @@ REPO = Path(gcs_planner.__file__).resolve().parents[1]
 SETTINGS = BilevelSettings(exhaustive_limit=0, batch_size=4, restarts=1, pool=3, kicks=2)
 
 
-def _dask(*args: str, log: Path) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}  # the workers import this checkout's planner
-    with open(log, "ab") as fh:
-        return subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_" + args[0], *args[1:]],
-            stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True,
-        )
-
-
 @pytest.fixture
 def deployment(tmp_path: Path) -> Iterator[tuple[str, list[subprocess.Popen[bytes]]]]:
     """A scheduler and two single-process workers (no nanny, so a killed worker stays dead)."""
-    sched_file = tmp_path / "scheduler.json"
-    log = tmp_path / "dask.log"
-    procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file), log=log)]
-    workers: list[subprocess.Popen[bytes]] = []
-    try:
-        deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert sched_file.exists(), log.read_text(errors="replace")[-2000:]
-        address = json.loads(sched_file.read_text())["address"]
-        for _ in range(2):
-            workers.append(
-                _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-nanny", "--no-dashboard", log=log)
-            )
-        procs.extend(workers)
-        from distributed import Client
-
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=90)
-        yield "dask://" + address.removeprefix("tcp://"), workers
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+    # the workers import this checkout's planner
+    with DaskDeployment(2, log=tmp_path / "dask.log", pythonpath=str(REPO)) as dask:
+        yield dask.spec, dask.workers
 
 
 def _six_sites():
