@@ -32,12 +32,15 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from assignment import cpu_s  # noqa: E402
 from instances import generate  # noqa: E402
 
 from gcs_planner.assignment import PlannerOptions, build_instance, plan_problem  # noqa: E402
-from gcs_planner.assignment.constraints import Instance, assignment_problems  # noqa: E402
+from gcs_planner.assignment.constraints import Instance, Routes, assignment_problems  # noqa: E402
 from gcs_planner.assignment.executor import RouteEvaluator, local_pool  # noqa: E402
 from gcs_planner.assignment.surrogate import RouteEstimator  # noqa: E402
 from gcs_planner.model import Problem, problem_from_scenario  # noqa: E402
@@ -61,12 +64,12 @@ def candidate_routes(inst: Instance, est: RouteEstimator, bound_s: float) -> lis
     return out
 
 
-def prove(d: dict[str, Any], pb: Problem, upper_s: float, executor: Any) -> dict[str, Any] | None:
-    """The optimum of ``pb`` given an upper bound (a plan's makespan), or None if too many routes."""
+def prove(d: dict[str, Any], pb: Problem, upper_s: float, executor: Any, *, max_routes: int = MAX_ROUTES) -> dict[str, Any] | None:
+    """The optimum of ``pb`` by enumeration (the previous proof, kept as the baseline), or None if too many routes."""
     inst = build_instance(pb)
     est = RouteEstimator(pb)
     routes = candidate_routes(inst, est, upper_s * (1 + 1e-9))
-    if len(routes) > MAX_ROUTES:
+    if len(routes) > max_routes:
         return None
     options = PlannerOptions().route_options()
     ev = RouteEvaluator(pb, executor)
@@ -79,11 +82,7 @@ def prove(d: dict[str, Any], pb: Problem, upper_s: float, executor: Any) -> dict
         if key not in best or res.total_time_s < best[key][0]:
             best[key] = (res.total_time_s, seq)
     optimum, argbest = upper_s, None
-    options_per_site = [[m for m in range(inst.n_vehicles) if inst.can_serve(m, s)] for s in inst.site_ids]
-    for owners in itertools.product(*options_per_site):
-        groups = [tuple(s for s, o in zip(inst.site_ids, owners, strict=True) if o == m) for m in range(inst.n_vehicles)]
-        if assignment_problems(inst, groups):  # capacity, demand rule (order-free)
-            continue
+    for groups in admissible_assignments(inst):
         times, orders = [], []
         for m, g in enumerate(groups):
             if not g:
@@ -104,6 +103,129 @@ def prove(d: dict[str, Any], pb: Problem, upper_s: float, executor: Any) -> dict
         "optimal_routes": {inst.vehicle_ids[m]: list(r) for m, r in enumerate(argbest)} if argbest else None,
         "planner_makespan_s": upper_s,
         "routes_solved": len(routes),
+        "proof": {"method": "enumerate", "bound": BOUND, "routes_solved": len(routes)},
+    }
+
+
+BOUND = "per leg: discs of radius ε, top airspeed plus the mean wind along the leg (surrogate.leg_lower_bound_s)"
+
+
+def admissible_assignments(inst: Instance) -> list[Routes]:
+    """Every site → UAV map within capability, capacity and the demand rule, as site groups per UAV."""
+    options_per_site = [[m for m in range(inst.n_vehicles) if inst.can_serve(m, s)] for s in inst.site_ids]
+    out: list[Routes] = []
+    for owners in itertools.product(*options_per_site):
+        groups = tuple(tuple(s for s, o in zip(inst.site_ids, owners, strict=True) if o == m) for m in range(inst.n_vehicles))
+        if not assignment_problems(inst, groups):  # capacity, demand rule (order-free)
+            out.append(groups)
+    return out
+
+
+class _Orders:
+    """One UAV's orders of one site set, by increasing lower bound, solved lazily from the cheapest bound on."""
+
+    def __init__(self, legs: np.ndarray, index: dict[str, int], group: tuple[str, ...]):
+        self.group = group
+        perms = np.array(list(itertools.permutations(range(len(group)))), dtype=int)
+        ids = np.array([index[s] + 1 for s in group], dtype=int)[perms]
+        path = np.hstack([np.zeros((len(ids), 1), dtype=int), ids, np.zeros((len(ids), 1), dtype=int)])
+        lb = legs[path[:, :-1], path[:, 1:]].sum(axis=1)
+        order = np.argsort(lb, kind="stable")
+        self.lb = lb[order]
+        self.perms = perms[order]
+        self.next = 0  # orders before this one are solved
+        self.best_s = math.inf
+        self.best_order: tuple[str, ...] = ()
+
+    @property
+    def bound_s(self) -> float:
+        """A valid lower bound on this set's best order: the best solved, or the least unsolved bound."""
+        rest = float(self.lb[self.next]) if self.next < len(self.lb) else math.inf
+        return min(self.best_s, rest)
+
+    def pending(self, cutoff_s: float, batch: int) -> list[tuple[str, ...]]:
+        """The next orders that could still beat both ``cutoff_s`` and the best solved one."""
+        limit = min(cutoff_s, self.best_s)
+        stop = int(np.searchsorted(self.lb, limit, side="left"))
+        stop = min(stop, self.next + batch)
+        return [tuple(self.group[i] for i in p) for p in self.perms[self.next : stop]]
+
+
+def prove_bnb(
+    d: dict[str, Any], pb: Problem, upper_s: float, executor: Any, *, batch: int = 4, max_routes: int = MAX_ROUTES, max_set: int = 9
+) -> dict[str, Any] | None:
+    """The optimum of ``pb`` by best-first branch and bound over assignments (``upper_s``: a plan's makespan).
+
+    Assignments are taken by increasing bound, max over UAVs of the least lower bound over the orders
+    of its set; one whose bound reaches the incumbent ends the proof. For a taken assignment each
+    UAV's set (the largest bound first) is resolved lazily: its orders are solved at the default K by
+    increasing lower bound until the next bound reaches the best solved order or the incumbent, so
+    the set's best order is known exactly, or known to be no better than the incumbent. A set's
+    solved orders serve every assignment that contains it.
+    """
+    inst = build_instance(pb)
+    est = RouteEstimator(pb)
+    legs = [est.bound_matrix(v) for v in inst.vehicle_ids]
+    index = {s: i for i, s in enumerate(inst.site_ids)}
+    options = PlannerOptions().route_options()
+    ev = RouteEvaluator(pb, executor)
+    sets: dict[tuple[int, tuple[str, ...]], _Orders] = {}
+
+    def orders(m: int, g: tuple[str, ...]) -> _Orders:
+        key = (m, g)
+        if key not in sets:
+            sets[key] = _Orders(legs[m], index, g)
+        return sets[key]
+
+    assignments = admissible_assignments(inst)
+    if any(len(g) > max_set for a in assignments for g in a):
+        return None  # a UAV could take more than max_set sites: too many orders to rank
+    keyed = sorted(
+        ((max((orders(m, g).bound_s for m, g in enumerate(a) if g), default=0.0), a) for a in assignments),
+        key=lambda t: t[0],
+    )
+    incumbent, argbest, solved, taken = upper_s, None, 0, 0
+    for bound, a in keyed:
+        if bound >= incumbent - 1e-9:
+            break
+        taken += 1
+        times: list[float] = []
+        for m in sorted((m for m, g in enumerate(a) if g), key=lambda m: -orders(m, a[m]).bound_s):
+            o = orders(m, a[m])
+            while True:
+                todo = o.pending(incumbent, batch)
+                if not todo:
+                    break
+                if solved + len(todo) > max_routes:
+                    return None
+                res = ev.evaluate([(inst.vehicle_ids[m], seq, options) for seq in todo])
+                solved += len(todo)
+                o.next += len(todo)
+                for seq, r in zip(todo, res, strict=True):
+                    if r.ok and r.total_time_s <= inst.max_duration_s[m] * (1 + 1e-9) and r.total_time_s < o.best_s:
+                        o.best_s, o.best_order = r.total_time_s, seq
+            if o.best_s >= incumbent:
+                break
+            times.append(o.best_s)
+        else:
+            span = max(times, default=0.0)
+            if span < incumbent - 1e-9:
+                incumbent = span
+                argbest = tuple(orders(m, g).best_order if g else () for m, g in enumerate(a))
+    return {
+        "scenario": d,
+        "optimum_makespan_s": incumbent,
+        "optimal_routes": {inst.vehicle_ids[m]: list(r) for m, r in enumerate(argbest)} if argbest else None,
+        "planner_makespan_s": upper_s,
+        "routes_solved": solved,
+        "proof": {
+            "method": "branch and bound over assignments, orders by lower bound",
+            "bound": BOUND,
+            "routes_solved": solved,
+            "admissible_assignments": len(assignments),
+            "assignments_taken": taken,
+            "site_sets_bounded": len(sets),
+        },
     }
 
 
@@ -134,6 +256,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--first-seed", type=int, default=1000)
+    ap.add_argument("--sizes", default="5x2,6x2,5x3,6x3,7x2", help="SITESxUAVS,… drawn in turn by seed (seed mod their number)")
+    ap.add_argument("--proof", choices=["bnb", "enumerate"], default="bnb", help="branch and bound, or every route below U (the previous proof)")
+    ap.add_argument("--max-routes", type=int, default=MAX_ROUTES, help="give an instance up past this many route solves")
+    ap.add_argument("--append", action="store_true", help="keep the stored instances and add the new ones")
     ap.add_argument("--out", default="tests/assignment/data/optima.json")
     ap.add_argument("--check", action="store_true", help="plan the stored instances (heuristic search) and print the gaps")
     ap.add_argument("--seeds", type=int, default=4)
@@ -141,35 +267,46 @@ def main() -> None:
     if args.check:
         check(args.out, args.seeds, 0)
         return
+    try:
+        sizes = [tuple(int(x) for x in item.split("x")) for item in args.sizes.split(",")]
+        if any(len(z) != 2 or min(z) < 1 for z in sizes):
+            raise ValueError
+    except ValueError:
+        sys.exit(f"error: --sizes wants SITESxUAVS,… (e.g. 10x3,12x3), got {args.sizes!r}")
     pool = local_pool()
+    stored = json.loads(Path(args.out).read_text(encoding="utf-8"))["instances"] if args.append and Path(args.out).exists() else []
     found: list[dict[str, Any]] = []
     seed = args.first_seed
     while len(found) < args.count:
         seed += 1
-        sites, uavs = [(5, 2), (6, 2), (5, 3), (6, 3), (7, 2)][seed % 5]
+        sites, uavs = sizes[seed % len(sizes)]
         d = generate(sites, uavs, seed, terminal=("position", "state")[seed % 2])
         sc = parse_scenario(d)
         pb = problem_from_scenario(sc)
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), cpu_s()
         plan = plan_problem(pb, PlannerOptions(executor=pool), scenario=sc)
         if not plan.ok:
             print(f"seed {seed}: {plan.status.value} ({plan.reason[:80]}), skipped", flush=True)
             continue
-        entry = prove(d, pb, plan.makespan_s, pool)
+        if args.proof == "enumerate":
+            entry = prove(d, pb, plan.makespan_s, pool, max_routes=args.max_routes)
+        else:
+            entry = prove_bnb(d, pb, plan.makespan_s, pool, max_routes=args.max_routes)
         if entry is None:
-            print(f"seed {seed}: too many routes to prove, skipped", flush=True)
+            print(f"seed {seed}: {sites} sites, {uavs} UAVs: too many routes to prove, skipped ({time.perf_counter() - t:.0f} s)", flush=True)
             continue
         entry["seed"] = seed
+        entry["proof"]["cpu_s"] = round(cpu_s() - cpu, 1)
         found.append(entry)
         gap = plan.makespan_s / entry["optimum_makespan_s"] - 1
         print(
             f"seed {seed}: {sites} sites, {uavs} UAVs, {d['terminal']}: optimum {entry['optimum_makespan_s']:.2f} s, "
             f"planner {plan.makespan_s:.2f} s (+{100 * gap:.2f} %), {entry['routes_solved']} routes, "
-            f"{time.perf_counter() - t:.0f} s",
+            f"{time.perf_counter() - t:.0f} s wall, {entry['proof']['cpu_s']} s CPU",
             flush=True,
         )
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({"instances": found}, indent=1) + "\n", encoding="utf-8")
+        Path(args.out).write_text(json.dumps({"instances": stored + found}, indent=1) + "\n", encoding="utf-8")
     if any(math.isnan(e["optimum_makespan_s"]) for e in found):
         sys.exit("a NaN optimum: the lower level returned NaN")
 

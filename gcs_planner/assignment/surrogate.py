@@ -125,6 +125,8 @@ class RouteEstimator:
         self._site_legs: dict[tuple[tuple[float, ...], str, str], np.ndarray] = {}
         self._start_legs: dict[tuple[str, str, bool], np.ndarray] = {}
         self._routes: dict[tuple[str, tuple[str, ...]], float] = {}
+        self._site_pos = {sid: i for i, sid in enumerate(self._ids)}
+        self._bounds: dict[str, np.ndarray] = {}
         self.evaluations = 0
 
     def _times(self, g: _VehicleGrid, p: np.ndarray, q: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
@@ -211,16 +213,53 @@ class RouteEstimator:
         return float(total.min())
 
     def lower_bound(self, vehicle_id: str, sequence: Sequence[str]) -> float:
-        """A valid lower bound on any trajectory's time: discs of radius ε, top ground speed."""
-        g = self._veh[vehicle_id]
+        """A valid lower bound on any trajectory's time: discs of radius ε, each leg at top airspeed
+        plus the mean wind (see :func:`leg_lower_bound_s`)."""
         if not sequence:
             return 0.0
-        pts = [g.start_xy, *(self._xy[s] for s in sequence), g.start_xy]
-        rad = [0.0, *([g.radius_m] * len(sequence)), 0.0]
-        length = sum(
-            max(0.0, float(np.hypot(*(pts[i + 1] - pts[i]))) - rad[i] - rad[i + 1]) for i in range(len(pts) - 1)
-        )
-        return length / (g.speeds[-1] + float(np.hypot(*self._mu)))
+        idx = [0, *(self._site_pos[s] + 1 for s in sequence), 0]
+        legs = self.bound_matrix(vehicle_id)
+        return float(sum(legs[a, b] for a, b in zip(idx[:-1], idx[1:], strict=True)))
+
+    def bound_matrix(self, vehicle_id: str) -> np.ndarray:
+        """Per-leg lower bounds (s) for ``vehicle_id``: [a, b] from point a to b, 0 = the start, n + 1 = site n.
+
+        Always with the scenario's mean wind (the nominal dynamics'), also when the estimate ignores it.
+        """
+        got = self._bounds.get(vehicle_id)
+        if got is not None:
+            return got
+        g = self._veh[vehicle_id]
+        pts = np.vstack([g.start_xy[None, :], self._xy_all])
+        rad = np.r_[0.0, np.full(len(self._ids), g.radius_m)]
+        chord = pts[None, :, :] - pts[:, None, :]
+        out = leg_lower_bound_s(chord, rad[:, None] + rad[None, :], g.speeds[-1], self.problem.disturbance.mu)
+        self._bounds[vehicle_id] = out
+        return out
+
+
+def leg_lower_bound_s(chord_m: np.ndarray, radii_m: np.ndarray, airspeed_max_m_s: float, wind_m_s: np.ndarray) -> np.ndarray:
+    """Least time (s) to fly between two discs whose centres are ``chord_m`` apart (…, 2), radii summing to ``radii_m``.
+
+    Valid for any trajectory of the nominal dynamics p' = v + μ with |v| ≤ v_max: over a time T the
+    air displacement is at most v_max·T, so the UAV from p' (within r_a of a) reaches q' (within r_b
+    of b) only if |q' − p' − μT| ≤ v_max·T, and |q' − p' − μT| ≥ |c − μT| − R with c the chord and
+    R = r_a + r_b. f(T) = |c − μT| − R − v_max·T falls strictly (slope ≤ |μ| − v_max < 0), so T is at
+    least its root, a quadratic's: (|μ|² − v²)T² − 2(c·μ + R·v)T + |c|² − R² = 0. Tighter than
+    |c| − R over v_max + |μ| on every leg not flown straight down the wind. A wind as fast as the
+    airspeed gives no bound (0).
+    """
+    mu = np.asarray(wind_m_s, dtype=float)
+    v = float(airspeed_max_m_s)
+    a = float(mu @ mu) - v * v
+    c2 = np.einsum("...i,...i->...", chord_m, chord_m)
+    r = np.broadcast_to(radii_m, c2.shape)
+    if a >= 0.0:
+        return np.zeros_like(c2)
+    h = chord_m @ mu + r * v
+    disc = np.maximum(h * h - a * (c2 - r * r), 0.0)
+    t = (h - np.sqrt(disc)) / a
+    return np.where(c2 > r * r, np.maximum(t, 0.0), 0.0)
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs_planner.assignment import RouteEstimator, dubins_length
+from gcs_planner.assignment.executor import solve_route
+from gcs_planner.assignment.surrogate import leg_lower_bound_s
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
+from gcs_planner.trajectory import TrajectoryOptions
 
 coord = st.floats(-500, 500, allow_nan=False)
 angle = st.floats(0, 2 * math.pi, allow_nan=False)
@@ -51,3 +54,38 @@ def test_leg_cache_makes_repeats_free():
     n = est.evaluations
     assert est.estimate("uav1", ("1", "2")) == a and est.evaluations == n
     assert np.isfinite(a) and a > 0
+
+
+speed = st.floats(5, 60, allow_nan=False)
+wind = st.floats(-0.95, 0.95, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, speed, wind, wind, st.floats(0, 100, allow_nan=False))
+def test_leg_bound_is_the_least_time_between_the_discs_with_the_wind(cx, cy, v, wx, wy, radii):
+    mu = v * np.array([wx, wy]) / max(1.0, math.hypot(wx, wy) / 0.95)  # slower than the airspeed
+    c = np.array([cx, cy])
+    t = float(leg_lower_bound_s(c, np.array(radii), v, mu))
+    norm = math.hypot(cx, cy)
+    # never below the isotropic bound it replaces (top ground speed v + |μ| in every direction)
+    assert t >= max(0.0, norm - radii) / (v + math.hypot(*mu)) - 1e-9
+    if norm <= radii:
+        assert t == 0.0
+        return
+    # the discs reachable in time T from one disc: centre + μT, radius R + vT; they first touch at t
+    assert float(np.hypot(*(c - mu * t))) == pytest.approx(radii + v * t, rel=1e-7, abs=1e-6)
+    if radii == 0.0:
+        # point to point, heading held so the ground track is the chord: the classical wind triangle
+        u = c / norm
+        along = float(mu @ u)
+        ground = along + math.sqrt(v * v - float(mu @ mu) + along * along)
+        assert t == pytest.approx(norm / ground, rel=1e-9)
+
+
+def test_route_bound_is_below_the_lower_levels_time():
+    pb = problem_from_scenario(load_scenario("paper-two-uav-12-sites"))
+    est = RouteEstimator(pb)
+    res = solve_route(pb, "uav1", ("1", "2", "9"), TrajectoryOptions())
+    assert res.ok, res.reason
+    bound = est.lower_bound("uav1", ("1", "2", "9"))
+    assert 0.5 * res.total_time_s < bound <= res.total_time_s
