@@ -20,8 +20,12 @@ def vehicle_config(autopilot: str = "generic", system_id: int = 1, vid: str = "u
     )
 
 
-def mission_for(autopilot: str = "generic", *, spacing_m: float = 200.0, speed_m_s: float = 25.0) -> Mission:
-    plan = make_plan(autopilot=autopilot, speeds_m_s=tuple([speed_m_s] * 6))
+def mission_for(
+    autopilot: str = "generic", *, spacing_m: float = 200.0, speed_m_s: float = 25.0, sites: int = 5
+) -> Mission:
+    """The first ``sites`` sites of the paper's five-site scenario, in order, as one UAV's mission."""
+    sequence = tuple(str(i) for i in range(1, sites + 1))
+    plan = make_plan(autopilot=autopilot, sequences={"uav1": sequence}, speeds_m_s=tuple([speed_m_s] * (sites + 1)))
     return build_mission(plan, "uav1", MissionOptions(waypoint_spacing_m=spacing_m))
 
 
