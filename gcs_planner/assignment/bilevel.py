@@ -182,17 +182,22 @@ def _descend(
         # A small neighbourhood is solved whole before the descent calls it a local optimum: the
         # surrogate's ranking alone can hide the one improving move (it misranks by a few percent).
         batches = math.ceil(len(ranked) / settings.batch_size)
-        for b in range(batches if batches <= settings.full_neighbourhood_batches else settings.patience):
-            batch = [r for _, r in ranked[b * settings.batch_size : (b + 1) * settings.batch_size]]
+        n = batches if batches <= settings.full_neighbourhood_batches else settings.patience
+        size = settings.batch_size
+        for b in range(n):
+            batch = [r for _, r in ranked[b * size : (b + 1) * size]]
+            after = [r for _, r in ranked[(b + 1) * size : (b + 2) * size]] if b + 1 < n else []
             if not batch or ctx.out_of_budget:
                 break
-            results = ctx.evaluate(batch, coarse)
+            # the next batch, solved if this one brings no improvement, fills the workers this one leaves idle
+            results = ctx.evaluate(batch, coarse, ahead=after)
             seen.update({e.routes: e for e in results})
             cand = _best(results)
             ctx.report(f"round {rounds}: best K = {coarse.k} makespan {ctx.best_coarse:.2f} s")
             if cand is not None and key_better(cand.key, incumbent.key):
                 incumbent = cand
                 improved = True
+                ctx.evaluator.drop_ahead()  # the next batch will not be asked for: free the workers
                 break
         if not improved:
             return incumbent, ("budget" if ctx.out_of_budget else "local optimum"), rounds

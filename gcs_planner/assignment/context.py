@@ -97,12 +97,17 @@ class SearchContext:
     def known(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteResult | None:
         return self.evaluator.known(self._key(m, seq, options))
 
-    def evaluate(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> list[Evaluated]:
-        """Solve every route of ``solutions`` (in parallel, cached) and score each solution."""
-        keys: list[RouteKey] = []
-        for routes in solutions:
-            keys.extend(self._key(m, r, options) for m, r in enumerate(routes))
-        self.evaluator.evaluate(keys)
+    def evaluate(
+        self, solutions: Sequence[Routes], options: TrajectoryOptions, *, ahead: Sequence[Routes] = ()
+    ) -> list[Evaluated]:
+        """Solve every route of ``solutions`` (in parallel, cached) and score each solution.
+
+        ``ahead``: solutions the search may evaluate next, whose routes idle workers may start on
+        (:meth:`RouteEvaluator.evaluate`); nothing the search sees depends on them.
+        """
+        keys = [self._key(m, r, options) for routes in solutions for m, r in enumerate(routes)]
+        later = [self._key(m, r, options) for routes in ahead for m, r in enumerate(routes)]
+        self.evaluator.evaluate(keys, ahead=later)
         out = [self.score(routes, options) for routes in solutions]
         now = self.elapsed_s()
         for ev in out:

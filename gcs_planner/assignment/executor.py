@@ -14,6 +14,7 @@ from __future__ import annotations
 import atexit
 import multiprocessing
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -104,6 +105,15 @@ def _die_with(owner_pid: int) -> None:
     except ProcessLookupError:
         os._exit(1)
     threading.Thread(target=watch, name="owner-watch", daemon=True).start()
+
+
+def _is_dask(executor: Executor | None) -> bool:
+    """Whether ``executor`` is a Dask client's (checked without importing Dask when nobody has)."""
+    if executor is None or "distributed" not in sys.modules:
+        return False
+    from distributed.cfexecutor import ClientExecutor
+
+    return isinstance(executor, ClientExecutor)
 
 
 def default_workers() -> int:
@@ -265,6 +275,8 @@ class EvaluationStats:
     cache_hits: int = 0
     task_cpu_s: float = 0.0  # CPU seconds inside the solves, where they ran
     wait_s: float = 0.0  # wall seconds the search spent waiting for solves
+    prefetched: int = 0  # solves started ahead of a request (evaluate's ``ahead``), used or not
+    ahead_used: int = 0  # of those, the ones the search asked for later
     # per batch sent (one evaluate call with new routes): each new solve's CPU seconds, in request order
     batches: list[tuple[float, ...]] = field(default_factory=list)
 
@@ -294,6 +306,8 @@ class EvaluationStats:
             "task_cpu_s": self.task_cpu_s,
             "wait_s": self.wait_s,
             "batches": len(self.batches),
+            "prefetched": self.prefetched,
+            "ahead_used": self.ahead_used,
             "span_2_workers_s": self.span_s(2),
         }
 
@@ -315,6 +329,9 @@ class RouteEvaluator:
         self.hard_deadline = hard_deadline  # time.perf_counter() value past which no solve is waited for
         self.cache: dict[RouteKey, RouteResult] = {}
         self.stats = EvaluationStats({})
+        # Solves started ahead of a request (prefetch): their answers reach the cache only when asked
+        self._ahead: dict[RouteKey, Future[tuple[RouteResult, float]]] = {}
+        self._dask = _is_dask(executor)
 
     def known(self, key: RouteKey) -> RouteResult | None:
         return self.cache.get(key)
@@ -325,8 +342,14 @@ class RouteEvaluator:
         if self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
             raise BudgetOverrun
 
-    def evaluate(self, keys: Sequence[RouteKey]) -> list[RouteResult]:
-        """Results in the order of ``keys``; unknown ones are solved in parallel."""
+    def evaluate(self, keys: Sequence[RouteKey], *, ahead: Sequence[RouteKey] = ()) -> list[RouteResult]:
+        """Results in the order of ``keys``; unknown ones are solved in parallel.
+
+        ``ahead``: what the search may ask for next (speculation), started once ``keys`` are out, to
+        fill the workers that would idle at the end of this batch. An answer enters the cache, the
+        solve counts and the statistics only when asked for, so what the search sees never depends
+        on the executor or on how far ahead it ran. Inline, ``ahead`` is ignored.
+        """
         todo: list[RouteKey] = []
         for key in keys:
             if key in self.cache:
@@ -337,13 +360,39 @@ class RouteEvaluator:
             self._check_cancel()
             started = time.perf_counter()
             try:
-                cpu = self._solve(todo)
+                cpu = self._solve(todo, [k for k in dict.fromkeys(ahead) if k not in self.cache])
             finally:
                 self.stats.wait_s += time.perf_counter() - started
             self.stats.batches.append(tuple(cpu))
         return [self.cache[k] for k in keys]
 
-    def _solve(self, todo: list[RouteKey]) -> list[float]:
+    def drop_ahead(self, keep: frozenset[RouteKey] = frozenset()) -> None:
+        """Cancel the solves started ahead that have not begun (and are not in ``keep``).
+
+        One already running cannot be stopped from here and is left to finish; it and those done
+        stay available, should the search ask for them later.
+        """
+        for key in [k for k, fut in self._ahead.items() if k not in keep and not fut.done()]:
+            if self._ahead[key].cancel():
+                del self._ahead[key]
+
+    def __enter__(self) -> RouteEvaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.drop_ahead()  # what the search did not ask for must not hold the workers past it
+        self._ahead.clear()
+
+    def _submit(self, key: RouteKey, *, ahead: bool = False) -> Future[tuple[RouteResult, float]]:
+        if self.executor is None:  # pragma: no cover - evaluate solves inline without submitting
+            raise SolverError("no executor to submit to")
+        if self._dask:
+            # Dask runs higher priorities first: what the search waits for before what it may ask
+            # (the client's executor hands priority to Client.submit, not to the function)
+            return self.executor.submit(timed_solve, self.problem, *key, priority=-1 if ahead else 0)  # type: ignore[call-arg]
+        return self.executor.submit(timed_solve, self.problem, *key)
+
+    def _solve(self, todo: list[RouteKey], ahead: list[RouteKey]) -> list[float]:
         """Solve ``todo`` (none of it cached), store each answer; the CPU seconds of each solve."""
         cpu: list[float] = []
         if self.executor is None:
@@ -356,7 +405,17 @@ class RouteEvaluator:
                     self._store(key, result, c)
                     cpu.append(c)
             return cpu
-        futures: list[Future[tuple[RouteResult, float]]] = [self.executor.submit(timed_solve, self.problem, *k) for k in todo]
+        # a pool runs in submission order: speculative solves not begun would go before these
+        self.drop_ahead(keep=frozenset(todo) | frozenset(ahead))
+        futures = []
+        for key in todo:
+            fut = self._ahead.pop(key, None)
+            self.stats.ahead_used += fut is not None
+            futures.append(fut or self._submit(key))
+        for key in ahead:
+            if key not in self._ahead and key not in todo:
+                self._ahead[key] = self._submit(key, ahead=True)
+                self.stats.prefetched += 1
         try:
             for key, fut in zip(todo, futures, strict=True):
                 while True:

@@ -135,12 +135,7 @@ def plan_problem(
     InputError
         Bad options or fixed sequences.
     """
-    if options.method not in METHODS:
-        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
-    if not options.budget_s > 0:
-        raise InputError(f"budget_s must be positive, got {options.budget_s}")
-    if options.coarse_k < 1:
-        raise InputError(f"coarse_k must be a positive number of steps, got {options.coarse_k}")
+    _check_options(options)
     started = time.perf_counter()
     inst = build_instance(problem, options.fixed_sequences)
     scenario_dict = scenario.model_dump(mode="json") if scenario is not None else scenario_dict_from_problem(problem)
@@ -171,9 +166,11 @@ def plan_problem(
     if bound.problems:
         return finish(PlanStatus.INFEASIBLE, "; ".join(bound.problems), None, "infeasible", None)
 
-    with open_executor(options.executor, workers=options.workers, free_sites=len(inst.free_sites)) as executor:
-        overrun_s = options.overrun_s if options.overrun_s is not None else max(10.0, options.budget_s / 2)
-        evaluator = RouteEvaluator(problem, executor, cancel, hard_deadline=started + options.budget_s + overrun_s)
+    overrun_s = options.overrun_s if options.overrun_s is not None else max(10.0, options.budget_s / 2)
+    with (
+        open_executor(options.executor, workers=options.workers, free_sites=len(inst.free_sites)) as executor,
+        RouteEvaluator(problem, executor, cancel, hard_deadline=started + options.budget_s + overrun_s) as evaluator,
+    ):
         ctx = SearchContext(
             inst=inst,
             evaluator=evaluator,
@@ -207,6 +204,15 @@ def plan_problem(
         return finish(status, reason, outcome.best, outcome.stop_reason, ctx)
     status, reason = diagnose(inst, ctx, outcome)
     return finish(status, reason, None, outcome.stop_reason, ctx)
+
+
+def _check_options(options: PlannerOptions) -> None:
+    if options.method not in METHODS:
+        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
+    if not options.budget_s > 0:
+        raise InputError(f"budget_s must be positive, got {options.budget_s}")
+    if options.coarse_k < 1:
+        raise InputError(f"coarse_k must be a positive number of steps, got {options.coarse_k}")
 
 
 def _success(outcome: SearchOutcome, method: str) -> tuple[PlanStatus, str]:
