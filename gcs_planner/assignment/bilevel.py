@@ -261,6 +261,9 @@ def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: N
         repaired = regret_insertion(inst, cost, order, partial=partial, by_regret=False)
     else:
         repaired = _random_repair(inst, partial, order, cost, rng)
+    # the repair is solved whatever the descent finds (unless seen already): the workers start on it
+    # while this process descends (at 96 sites the descent is the perturbation's longest serial step)
+    ctx.prefetch([repaired], ctx.coarse_options)
     descended = local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.deadline).routes
     # Both go to the lower level: the surrogate's descent often leads straight back to the local
     # optimum it misranks (a 6-site case: the surrogate put the optimum 3.8 % behind, K = 6 4 % ahead).

@@ -122,6 +122,11 @@ class SearchContext:
                 self.coarse_history.append((now, ev.makespan_s))
         return out
 
+    def prefetch(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> None:
+        """Have the workers start on ``solutions``' routes while this process works on, before the
+        :meth:`evaluate` that asks for them (:meth:`RouteEvaluator.prefetch`)."""
+        self.evaluator.prefetch([self._key(m, r, options) for routes in solutions for m, r in enumerate(routes)])
+
     def score(self, routes: Routes, options: TrajectoryOptions) -> Evaluated:
         results = tuple(self.evaluator.cache[self._key(m, r, options)] for m, r in enumerate(routes))
         problems = list(assignment_problems(self.inst, routes))

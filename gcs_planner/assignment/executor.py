@@ -366,6 +366,20 @@ class RouteEvaluator:
             self.stats.batches.append(tuple(cpu))
         return [self.cache[k] for k in keys]
 
+    def prefetch(self, keys: Sequence[RouteKey]) -> None:
+        """Start solving ``keys`` now, for an :meth:`evaluate` the search will make after work of its own.
+
+        As with ``ahead``, nothing reaches the cache or the counts before that evaluate asks; unlike
+        it, these run at the same priority as what is waited for (the search means to ask for them).
+        Inline this does nothing.
+        """
+        if self.executor is None:
+            return
+        for key in dict.fromkeys(keys):
+            if key not in self.cache and key not in self._ahead:
+                self._ahead[key] = self._submit(key)
+                self.stats.prefetched += 1
+
     def drop_ahead(self, keep: frozenset[RouteKey] = frozenset()) -> None:
         """Cancel the solves started ahead that have not begun (and are not in ``keep``).
 

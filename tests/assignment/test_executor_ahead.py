@@ -37,3 +37,11 @@ def test_what_the_search_did_not_ask_for_is_never_counted() -> None:
             ev.evaluate([ASKED], ahead=[LATER])
         assert list(ev.cache) == [ASKED] and ev.stats.solves == {4: 1} and ev.stats.ahead_used == 0
         assert ev.stats.task_cpu_s == sum(ev.stats.batches[0]) > 0
+
+
+def test_a_prefetched_route_is_solved_once_and_counted_when_asked_for() -> None:
+    with ThreadPoolExecutor(1) as pool, RouteEvaluator(PROBLEM, pool) as ev:
+        ev.prefetch([LATER, LATER])
+        assert ev.cache == {} and ev.stats.solves == {} and ev.stats.prefetched == 1
+        ev.evaluate([ASKED, LATER])
+        assert ev.stats.ahead_used == 1 and ev.stats.solves == {4: 2} and list(ev.cache) == [ASKED, LATER]
