@@ -5,9 +5,9 @@ ay); with piecewise-constant (ax, ay) and its quadratic limits imposed at the no
 dip and the turn rate (v × a)/|v|² can exceed its bound between nodes. Here the states are
 (x, y, v, θ) and the controls are the tangential acceleration a and the turn rate ω, both constant over
 an interval: |a| and |ω| then hold everywhere by construction, v is linear in time within an interval
-so its node bounds hold everywhere, and θ is linear too, so only the position needs integrating
-(RK4 with substeps; speed and heading come out exact). Every segment i has K intervals of free
-length T_i/K.
+so its node bounds hold everywhere, and θ is linear too, so only the position needs integrating:
+in closed form by default (:func:`_exact_interval`), or by RK4 with substeps (the baseline; speed
+and heading come out exact either way). Every segment i has K intervals of free length T_i/K.
 
 Only the structure (number of segments, K, terminal kind, solver options) goes into the compiled
 solver; sites, mean wind and start heading are parameters, and start state, radii and limits are
@@ -51,8 +51,9 @@ class Structure(SegmentGrid):
     segments: int  # sites + 1 (the return leg)
     k: int
     terminal: str  # "position" | "state"
-    substeps: int
+    substeps: int  # RK4 substeps per interval (1 with the closed form, which needs none)
     solver_options: tuple[tuple[str, Any], ...]
+    integration: str = "exact"  # "exact" (closed form) | "rk4"
 
     @property
     def n_w(self) -> int:
@@ -106,6 +107,7 @@ class BuiltNlp:
 
 
 def _interval_map(substeps: int) -> ca.Function:
+    """One interval by RK4 with ``substeps`` substeps (the baseline integration)."""
     s = ca.SX.sym("s", NX)
     u = ca.SX.sym("u", NU)
     dt = ca.SX.sym("dt")
@@ -125,6 +127,44 @@ def _interval_map(substeps: int) -> ca.Function:
     return ca.Function("interval", [s, u, dt, mu], [z])
 
 
+# Below this half-turn |ω·h/2| (rad) the two shape functions are taken from their Taylor series:
+# the quotients lose digits to cancellation there, and the series' next terms are below 1e-16.
+_SERIES_PHI = 1e-2
+
+
+def _exact_interval() -> ca.Function:
+    """One interval in closed form: v and θ are linear in time, so ∫ v·e^{iθ} dt has one.
+
+    With h the interval, φ = ω·h/2, the mid-interval heading θm = θ0 + φ and speed vm = v0 + a·h/2,
+    ∫₀ʰ v·e^{iθ} dt = h·e^{iθm}·(vm·sinc φ + i·(a·h/2)·g(φ)), g(φ) = (sin φ − φ·cos φ)/φ².
+    Exact where RK4 only approximates (the dense samples of :mod:`.sampling` integrate the same
+    motion to round-off, so nodes and samples now agree), and a handful of operations where six RK4
+    substeps took 48 sines and cosines: the function and Hessian evaluations were about 40 % of
+    IPOPT's time (perf, 12-site template).
+    """
+    s = ca.SX.sym("s", NX)
+    u = ca.SX.sym("u", NU)
+    dt = ca.SX.sym("dt")
+    mu = ca.SX.sym("mu", 2)
+    v0, th0, a, om = s[2], s[3], u[0], u[1]
+    phi = om * dt / 2
+    small = ca.fabs(phi) < _SERIES_PHI
+    safe = ca.if_else(small, _SERIES_PHI, phi)  # the quotient branch is evaluated too: keep it finite
+    p2 = phi * phi
+    sinc = ca.if_else(small, 1 - p2 / 6 + p2 * p2 / 120, ca.sin(safe) / safe)
+    g = ca.if_else(small, phi / 3 - phi * p2 / 30 + phi * p2 * p2 / 840, (ca.sin(safe) - safe * ca.cos(safe)) / (safe * safe))
+    c, sn = ca.cos(th0 + phi), ca.sin(th0 + phi)
+    vm = v0 + a * dt / 2
+    ah = a * dt / 2
+    z = ca.vertcat(
+        s[0] + dt * (vm * sinc * c - ah * g * sn + mu[0]),
+        s[1] + dt * (vm * sinc * sn + ah * g * c + mu[1]),
+        v0 + a * dt,
+        th0 + om * dt,
+    )
+    return ca.Function("interval", [s, u, dt, mu], [z])
+
+
 def _build(st: Structure) -> BuiltNlp:
     lay = Layout(st)
     w = ca.SX.sym("w", st.n_w)
@@ -135,7 +175,8 @@ def _build(st: Structure) -> BuiltNlp:
     xs = ca.reshape(w[lay.x0 : lay.u0], NX, st.intervals + 1)
     us = ca.reshape(w[lay.u0 : lay.d0], NU, st.intervals)
     ds = ca.reshape(w[lay.d0 :], 2, n_sites) if n_sites else ca.SX(2, 0)
-    step = _interval_map(st.substeps).map(st.intervals)
+    interval = _exact_interval() if st.integration == "exact" else _interval_map(st.substeps)
+    step = interval.map(st.intervals)
     dt_row = ca.repmat(seg_t.T / st.k, st.k, 1)  # K × S, column-major = segment by segment
     dt_row = ca.reshape(dt_row, 1, st.intervals)
     nxt = step(xs[:, :-1], us, dt_row, ca.repmat(mu, 1, st.intervals))

@@ -8,6 +8,9 @@ from typing import Any
 from gcs_planner.margins import max_step_s
 
 TRANSCRIPTIONS = ("unicycle", "paper-flat")
+# How the unicycle transcription integrates the position over a step: in closed form, or by RK4
+# with substeps (the method before, kept as the baseline)
+INTEGRATIONS = ("exact", "rk4")
 
 # Chosen by the K study in docs/trajectory.md: the 5-site robust total time changes by < 0.2 % past it.
 DEFAULT_K = 12
@@ -35,8 +38,10 @@ class TrajectoryOptions:
     refine_tol_margin_m: float = 0.1
     refine_tol_time_s: float = 0.05
     refine_max_iterations: int = 10
-    # Runge–Kutta substeps per control interval (None: enough that no substep turns more than
-    # ~0.2 rad at the turn-rate limit on the initial guess's grid); heading and speed are exact anyway
+    # the unicycle's position over a step: "exact" (closed form) or "rk4" (the baseline)
+    integration: str = "exact"
+    # with integration "rk4": Runge–Kutta substeps per control interval (None: enough that no substep
+    # turns more than ~0.2 rad at the turn-rate limit on the initial guess's grid)
     rk4_substeps: int | None = None
     sample_dt_s: float = 0.5  # spacing of the dense trajectory samples (nodes are always included)
     ipopt_tol: float = 1e-7
@@ -71,4 +76,5 @@ class TrajectoryOptions:
             "kappa": self.kappa,
             "caps": list(self.caps),
             "transcription": self.transcription,
+            "integration": self.integration,
         }

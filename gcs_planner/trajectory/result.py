@@ -257,7 +257,7 @@ class RouteResult:
         Per site in sequence order: time (s), margin γ (m), radius ε − γ (m), nominal distance (m).
     trajectory, steps : Trajectory, StepGrid
         The dense samples (local east/north m, airspeed m/s, …) and the control grid (node times s).
-    robust, delta, margin_method, transcription : bool, float, str, str
+    robust, delta, margin_method, transcription, integration : bool, float, str, str, str
         How it was planned ("none" as margin method when deterministic).
     margin_basis : MarginBasis or None
         The margin rule and its options, so the margins can be computed again (None: deterministic).
@@ -279,6 +279,8 @@ class RouteResult:
     margin_method: str = "exact"
     # "unicycle" (the default) or "paper-flat" (the paper's node-constrained baseline)
     transcription: str = "unicycle"
+    # the unicycle's position integration, "exact" or "rk4" (TrajectoryOptions.integration)
+    integration: str = "exact"
     # the independent check's findings, kept (not turned into a failure) for the paper-flat baseline
     violations: tuple[str, ...] = ()
     # how the margins were computed (None: deterministic, or a file written before it was recorded)
@@ -299,6 +301,7 @@ class RouteResult:
             "delta": self.delta,
             "margin_method": self.margin_method,
             "transcription": self.transcription,
+            "integration": self.integration,
             "violations": list(self.violations),
             "margin_basis": None if self.margin_basis is None else self.margin_basis.to_dict(),
             "arrivals": [a.to_dict() for a in self.arrivals],
@@ -326,6 +329,8 @@ class RouteResult:
             delta=float(d.get("delta", 0.1)),
             margin_method=str(d.get("margin_method", "exact")),
             transcription=str(d.get("transcription", "unicycle")),
+            # files written before the closed form was the default were integrated by RK4
+            integration=str(d.get("integration", "rk4")),
             violations=tuple(str(v) for v in d.get("violations", ())),
             margin_basis=MarginBasis.from_dict(d["margin_basis"]) if d.get("margin_basis") else None,
         )

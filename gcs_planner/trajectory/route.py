@@ -18,7 +18,7 @@ import numpy as np
 from gcs_planner.errors import InputError
 from gcs_planner.model import Problem
 from gcs_planner.trajectory.flat import PaperFlatTranscription
-from gcs_planner.trajectory.options import TRANSCRIPTIONS, TrajectoryOptions
+from gcs_planner.trajectory.options import INTEGRATIONS, TRANSCRIPTIONS, TrajectoryOptions
 from gcs_planner.trajectory.result import RouteResult, RouteStatus, SolverStats
 from gcs_planner.trajectory.robust import StageFailure, StageLog, margin_basis, nominal_stage, solve_route
 from gcs_planner.trajectory.transcription import RouteSpec, Transcription
@@ -59,6 +59,8 @@ def check_options(options: TrajectoryOptions) -> None:
         raise InputError(
             f"unknown transcription {options.transcription!r}; choose one of {', '.join(TRANSCRIPTIONS)}"
         )
+    if options.integration not in INTEGRATIONS:
+        raise InputError(f"unknown integration {options.integration!r}; choose one of {', '.join(INTEGRATIONS)}")
 
 
 def route_spec(problem: Problem, vehicle_id: str, sequence: Sequence[str], options: TrajectoryOptions) -> RouteSpec:
@@ -121,6 +123,7 @@ class RoutePlanner:
             "delta": self.problem.delta,
             "margin_method": opts.margin_method if robust else "none",
             "transcription": opts.transcription,
+            "integration": opts.integration,
             "margin_basis": margin_basis(opts),
         }
         if not route.sequence:

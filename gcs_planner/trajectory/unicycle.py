@@ -42,8 +42,9 @@ class UnicycleTranscription(Transcription):
             segments=len(route.sequence) + 1,
             k=route.options.k,
             terminal=route.problem.terminal,
-            substeps=route.options.rk4_substeps or self._auto_substeps(),
+            substeps=(route.options.rk4_substeps or self._auto_substeps()) if route.options.integration == "rk4" else 1,
             solver_options=ipopt_options(route.options),
+            integration=route.options.integration,
         )
 
     def _auto_substeps(self) -> int:

@@ -170,6 +170,7 @@ def _margin_times_findings(k: int, v: VehiclePlan, problem: Problem, basis: Marg
         refine_tol_time_s=basis.tol_time_s,
         refine_max_iterations=basis.max_iterations,
         transcription=route.transcription,
+        integration=route.integration,
     )
     what = "the refinement" if options.refine else "the stage-1 solve"
     try:
