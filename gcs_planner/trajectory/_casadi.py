@@ -51,6 +51,34 @@ class SolveOutcome:
     iterations: int
     wall_time_s: float
     starts: int
+    # the converged start's multipliers (bounds, constraints), for a later stage's warm start
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class WarmStart:
+    """A previous stage's solution and multipliers: a :data:`Guess` (it returns ``w``) that a
+    transcription may also hand to IPOPT's warm start (:data:`WARM_START_OPTIONS`)."""
+
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+
+    def __call__(self) -> np.ndarray:
+        return self.w
+
+
+# IPOPT from a converged neighbour's primal-dual point: its multipliers taken as given and the barrier
+# started small. A cold start resets μ to 0.1 and pushes the point off its active bounds, so the
+# robust stage took 41 iterations (K = 6) / 57 (K = 12) from the nominal solution; warm, 20 / 23, at
+# the same optimum within 1e-4 relative (16 random routes of the 12-site template, docs/assignment.md).
+WARM_START_OPTIONS: tuple[tuple[str, Any], ...] = (("ipopt.mu_init", 1e-4), ("ipopt.warm_start_init_point", "yes"))
+
+
+def warm_options(solver_options: tuple[tuple[str, Any], ...]) -> tuple[tuple[str, Any], ...]:
+    """``solver_options`` with :data:`WARM_START_OPTIONS` (the warm solver's part of a cache key)."""
+    return tuple(sorted({**dict(solver_options), **dict(WARM_START_OPTIONS)}.items()))
 
 
 def ipopt_options(options: TrajectoryOptions) -> tuple[tuple[str, Any], ...]:
@@ -194,8 +222,11 @@ def solver_args(w0: np.ndarray, p: np.ndarray, bounds: Bounds) -> dict[str, Any]
     return {"x0": np.clip(w0, lbx, ubx), "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
 
-def solve_from_starts(solver: Any, starts: Sequence[SolverArgs]) -> SolveOutcome:
+def solve_from_starts(solver: Any, starts: Sequence[SolverArgs | tuple[Any, SolverArgs]]) -> SolveOutcome:
     """IPOPT from each start in turn until one converges; IPOPT's return codes mapped to our statuses.
+
+    A start is its arguments, or (another compiled solver, its arguments): a warm start runs on a
+    solver compiled with :data:`WARM_START_OPTIONS`.
 
     A time limit or a stop from :func:`stop_solves_when` ends the loop (the budget is spent, or the
     caller gave up); every other failure tries the next start. INFEASIBLE only when every start
@@ -204,25 +235,29 @@ def solve_from_starts(solver: Any, starts: Sequence[SolverArgs]) -> SolveOutcome
     statuses: list[str] = []
     iters = 0
     wall = 0.0
-    for n, make_args in enumerate(starts, start=1):
+    for n, start in enumerate(starts, start=1):
+        run, make_args = start if isinstance(start, tuple) else (solver, start)
         args = make_args()
         why = stop_requested()  # asked after the guess: building it may be what took the time
         if why is not None:
             return SolveOutcome(RouteStatus.TIME_LIMIT, f"{_STOPPED} ({why})", None, iters, wall, n - 1)
         t0 = time.perf_counter()
         try:
-            sol = solver(**args)
+            sol = run(**args)
         except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN) in the callbacks
             statuses.append(f"casadi error: {exc}")
             wall += time.perf_counter() - t0
             continue
         wall += time.perf_counter() - t0
-        stats = solver.stats()
+        stats = run.stats()
         iters += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
         statuses.append(status)
         if status in _OK:
-            return SolveOutcome(RouteStatus.OPTIMAL, status, np.asarray(sol["x"]).ravel(), iters, wall, n)
+            return SolveOutcome(
+                RouteStatus.OPTIMAL, status, np.asarray(sol["x"]).ravel(), iters, wall, n,
+                np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel(),
+            )
         if status in _TIME:
             return SolveOutcome(RouteStatus.TIME_LIMIT, status, None, iters, wall, n)
         if status == _STOPPED:

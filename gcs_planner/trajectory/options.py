@@ -47,6 +47,9 @@ class TrajectoryOptions:
     ipopt_tol: float = 1e-7
     ipopt_max_iter: int = 600
     ipopt_options: tuple[tuple[str, Any], ...] = ()
+    # a later stage starts IPOPT from the previous stage's multipliers too (False: primal point only,
+    # the baseline; about half the robust stage's iterations, docs/assignment.md)
+    warm_multipliers: bool = True
     max_wall_time_s: float | None = None
     check_rel_tol: float = 0.01
     transcription: str = "unicycle"

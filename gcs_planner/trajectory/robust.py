@@ -164,15 +164,16 @@ def solve_route(tr: Transcription, log: StageLog) -> Solved | StageFailure:
     if route.options.deterministic:
         return Solved(nominal.w, np.zeros(n), np.zeros(n, dtype=bool), ("",) * n)
     if route.options.refine:
-        return refine(tr, nominal.w, log)
-    return single_pass(tr, nominal.w, log)
+        return refine(tr, nominal, log)
+    return single_pass(tr, nominal, log)
 
 
-def single_pass(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solved | StageFailure:
+def single_pass(tr: Transcription, nominal: SolveOutcome, log: StageLog) -> Solved | StageFailure:
     """§4.1–4.2: margins at the nominal arrival times; where γ ≥ ε the path passes through the site."""
     route = tr.route
     eps = route.eps_m
-    t_hat = tr.arrival_times(nominal_w)
+    assert nominal.w is not None  # solve_route returns before this on a failed nominal stage
+    t_hat = tr.arrival_times(nominal.w)
     g_hat = margins_at(route, t_hat)
     gammas, fallback = _single_pass_margins(g_hat, eps)
     notes = tuple(
@@ -184,27 +185,29 @@ def single_pass(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solv
         else ""
         for i, g in enumerate(g_hat)
     )
-    res = tr.solve(eps - gammas, tr.warm_starts(nominal_w))
+    res = tr.solve(eps - gammas, tr.warm_starts(nominal))
     log.record("robust", res)
     if res.w is None:
         return StageFailure("robust stage", res)
     return Solved(res.w, gammas, fallback, notes, t_hat[np.newaxis, :])
 
 
-def refine(tr: Transcription, nominal_w: np.ndarray, log: StageLog) -> Solved | StageFailure:
+def refine(tr: Transcription, nominal: SolveOutcome, log: StageLog) -> Solved | StageFailure:
     """§4.3: the damped time–margin iteration from the nominal arrival times, margins capped at ε·caps."""
     route, opts = tr.route, tr.route.options
     basis = _basis_of(opts)
     eps = route.eps_m
-    read = [tr.arrival_times(nominal_w)]  # the times the margins of the next solve came from
+    assert nominal.w is not None  # solve_route returns before this on a failed nominal stage
+    read = [tr.arrival_times(nominal.w)]  # the times the margins of the next solve came from
     gammas = np.minimum(margins_at(route, read[0]), basis.caps[0] * eps)
-    w = nominal_w
+    previous = nominal
     prev_t = None
     for it in range(1, opts.refine_max_iterations + 1):
-        res = tr.solve(eps - gammas, tr.warm_starts(w))
+        res = tr.solve(eps - gammas, tr.warm_starts(previous))
         log.record(f"refine-{it}", res)
         if res.w is None:
             return StageFailure(f"refinement iteration {it}", res)
+        previous = res
         w = res.w
         t_k = tr.arrival_times(w)
         g_tilde = margins_at(route, t_k)

@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gcs_planner.model import Problem, Vehicle
-from gcs_planner.trajectory._casadi import Guess, SolveOutcome
+from gcs_planner.trajectory._casadi import Guess, SolveOutcome, WarmStart
 from gcs_planner.trajectory.check import check_route
 from gcs_planner.trajectory.options import TrajectoryOptions
 from gcs_planner.trajectory.result import Arrival, RouteResult, RouteStatus, SolverStats, StepGrid, Trajectory
@@ -108,8 +108,13 @@ class Transcription(ABC):
     def sample(self, w: np.ndarray) -> tuple[np.ndarray, Trajectory, np.ndarray]:
         """The node times (s), the dense trajectory, and the sample index of every node."""
 
-    def warm_starts(self, w: np.ndarray) -> list[Guess]:
-        """A previous stage's solution first, then the cold starts."""
+    def warm_starts(self, previous: SolveOutcome) -> list[Guess]:
+        """A previous stage's solution first (with its multipliers when it has them), then the cold starts."""
+        w = previous.w
+        if w is None:
+            return self.cold_starts()
+        if self.route.options.warm_multipliers and previous.lam_x is not None and previous.lam_g is not None:
+            return [WarmStart(w, previous.lam_x, previous.lam_g), *self.cold_starts()]
         return [lambda: w, *self.cold_starts()]
 
     def arrival_times(self, w: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -21,10 +22,12 @@ from gcs_planner.trajectory._casadi import (
     Guess,
     SolveOutcome,
     SolverArgs,
+    WarmStart,
     ipopt_options,
     solve_from_starts,
     solver_args,
     stop_requested,
+    warm_options,
 )
 from gcs_planner.trajectory.result import Trajectory
 from gcs_planner.trajectory.sampling import sample_trajectory
@@ -103,11 +106,22 @@ class UnicycleTranscription(Transcription):
                 # the terminal heading's winding is the one nearest the guess's final heading
                 guess_end = float(w0[nb.layout.u0 - 1])
                 end_heading = theta_end + 2 * math.pi * round((guess_end - theta_end) / (2 * math.pi))
-                return solver_args(w0, p, self.bounds(radii_m, end_heading))
+                out = solver_args(w0, p, self.bounds(radii_m, end_heading))
+                if isinstance(make, WarmStart):
+                    out.update(lam_x0=make.lam_x, lam_g0=make.lam_g)
+                return out
 
             return args
 
-        return solve_from_starts(nb.solver, [start_from(g) for g in guesses])
+        def start(make: Guess) -> SolverArgs | tuple[Any, SolverArgs]:
+            if isinstance(make, WarmStart):
+                # another compiled solver: warm-start options are build options of nlpsol (cheap to
+                # build since the closed-form step, 0.06–0.1 s)
+                warm = _nlp.get_nlp(replace(self.structure, solver_options=warm_options(self.structure.solver_options)))
+                return warm.solver, start_from(make)
+            return start_from(make)
+
+        return solve_from_starts(nb.solver, [start(g) for g in guesses])
 
     def segment_times(self, w: np.ndarray) -> np.ndarray:
         return _nlp.Layout(self.structure).split(w)[0]
