@@ -24,6 +24,7 @@ import numpy as np
 from gcs_planner.model import Problem, Vehicle
 
 _TWO_PI = 2.0 * math.pi
+_PREFIX_STATES = 100_000  # DP states kept for route prefixes (RouteEstimator._prefixes)
 
 
 def _mod2pi(a: np.ndarray) -> np.ndarray:
@@ -127,6 +128,9 @@ class RouteEstimator:
         self._routes: dict[tuple[str, tuple[str, ...]], float] = {}
         self._site_pos = {sid: i for i, sid in enumerate(self._ids)}
         self._bounds: dict[str, np.ndarray] = {}
+        # DP state after each route prefix: a local search's moves mostly change a route's tail, so
+        # a new route resumes from its longest prefix seen (the same operations, so the same value)
+        self._prefixes: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
         self.evaluations = 0
 
     def _times(self, g: _VehicleGrid, p: np.ndarray, q: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
@@ -200,11 +204,20 @@ class RouteEstimator:
     def _dp(self, vid: str, seq: tuple[str, ...]) -> float:
         g = self._veh[vid]
         # state after arriving at a point: cost[h, s] with h the heading there, s the last leg's airspeed
-        cost = self._start_leg(vid, seq[0], True) + g.start_penalty[None, :]
-        for a, b in zip(seq[:-1], seq[1:], strict=True):
-            leg = self._site_leg(vid, a, b)
+        done = len(seq)
+        while done > 1 and (vid, seq[:done]) not in self._prefixes:
+            done -= 1
+        if done > 1:
+            cost = self._prefixes[(vid, seq[:done])]
+        else:
+            cost = self._start_leg(vid, seq[0], True) + g.start_penalty[None, :]
+        if len(self._prefixes) > _PREFIX_STATES:
+            self._prefixes.clear()  # bounded memory (about 0.5 kB a state); only speed is lost
+        for i in range(done, len(seq)):
+            leg = self._site_leg(vid, seq[i - 1], seq[i])
             through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)  # (H, S'): after speed change
             cost = (through[:, None, :] + leg).min(axis=0)
+            self._prefixes[(vid, seq[: i + 1])] = cost
         back = self._start_leg(vid, seq[-1], False)  # (H, H_end, S) towards the start
         through = (cost[:, :, None] + g.penalty[None, :, :]).min(axis=1)
         total = through[:, :, None] + back.transpose(0, 2, 1)  # (H_a, S, H_end)

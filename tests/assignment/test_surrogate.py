@@ -89,3 +89,21 @@ def test_route_bound_is_below_the_lower_levels_time():
     assert res.ok, res.reason
     bound = est.lower_bound("uav1", ("1", "2", "9"))
     assert 0.5 * res.total_time_s < bound <= res.total_time_s
+
+
+_PB12 = problem_from_scenario(load_scenario("paper-two-uav-12-sites"))
+_PREFIX_ESTIMATORS = (RouteEstimator(_PB12), RouteEstimator(_PB12))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.permutations([str(i) for i in range(1, 13)]), min_size=2, max_size=5), st.integers(1, 6))
+def test_a_route_resumed_from_a_seen_prefix_costs_what_it_costs_alone(orders, cut):
+    # the estimator resumes the DP from the longest prefix it has seen: the value must not depend
+    # on what was estimated before (bit for bit: the same operations in the same order)
+    shared, alone = _PREFIX_ESTIMATORS  # kept across examples: their history must not matter either
+    for order in orders:
+        # routes sharing the first `cut` sites, as a local search's tail moves make them
+        seq = tuple(orders[0][:cut]) + tuple(s for s in order if s not in orders[0][:cut])
+        seq = seq[:7]
+        alone._prefixes.clear()  # its leg tensors are kept: only the DP starts from nothing
+        assert shared.estimate("uav1", seq) == alone.estimate("uav1", seq)
