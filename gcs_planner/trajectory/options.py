@@ -25,6 +25,13 @@ class TrajectoryOptions:
     single pass. ``K`` is the number of control intervals per segment (None: :data:`DEFAULT_K`).
     ``transcription`` picks the NLP: "unicycle" (limits hold everywhere) or "paper-flat" (the paper's
     flat double integrator with node-only limits, kept as a baseline; see :mod:`.flat`).
+
+    ``turn_reserve`` and ``start_turn_reserve`` are fractions r of the vehicle's turn-rate limits the
+    plan leaves to the autopilot's guidance, on the whole route and on its first segment (start →
+    first site): the plan turns at most (1 − r)·ω. A guidance that joins the path with a heading
+    error cannot take it back while the path already turns at the full limit (docs/trajectory.md,
+    "Turn-rate reserve"); the replanner sets ``start_turn_reserve`` for routes that start in flight.
+    0 is the paper's model (the limit itself).
     """
 
     deterministic: bool = False
@@ -53,6 +60,13 @@ class TrajectoryOptions:
     max_wall_time_s: float | None = None
     check_rel_tol: float = 0.01
     transcription: str = "unicycle"
+    turn_reserve: float = 0.0
+    start_turn_reserve: float = 0.0
+
+    def turn_rate_bounds_rad_s(self, bounds: tuple[float, float], segment: int) -> tuple[float, float]:
+        """The turn-rate bounds (rad/s) the plan may use on ``segment`` (0: start → first site)."""
+        keep = 1.0 - max(self.turn_reserve, self.start_turn_reserve if segment == 0 else 0.0)
+        return bounds[0] * keep, bounds[1] * keep
 
     @property
     def k(self) -> int:
@@ -80,4 +94,6 @@ class TrajectoryOptions:
             "caps": list(self.caps),
             "transcription": self.transcription,
             "integration": self.integration,
+            "turn_reserve": self.turn_reserve,
+            "start_turn_reserve": self.start_turn_reserve,
         }

@@ -61,6 +61,13 @@ def check_options(options: TrajectoryOptions) -> None:
         )
     if options.integration not in INTEGRATIONS:
         raise InputError(f"unknown integration {options.integration!r}; choose one of {', '.join(INTEGRATIONS)}")
+    for name in ("turn_reserve", "start_turn_reserve"):
+        r = getattr(options, name)
+        if not (isinstance(r, int | float) and 0.0 <= r < 1.0):
+            raise InputError(f"{name} is a fraction of the turn-rate limit in [0, 1), got {r!r}")
+        if r > 0.0 and options.transcription != "unicycle":
+            # the flat baseline is kept as the paper wrote it, at the vehicle's own limits
+            raise InputError(f"{name} needs the unicycle transcription, not {options.transcription!r}")
 
 
 def route_spec(problem: Problem, vehicle_id: str, sequence: Sequence[str], options: TrajectoryOptions) -> RouteSpec:

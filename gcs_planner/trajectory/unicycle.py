@@ -81,8 +81,12 @@ class UnicycleTranscription(Transcription):
         if st.terminal == "state":
             x_lo[2, -1] = x_hi[2, -1] = self.route.return_speed_m_s
             x_lo[3, -1] = x_hi[3, -1] = end_heading_rad
-        u_lo = np.tile([[veh.accel_bounds_m_s2[0]], [veh.turn_rate_bounds_rad_s[0]]], (1, st.intervals))
-        u_hi = np.tile([[veh.accel_bounds_m_s2[1]], [veh.turn_rate_bounds_rad_s[1]]], (1, st.intervals))
+        u_lo = np.tile([[veh.accel_bounds_m_s2[0]], [0.0]], (1, st.intervals))
+        u_hi = np.tile([[veh.accel_bounds_m_s2[1]], [0.0]], (1, st.intervals))
+        for j in range(st.segments):
+            w_lo, w_hi = self.route.options.turn_rate_bounds_rad_s(veh.turn_rate_bounds_rad_s, j)
+            u_lo[1, j * st.k : (j + 1) * st.k] = w_lo
+            u_hi[1, j * st.k : (j + 1) * st.k] = w_hi
         r = np.maximum(np.asarray(radii_m, dtype=float), 0.0)
         d_lo, d_hi = np.vstack([-r, -r]), np.vstack([r, r])
         lbx = lay.join(t_lo, x_lo, u_lo, d_lo)
