@@ -28,6 +28,7 @@ from gcs_planner.assignment import PlannerOptions, build_instance, plan_problem
 from gcs_planner.assignment.planner import warm_routes
 from gcs_planner.model import Disturbance, Problem, Site, Vehicle, scenario_dict_from_problem
 from gcs_planner.plan import Plan
+from gcs_planner.trajectory import TrajectoryOptions
 
 Navigation = Literal["gnss", "dead-reckoning"]
 
@@ -119,7 +120,9 @@ class ReplanOptions:
     (one lower-level solve per UAV: fast enough to act on at once), falling back to the search when
     that breaks a constraint; "search": the bi-level search warm-started from the repair, within
     ``budget_s`` (5 s suffices for ≤ 12 sites; its final default-K check may run past it).
-    ``executor`` as for plan_problem.
+    ``executor`` as for plan_problem. ``start_turn_reserve`` / ``turn_reserve``: the fraction of each
+    UAV's turn-rate limit its new route leaves to the guidance on its first segment / on all of it
+    (:class:`~gcs_planner.trajectory.TrajectoryOptions`; docs/operations.md says why and what it costs).
     """
 
     budget_s: float = 5.0
@@ -127,6 +130,8 @@ class ReplanOptions:
     executor: Any = "inline"
     deterministic: bool = False
     seed: int = 0
+    start_turn_reserve: float = 0.2
+    turn_reserve: float = 0.0
 
 
 def deviation_time_s(navigation: Navigation, carried_s: float, flown_s: float) -> float:
@@ -188,6 +193,7 @@ def replan(
     base = PlannerOptions(
         deterministic=options.deterministic, budget_s=options.budget_s, executor=options.executor,
         fixed_sequences=pinned, warm_start=warm_start, seed=options.seed,
+        trajectory=TrajectoryOptions(start_turn_reserve=options.start_turn_reserve, turn_reserve=options.turn_reserve),
     )
     plan: Plan | None = None
     if options.mode == "repair":
