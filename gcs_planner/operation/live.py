@@ -14,9 +14,9 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -54,6 +54,8 @@ from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import RouteResult
 from gcs_planner.wind.live import WindReading, WindWatch, WindWatchOptions
 
+_T = TypeVar("_T")
+
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
 
@@ -75,7 +77,10 @@ def _path_xy_m(route: RouteResult, max_points: int = PATH_POINTS_MAX) -> list[li
 class OperationOptions:
     """How an operation watches and replans.
 
-    ``lost_after_s``: heartbeat silence (wall clock) after which a UAV is lost. ``lead_s``: the wall
+    ``lost_after_s``: heartbeat silence after which a UAV is lost, in the vehicle's seconds (the
+    flight's time: at an emulator's speed-up r, 1/r of it in wall time), but never under
+    ``lost_min_wall_s`` of wall time (heartbeats come at 1 Hz of wall time; see
+    :func:`~gcs_planner.operation.triggers.silence_limit_wall_s`). ``lead_s``: the wall
     time the first replan is expected to take from trigger to new missions in effect; the new routes
     start where each UAV will be by then (scaled by the vehicle clock's rate; later replans use the
     lags measured in vehicle seconds, see :class:`~gcs_planner.operation.switch.LeadModel`).
@@ -86,6 +91,7 @@ class OperationOptions:
     """
 
     lost_after_s: float = 5.0
+    lost_min_wall_s: float = 2.5  # 2.5 periods of a 1 Hz heartbeat: fewer would call a loaded link's jitter a loss
     navigation: Navigation = "gnss"
     replan: ReplanOptions = field(default_factory=ReplanOptions)
     lead_s: float = 2.0
@@ -100,7 +106,7 @@ class OperationOptions:
 
     def __post_init__(self) -> None:
         problems = []
-        for name in ("lost_after_s", "lead_s", "upload_timeout_s", "heartbeat_timeout_s", "poll_s"):
+        for name in ("lost_after_s", "lost_min_wall_s", "lead_s", "upload_timeout_s", "heartbeat_timeout_s", "poll_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be a positive number of seconds, got {v!r}")
@@ -200,6 +206,7 @@ class Operation:
         self._switching: set[str] = set()  # UAVs whose new mission is being held back, sent or made current
         self._wind_watch = WindWatch(self.options.wind)
         self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
+        self._replan_pool: ThreadPoolExecutor | None = None  # the replan's compute, beside the loop's telemetry copy
         self._wind_future: Future[WindReading] | None = None
         self._wind_reading: WindReading | None = None  # the last check
         self._wind_estimated: WindReading | None = None  # the last check that had an estimate
@@ -241,9 +248,10 @@ class Operation:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=30.0)
-        if self._wind_pool is not None:
-            self._wind_pool.shutdown(wait=True, cancel_futures=True)
-            self._wind_pool = None
+        for pool in (self._wind_pool, self._replan_pool):
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
+        self._wind_pool = self._replan_pool = None
         for u in self._uavs.values():
             if u.monitor is not None:
                 u.monitor.stop()
@@ -550,6 +558,23 @@ class Operation:
     def _read(self, u: _Uav) -> None:
         if u.monitor is None:
             return
+        self._copy_telemetry(u)
+        self._drain(u)
+        st = u.state
+        if st.phase == UavPhase.FLYING:
+            reason = uav_lost_reason(st, lost_after_s=self.options.lost_after_s, clock_rate=u.clock_rate(),
+                                     min_wall_s=self.options.lost_min_wall_s)
+            if reason is not None:
+                self._lose(u, reason)
+
+    def _copy_telemetry(self, u: _Uav) -> None:
+        """The monitor's latest telemetry into the UAV's state (position, clock, link, mode, where on its route).
+
+        Only a copy under the lock: safe while a replan computes or a new mission is being sent,
+        which is when :meth:`_wait_copying` calls it (deliveries and losses wait for the loop).
+        """
+        if u.monitor is None:
+            return
         s = u.monitor.state()
         st = u.state
         with self._lock:
@@ -564,11 +589,24 @@ class Operation:
                 st.vehicle_time_s = max(st.vehicle_time_s, s.time_boot_s) if math.isfinite(st.vehicle_time_s) else s.time_boot_s
                 if u.route is not None and st.xy_m is not None:
                     u.route.follow(st.xy_m, st.vehicle_time_s)
-        self._drain(u)
-        if st.phase == UavPhase.FLYING:
-            reason = uav_lost_reason(st, lost_after_s=self.options.lost_after_s)
-            if reason is not None:
-                self._lose(u, reason)
+
+    def _wait_copying(self, futures: Sequence[Future[_T]]) -> list[_T]:
+        """The futures' results, copying telemetry into the state while they run.
+
+        A replan's search and a mission's upload take seconds; meanwhile the snapshot (GET, the
+        page, the CLI's table) shows the vehicles where they are, not where they were when it began.
+        """
+        while not all(f.done() for f in futures):
+            for u in self._uavs.values():
+                self._copy_telemetry(u)
+            wait(futures, timeout=self.options.poll_s)
+        return [f.result() for f in futures]
+
+    def _compute(self, fn: Callable[..., _T], *args: Any) -> _T:
+        """``fn(*args)`` on the replan worker, the loop copying telemetry meanwhile (see :meth:`_wait_copying`)."""
+        if self._replan_pool is None:
+            self._replan_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
+        return self._wait_copying([self._replan_pool.submit(fn, *args)])[0]
 
     def _drain(self, u: _Uav) -> None:
         assert u.monitor is not None
@@ -848,9 +886,11 @@ class Operation:
         opts = self.options.replan
         # the search takes its budget: start where the UAVs will be once it is done
         inp, warm, leads = self._residual(opts.budget_s if improve else 0.0)
+        # where each UAV was on its route then: the telemetry copy moves tau_s on while the search runs
+        taus = {uid: r.tau_s for uid in inp.starts if (r := self._uavs[uid].route) is not None}
         self._known_deliveries = len(self.deliveries)
         before = self._makespan_now()
-        result = replan(inp, warm, replace(opts, mode="search") if improve else opts)
+        result = self._compute(replan, inp, warm, replace(opts, mode="search") if improve else opts)
         base = {"reason": reason, "triggers": [t.to_dict() for t in triggers], "compute_s": result.compute_s,
                 "makespan_before_s": before, "mode": "search" if improve else opts.mode}
         if improve:
@@ -858,7 +898,7 @@ class Operation:
             if result.compute_s > opts.budget_s + 0.5 * self._lead.default_wall_s:
                 # its starts were placed one budget ahead: the UAVs are past them now
                 why = f"the search took {result.compute_s:.1f} s, past its {opts.budget_s:g} s budget: its plan is stale"
-            elif result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, inp, leads):
+            elif result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, leads, taus):
                 why = "the search found nothing clearly better"
             if why is not None:
                 self.replans.append({**base, "status": "KEPT", "latency_s": time.monotonic() - t_trigger,
@@ -895,13 +935,16 @@ class Operation:
         self._emit(EventKind.REPLAN, f"replanned in {latency:.2f} s ({reason}): makespan {before:.1f} → {after:.1f} s",
                    {**rec, "paths_xy_m": paths})
 
-    def _better(self, plan: Plan, inp: ResidualInput, leads: dict[str, float]) -> bool:
-        """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts."""
+    def _better(self, plan: Plan, leads: dict[str, float], taus: dict[str, float]) -> bool:
+        """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts.
+
+        ``taus``: where on its route each UAV was when the residual was built (its start lies ``leads`` on).
+        """
         left = 0.0
-        for uid in inp.starts:
+        for uid, tau in taus.items():
             r = self._uavs[uid].route
             if r is not None:
-                left = max(left, r.route.total_time_s - (r.tau_s + leads[uid]))
+                left = max(left, r.route.total_time_s - (tau + leads[uid]))
         return plan.makespan_s < left - max(1.0, 0.01 * left)
 
     def _route_has_cancelled(self, uid: str) -> bool:
@@ -917,8 +960,8 @@ class Operation:
         self._switching = set(changed)
         try:
             with ThreadPoolExecutor(max_workers=len(changed)) as pool:
-                results = list(pool.map(lambda uid: self._switch(uid, missions[uid], plan, inp, leads[uid],
-                                                                 t0_wall if learn else None), changed))
+                results = self._wait_copying([pool.submit(self._switch, uid, missions[uid], plan, inp, leads[uid],
+                                                          t0_wall if learn else None) for uid in changed])
         finally:
             self._switching = set()
         return dict(zip(changed, results, strict=True))

@@ -61,13 +61,35 @@ class Trigger:
 # Modes an autopilot enters by itself when something failed (GCS or battery failsafe, geofence).
 FAILSAFE_MODES = frozenset({"RTL", "LAND", "LOITER"})
 
-def uav_lost_reason(uav: UavState, *, lost_after_s: float) -> str | None:
-    """Why a flying UAV counts as lost (None: it does not): silent link or a mode it took by itself."""
+def silence_limit_wall_s(lost_after_s: float, *, clock_rate: float = 1.0, min_wall_s: float = 2.5) -> float:
+    """The heartbeat silence (wall seconds) after which a flying UAV is lost.
+
+    ``lost_after_s`` counts the vehicle's seconds (the flight's time, as the rest of the operation
+    does): where the vehicle's clock runs ``clock_rate`` times faster than the wall's (an emulator's
+    speed-up) the limit is that much shorter in wall time — but never under ``min_wall_s`` (nor
+    ``lost_after_s`` itself, if smaller), because heartbeats come at a wall rate (MAVLink's 1 Hz) and
+    a limit inside their period would call every gap between two of them a loss. A clock running
+    slower than the wall (a starved emulator, a real vehicle's jitter) never lengthens it: a real
+    link is lost after ``lost_after_s`` of silence, as the option says.
+    """
+    rate = clock_rate if math.isfinite(clock_rate) and clock_rate > 1.0 else 1.0
+    return max(lost_after_s / rate, min(min_wall_s, lost_after_s))
+
+
+def uav_lost_reason(uav: UavState, *, lost_after_s: float, clock_rate: float = 1.0, min_wall_s: float = 2.5) -> str | None:
+    """Why a flying UAV counts as lost (None: it does not): silent link or a mode it took by itself.
+
+    The silence limit is :func:`silence_limit_wall_s` (``lost_after_s`` of the vehicle's clock).
+    """
     if uav.phase != UavPhase.FLYING:
         return None
-    if uav.heartbeat_age_s > lost_after_s:
-        age = "ever" if math.isinf(uav.heartbeat_age_s) else f"{uav.heartbeat_age_s:.1f} s"
-        return f"no heartbeat for {age} (limit {lost_after_s:g} s)"
+    limit_s = silence_limit_wall_s(lost_after_s, clock_rate=clock_rate, min_wall_s=min_wall_s)
+    if uav.heartbeat_age_s > limit_s:
+        if math.isinf(uav.heartbeat_age_s):
+            return f"no heartbeat ever (limit {lost_after_s:g} s)"
+        rate = max(clock_rate, 1.0) if math.isfinite(clock_rate) else 1.0
+        flown = f", {uav.heartbeat_age_s * rate:.1f} s of flight at {rate:.1f}× wall" if rate > 1.0 else ""
+        return f"no heartbeat for {uav.heartbeat_age_s:.1f} s{flown} (limit {lost_after_s:g} s of flight, {limit_s:.1f} s wall)"
     if uav.mode in FAILSAFE_MODES:
         return f"failsafe: the vehicle switched to {uav.mode} by itself"
     return None

@@ -140,3 +140,39 @@ def test_live_demo_record_has_the_issue_shape(small_plan):
         for r in rec["replans"][:1]
     )
     assert {d["site_id"] for d in rec["deliveries"] if d["within_eps"]} >= {"urgent1", "urgent2", "urgent3"}
+
+
+def test_positions_advance_and_requests_answer_while_a_replan_computes(small_plan, flight, monkeypatch):
+    """A replan held back on purpose: GET's positions keep moving, an operator's request does not wait for it."""
+    import threading
+
+    from gcs_planner.operation import live
+
+    computing, release = threading.Event(), threading.Event()
+    real = live.replan
+
+    def slow_replan(*args, **kw):
+        computing.set()
+        release.wait(30.0)  # held until the test has seen what it came for
+        return real(*args, **kw)
+
+    monkeypatch.setattr(live, "replan", slow_replan)
+    f = flight(small_plan, options=OperationOptions(lost_after_s=2.5, replan=ReplanOptions(budget_s=3.0), improve=False))
+    f.op.start()
+    try:
+        f.op.request_replan("a slow one")
+        assert computing.wait(20.0), f.kinds()
+        seen = f.op.snapshot()["uavs"]["uav1"]
+        # the vehicle flies on (8× speed-up): its position and clock in the snapshot must follow it
+        assert f.wait_for(lambda: f.op.snapshot()["uavs"]["uav1"]["flight_time_s"] > seen["flight_time_s"] + 2.0, 20.0), seen
+        now = f.op.snapshot()["uavs"]["uav1"]
+        assert (now["x_m"], now["y_m"]) != (seen["x_m"], seen["y_m"])
+        # an operator's request is answered while the replan still computes (it is released only after)
+        added = threading.Thread(target=f.op.add_site, args=(Site("late", (-600.0, 700.0), "relief", 1.0),))
+        added.start()
+        added.join(20.0)
+        assert not added.is_alive() and not release.is_set() and f.op.has_site("late")
+    finally:
+        release.set()
+    assert f.wait_for(lambda: "REPLAN" in f.kinds(), 30.0), f.kinds()
+    assert f.wait_for(lambda: any(e.data.get("kind") == "SITE_ADDED" for e in f.op.events), 30.0), f.kinds()

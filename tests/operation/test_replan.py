@@ -21,6 +21,7 @@ from gcs_planner.operation import (
     uav_lost_reason,
 )
 from gcs_planner.operation.state import UavPhase, UavState
+from gcs_planner.operation.triggers import silence_limit_wall_s
 from gcs_planner.trajectory import check_route, plan_route
 
 
@@ -99,6 +100,31 @@ def test_lost_reasons():
     assert "failsafe" in uav_lost_reason(u, lost_after_s=5.0)
     u.phase = UavPhase.DONE
     assert uav_lost_reason(u, lost_after_s=5.0) is None
+
+
+def test_the_silence_limit_counts_flight_seconds_at_a_speed_up():
+    # 1.2 s of wall silence at a 4× speed-up is 4.8 s of flight: past a 2.5 s limit (wall-clock counting missed it)
+    u = UavState("uav1", 1, {"relief": 1}, math.inf, phase=UavPhase.FLYING, heartbeat_age_s=1.2, mode="AUTO")
+    why = uav_lost_reason(u, lost_after_s=2.5, clock_rate=4.0, min_wall_s=1.0)
+    assert why is not None and "4.8 s of flight" in why, why
+    assert uav_lost_reason(u, lost_after_s=2.5, clock_rate=1.0, min_wall_s=1.0) is None  # a real vehicle: 2.5 s wall
+    # the wall floor: at 8× a heartbeat every wall second is 8 s of flight apart; 0.9 s of silence is no loss
+    u.heartbeat_age_s = 0.9
+    assert uav_lost_reason(u, lost_after_s=2.5, clock_rate=8.0, min_wall_s=1.0) is None
+
+
+@settings(max_examples=200)
+@given(lost=st.floats(0.1, 60.0), rate=st.floats(0.01, 100.0), floor=st.floats(0.1, 10.0),
+       age=st.floats(0.0, 100.0))
+def test_the_silence_limit_laws(lost, rate, floor, age):
+    limit = silence_limit_wall_s(lost, clock_rate=rate, min_wall_s=floor)
+    assert limit <= lost + 1e-12  # never later than the option says of a real link
+    assert limit >= min(floor, lost) - 1e-12  # never inside the heartbeats' wall period
+    assert limit * max(rate, 1.0) >= min(lost, floor * max(rate, 1.0)) - 1e-9  # vehicle seconds where the floor allows
+    if rate <= 1.0:
+        assert limit == lost  # a clock no faster than the wall's: the option's seconds exactly
+    u = UavState("u", 1, {}, math.inf, phase=UavPhase.FLYING, heartbeat_age_s=age, mode="AUTO")
+    assert (uav_lost_reason(u, lost_after_s=lost, clock_rate=rate, min_wall_s=floor) is not None) == (age > limit)
 
 
 def test_operate_site_specs():
