@@ -283,6 +283,11 @@ class VehicleMonitor:
         with self._lock:
             return self._wind.log(vehicle_id=f"system {self.system_id}", source=str(self.connection), window_s=window_s)
 
+    def seed_wind_telemetry(self, log: dict[str, Any]) -> None:
+        """Wind telemetry recorded before this monitor (a :meth:`wind_log` of an earlier one), put before its own rows."""
+        with self._lock:
+            self._wind.seed(list(log.get("telemetry") or []), gnss_fix=bool(log.get("gnss_fix", False)))
+
     def _handle(self, msg: Message) -> None:
         t = msg.type
         if t in WindTelemetryRecorder.TYPES:

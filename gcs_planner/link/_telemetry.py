@@ -64,6 +64,18 @@ class WindTelemetryRecorder:
                 "heading_from_north_rad": float(att["yaw"]),
             })
 
+    def seed(self, rows: list[dict[str, Any]], *, gnss_fix: bool) -> None:
+        """Rows recorded before this recorder existed (a restarted ground station's), put before its own.
+
+        Only rows older than its first are taken, so a seed given late never doubles or reorders a row.
+        """
+        first = self.rows[0]["time_s"] if self.rows else math.inf
+        old = [r for r in rows if r["time_s"] < first]
+        keep = list(self.rows)
+        self.rows.clear()
+        self.rows.extend([*old, *keep])
+        self.gnss_fix = self.gnss_fix or gnss_fix
+
     def log(self, *, vehicle_id: str, source: str, window_s: float | None = None) -> dict[str, Any]:
         """A telemetry log (``samples_from_flight_log`` reads it) of the last ``window_s`` vehicle seconds."""
         rows = list(self.rows)

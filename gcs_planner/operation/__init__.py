@@ -3,6 +3,7 @@
 - :mod:`.state`: what the operation knows per UAV (telemetry, progress, deliveries, capacity, endurance);
 - :mod:`.triggers`: why it replans (UAV lost, delivery missed, sites, wind, operator), each with a reason;
 - :mod:`.replan`: the residual problem from the UAVs' current states, planned by the ordinary planner;
+- :mod:`.requests`: the operator's requests as data (stored before they are answered, taken once);
 - :mod:`.live`: the loop over real MAVLink links that ties them together.
 """
 
@@ -18,6 +19,7 @@ from gcs_planner.operation.replan import (
     replan,
     residual_problem,
 )
+from gcs_planner.operation.requests import OperatorRequest, RequestKind
 from gcs_planner.operation.state import (
     ActiveRoute,
     Delivery,
@@ -35,10 +37,12 @@ __all__ = [
     "Operation",
     "OperationEvent",
     "OperationOptions",
+    "OperatorRequest",
     "ReleaseJudgement",
     "ReplanOptions",
     "ReplanResult",
     "ReplanStatus",
+    "RequestKind",
     "ResidualInput",
     "Trigger",
     "TriggerKind",

@@ -4,8 +4,10 @@ What is kept: the problem as it stands (sites added or re-valued, the disturbanc
 cancelled sites, the plan as currently flown and, per UAV, its link, phase, capacity left, the route
 it flies (with where on it the vehicle was), the missions it holds (and one being uploaded), the
 deliveries with their release positions, the triggers not yet replanned, the replans done, and the
-number of events logged (the next event's sequence number). What is not: telemetry (re-read from the
-vehicles at reattach) and operator requests queued but not yet taken in by the operation's thread.
+number of events logged (the next event's sequence number) and of operator requests taken
+(``requests_taken``: the requests numbered from there on are the caller's to store and give back to
+:meth:`~gcs_planner.operation.Operation.restore`). What is not: telemetry (re-read from the vehicles
+at reattach).
 
 :func:`dump_checkpoint` takes the operation's lock only to copy references; the routes, missions
 and plans (immutable, and the bulk of it) are serialised outside it, each once, by a cache keyed
@@ -76,11 +78,15 @@ def dump_checkpoint(op: Operation, cache: SerialCache) -> dict[str, Any]:
             "deliveries": [d.to_dict() for d in op.deliveries], "pending": [t.to_dict() for t in op._pending],
             "replans": list(op.replans), "lead": op._lead.to_dict(), "known_deliveries": op._known_deliveries,
             "improve_due": op._improve_due,
+            "requests_taken": op.requests_taken, "next_request_id": op._next_request_id,
+            "wind": {**op._wind_watch.running_state(), "last_check_s": _num(op._last_wind_check_s),
+                     "checks": op._wind_checks},
         }
+        window_s = op.options.wind.window_s
     out = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **head,
            "plan": cache.get(head["plan"], lambda p: p.to_dict(include_trajectory=False)),
            "problem": cache.get(head["problem"], problem_scenario),
-           "uavs": {uid: _dump_uav(refs, cache) for uid, refs in uavs.items()}}
+           "uavs": {uid: _dump_uav(refs, cache, window_s) for uid, refs in uavs.items()}}
     cache.prune()
     return out
 
@@ -101,14 +107,38 @@ def _uav_refs(u: _Uav) -> dict[str, Any]:
                                                    r.deviation_time_s, "tau_s": r.tau_s, "done": sorted(r.done)}),
         "missions": list(u.missions[-MISSIONS_KEPT:]),
         "switching": u.switching,
+        "monitor": u.monitor, "wind_seed": u.wind_seed,
     }
 
 
-def _dump_uav(refs: dict[str, Any], cache: SerialCache) -> dict[str, Any]:
+def _wind_telemetry(refs: dict[str, Any], window_s: float) -> dict[str, Any] | None:
+    """The UAV's recent wind telemetry (one window), compact: rows of [t, v_east, v_north, airspeed, heading]."""
+    mon = refs.pop("monitor")
+    log = mon.wind_log(window_s) if mon is not None else refs["wind_seed"]
+    if not log or not log.get("telemetry"):
+        return None
+    rows = [[r["time_s"], *r["ground_velocity_en_m_s"], r["airspeed_m_s"], r["heading_from_north_rad"]]
+            for r in log["telemetry"]]
+    return {"gnss_fix": bool(log.get("gnss_fix", False)), "rows": rows}
+
+
+def _wind_log(stored: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The monitor's ``wind_log`` shape of a checkpoint's compact wind telemetry."""
+    if not stored:
+        return None
+    rows = [{"time_s": float(t), "ground_velocity_en_m_s": [float(ve), float(vn)], "airspeed_m_s": float(a),
+             "heading_from_north_rad": float(h)} for t, ve, vn, a, h in stored["rows"]]
+    return {"gnss_fix": bool(stored.get("gnss_fix", False)), "telemetry": rows}
+
+
+def _dump_uav(refs: dict[str, Any], cache: SerialCache, window_s: float) -> dict[str, Any]:
     route = refs["route"]
     switching = refs["switching"]
+    wind = _wind_telemetry(refs, window_s)
+    refs.pop("wind_seed")
     return {
         **refs,
+        "wind_telemetry": wind,
         "route": None if route is None else {"route": cache.get(route[0], RouteResult.to_dict), **route[1]},
         "missions": [[since, cache.get(m, Mission.to_dict)] for since, m in refs["missions"]],
         "switching": None if switching is None else {
@@ -150,6 +180,12 @@ def load_checkpoint(op: Operation, ckpt: dict[str, Any]) -> None:
         op._lead.restore(ckpt.get("lead", {}))
         op._known_deliveries = int(ckpt.get("known_deliveries", len(op.deliveries)))
         op._improve_due = bool(ckpt.get("improve_due", False))
+        op.requests_taken = int(ckpt.get("requests_taken", 0))
+        op._next_request_id = max(op._next_request_id, int(ckpt.get("next_request_id", 0)), op.requests_taken)
+        wind = ckpt.get("wind") or {}
+        op._wind_watch.restore(wind, op.problem.disturbance)
+        op._last_wind_check_s = _float(wind.get("last_check_s"), -math.inf)
+        op._wind_checks = int(wind.get("checks", 0))
         op._next_seq = max(op._next_seq, int(ckpt["seq"]))
         if ckpt.get("finished"):  # it ended before the stop (its FINISHED is logged): not again
             op.finished.set()
@@ -180,6 +216,7 @@ def _load_uav(u: _Uav, d: dict[str, Any]) -> None:
                               deviation_time_s=float(r.get("deviation_time_s", 0.0)), tau_s=float(r.get("tau_s", 0.0)),
                               done={str(x) for x in r.get("done", ())})
     u.missions = [(float(since), Mission.from_dict(m)) for since, m in d.get("missions", ())]
+    u.wind_seed = _wind_log(d.get("wind_telemetry"))
     sw = d.get("switching")
     if sw is not None:
         u.switching = (Mission.from_dict(sw["mission"]), RouteResult.from_dict(sw["route"]),

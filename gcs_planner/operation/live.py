@@ -47,6 +47,7 @@ from gcs_planner.operation.replan import (
     with_disturbance,
     with_sites,
 )
+from gcs_planner.operation.requests import OperatorRequest, RequestKind
 from gcs_planner.operation.state import ActiveRoute, Delivery, UavPhase, UavState, VehicleLink, judge_release
 from gcs_planner.operation.switch import LeadModel, first_item, start_and_committed
 from gcs_planner.operation.triggers import Trigger, TriggerKind, uav_lost_reason
@@ -130,6 +131,8 @@ class _Uav:
     launched_wall: float | None = None
     # a new mission being uploaded: (mission, its route, how it takes effect); checkpointed before it is sent
     switching: tuple[Mission, RouteResult, dict[str, float]] | None = None
+    # wind telemetry a restored operation had recorded (a monitor's wind_log), for the monitor it connects
+    wind_seed: dict[str, Any] | None = None
 
     def mission_at(self, wall: float) -> Mission | None:
         current = None
@@ -158,7 +161,11 @@ class Operation:
     ``problem``: the operation's problem where it is not the plan's own (a restored operation's:
     sites added, the wind changed, UAVs the current plan no longer has). ``on_change`` is called
     when the state changed without an event (a mission about to be uploaded), so that a checkpoint
-    (:meth:`checkpoint`) can be stored before the vehicle holds it.
+    (:meth:`checkpoint`) can be stored before the vehicle holds it. ``on_request`` is given each
+    operator request (:class:`~gcs_planner.operation.requests.OperatorRequest`, numbered) after it
+    is validated and before it is queued, so that it can be stored before the caller answers (if it
+    raises, the request is not queued and the error reaches the caller); the checkpoint's
+    ``requests_taken`` counts those the operation's thread has taken.
     """
 
     def __init__(
@@ -169,6 +176,7 @@ class Operation:
         *,
         on_event: Callable[[OperationEvent], None] | None = None,
         on_change: Callable[[], None] | None = None,
+        on_request: Callable[[OperatorRequest], None] | None = None,
         problem: Problem | None = None,
     ):
         self.options = options or OperationOptions()
@@ -191,7 +199,11 @@ class Operation:
         self.events: list[OperationEvent] = []
         self.replans: list[dict[str, Any]] = []
         self._pending: list[Trigger] = []
-        self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
+        self._commands: queue.Queue[OperatorRequest | None] = queue.Queue()  # None: only wakes the loop
+        self._request_lock = threading.Lock()  # requests are numbered, stored and queued in one order
+        self._next_request_id = 0
+        self.requests_taken = 0  # the operator requests taken by the operation's thread (numbered from 0)
+        self._on_request = on_request
         self._queued_sites: set[str] = set()  # added by the operator, not yet applied by the thread
         self._on_event = on_event
         self._on_change = on_change
@@ -287,7 +299,12 @@ class Operation:
                 types = sorted({k for v in self.problem.vehicles for k, n in v.capacity if n > 0})
                 raise InputError(f"no UAV carries demand type {site.demand_type!r}; the fleet carries {', '.join(types)}")
             self._queued_sites.add(site.id)
-        self._commands.put(lambda: self._apply_add(site))
+        try:
+            self._accept(OperatorRequest.add_site(site))
+        except BaseException:
+            with self._lock:
+                self._queued_sites.discard(site.id)
+            raise
 
     def _known_site(self, site_id: str) -> None:
         if not self.has_site(site_id):
@@ -295,19 +312,19 @@ class Operation:
 
     def cancel_site(self, site_id: str) -> None:
         self._known_site(site_id)
-        self._commands.put(lambda: self._apply_cancel(site_id))
+        self._accept(OperatorRequest(RequestKind.CANCEL_SITE, {"site_id": site_id}))
 
     def set_site_value(self, site_id: str, value: float) -> None:
         self._known_site(site_id)
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"value must be a finite number ≥ 0, got {value!r}")
-        self._commands.put(lambda: self._apply_value(site_id, value))
+        self._accept(OperatorRequest(RequestKind.SET_SITE_VALUE, {"site_id": site_id, "value": float(value)}))
 
     def set_wind(self, disturbance: Disturbance, reason: str = "the operator gave a new wind") -> None:
-        self._commands.put(lambda: self._apply_wind(disturbance, TriggerKind.WIND_CHANGED, reason))
+        self._accept(OperatorRequest.set_wind(disturbance, reason))
 
     def request_replan(self, reason: str = "the operator asked") -> None:
-        self._commands.put(lambda: self._trigger(TriggerKind.OPERATOR, reason))
+        self._accept(OperatorRequest(RequestKind.REPLAN, {"reason": reason}))
 
     def abort(self, reason: str = "the operator aborted the operation") -> None:
         """Every UAV returns to launch (RTL); the operation ends.
@@ -318,7 +335,50 @@ class Operation:
         if not self.running:
             threading.Thread(target=self._abort_unattached, args=(reason,), name="operation-abort", daemon=True).start()
             return
-        self._commands.put(lambda: self._apply_abort(reason))
+        self._accept(OperatorRequest(RequestKind.ABORT, {"reason": reason}))
+
+    def _accept(self, req: OperatorRequest) -> None:
+        """Number the request, hand it to ``on_request`` (which may store it, or raise), and queue it."""
+        with self._request_lock:
+            req = replace(req, id=self._next_request_id)
+            if self._on_request is not None:
+                self._on_request(req)
+            self._next_request_id += 1
+            self._commands.put(req)
+
+    def _requeue(self, req: OperatorRequest) -> None:
+        """Queue a request stored before a restart (already numbered and stored), as it was accepted then."""
+        if req.kind == RequestKind.ADD_SITE:
+            self._queued_sites.add(str(req.body["id"]))
+        self._next_request_id = max(self._next_request_id, req.id + 1)
+        self._commands.put(req)
+
+    def _take(self, req: OperatorRequest) -> None:
+        """Apply one operator request on the operation's thread; its mark goes with its effect.
+
+        The effect and ``requests_taken`` change in one section under the lock, so a checkpoint holds
+        both or neither (abort, which talks to every vehicle, marks itself at its end: sent twice
+        after a crash mid-way, RTL does no harm).
+        """
+        b = req.body
+        if req.kind == RequestKind.ABORT:
+            self._apply_abort(str(b.get("reason", "the operator aborted the operation")), request_id=req.id)
+            return
+        with self._lock:
+            try:
+                if req.kind == RequestKind.ADD_SITE:
+                    self._apply_add(req.site())
+                elif req.kind == RequestKind.CANCEL_SITE:
+                    self._apply_cancel(str(b["site_id"]))
+                elif req.kind == RequestKind.SET_SITE_VALUE:
+                    self._apply_value(str(b["site_id"]), float(b["value"]))
+                elif req.kind == RequestKind.SET_WIND:
+                    self._apply_wind(req.disturbance(), TriggerKind.WIND_CHANGED, str(b.get("reason", "the operator gave a new wind")))
+                else:
+                    self._trigger(TriggerKind.OPERATOR, str(b.get("reason", "the operator asked")))
+            except (GcsPlannerError, KeyError, TypeError, ValueError) as exc:
+                self._emit(EventKind.ERROR, f"operator request {req.id} ({req.kind.value}) not applied: {exc}", req.to_dict())
+            self.requests_taken = max(self.requests_taken, req.id + 1)
 
     # -- persistence and reattach -----------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any]:
@@ -336,22 +396,30 @@ class Operation:
         options: OperationOptions | None = None,
         *,
         events: Sequence[OperationEvent] = (),
+        requests: Sequence[OperatorRequest] = (),
         on_event: Callable[[OperationEvent], None] | None = None,
         on_change: Callable[[], None] | None = None,
+        on_request: Callable[[OperatorRequest], None] | None = None,
     ) -> Operation:
         """The operation a checkpoint describes, not yet attached to its vehicles (see :meth:`attach`).
 
         ``vehicles`` default to the checkpoint's links (which hold no signing key); ``events`` is the
-        log stored so far, whose sequence the new events continue. InputError names what is wrong
-        with a checkpoint this version cannot read.
+        log stored so far, whose sequence the new events continue; ``requests`` the operator requests
+        stored so far: those the checkpoint does not count as taken are queued again, in order, and
+        taken once the loop runs. InputError names what is wrong with a checkpoint this version
+        cannot read.
         """
         ckpt = check_checkpoint(checkpoint)
         plan = Plan.from_dict(ckpt["plan"])
         links = list(vehicles) if vehicles is not None else checkpoint_links(ckpt)
-        op = cls(plan, links, options, on_event=on_event, on_change=on_change, problem=checkpoint_problem(ckpt))
+        op = cls(plan, links, options, on_event=on_event, on_change=on_change, on_request=on_request,
+                 problem=checkpoint_problem(ckpt))
         op.events = list(events)
         op._next_seq = events[-1].seq + 1 if events else 0
         load_checkpoint(op, ckpt)
+        for req in sorted(requests, key=lambda r: r.id):
+            if req.id >= op.requests_taken:
+                op._requeue(req)
         return op
 
     def attach(self, *, timeout_s: float = 15.0) -> dict[str, VehicleFound]:
@@ -395,12 +463,19 @@ class Operation:
 
     # -- set-up -----------------------------------------------------------------------------------
     def _connect(self, u: _Uav, heartbeat_timeout_s: float | None = None) -> None:
+        u.monitor = self._monitor_for(u, heartbeat_timeout_s).start()
+        u.wind_seed = None
+
+    def _monitor_for(self, u: _Uav, heartbeat_timeout_s: float | None = None) -> VehicleMonitor:
+        """The UAV's monitor, not yet connected; a restored one's holds the wind telemetry recorded before the stop."""
         mon = VehicleMonitor(
             u.link.connection, u.link.system_id, signing_key=u.link.signing_key,
             heartbeat_timeout_s=heartbeat_timeout_s or self.options.heartbeat_timeout_s,
             lost_after_s=self.options.lost_after_s,
         )
-        u.monitor = mon.start()
+        if u.wind_seed is not None:
+            mon.seed_wind_telemetry(u.wind_seed)
+        return mon
 
     def _find(self, u: _Uav, timeout_s: float) -> VehicleFound:
         """Connect to one vehicle of a restored operation and read what it flies."""
@@ -496,7 +571,7 @@ class Operation:
         self._emit(EventKind.STARTED, f"{sum(u.state.phase == UavPhase.FLYING for u in flying)} of {len(flying)} UAVs flying",
                    {"uavs": {uid: {"items": len(m.items), "sequence": [d.site for d in m.deliveries]} for uid, m in missions.items()}})
         if self._pending:
-            self._commands.put(lambda: None)
+            self._commands.put(None)
 
     def _wait_clock(self, u: _Uav, timeout_s: float = 5.0) -> float:
         assert u.monitor is not None
@@ -535,10 +610,11 @@ class Operation:
     def _tick(self) -> None:
         while True:
             try:
-                cmd = self._commands.get_nowait()
+                req = self._commands.get_nowait()
             except queue.Empty:
                 break
-            cmd()
+            if req is not None:
+                self._take(req)
         for u in self._uavs.values():
             self._read(u)
         self._check_wind()
@@ -711,6 +787,8 @@ class Operation:
             self._wind_checks += 1
             if reading.check is not None:
                 self._wind_estimated = reading
+        if self._on_change is not None:
+            self._on_change()  # the window and the count in the checkpoint: a restart gives the same next verdict
         est = reading.estimate
         if not reading.fire or est is None:
             return
@@ -798,7 +876,7 @@ class Operation:
             self.problem = with_disturbance(self.problem, disturbance)
         self._trigger(kind, reason, detail=detail)
 
-    def _apply_abort(self, reason: str) -> None:
+    def _apply_abort(self, reason: str, *, request_id: int | None = None) -> None:
         for u in self._uavs.values():
             # a UAV done with its route may still be in the air, loitering at its last item: it goes home too
             airborne_done = u.state.phase == UavPhase.DONE and u.state.armed
@@ -817,6 +895,8 @@ class Operation:
                 self._emit(EventKind.ERROR, f"{u.state.uav_id} did not accept RTL: {detail}", {"uav_id": u.state.uav_id})
         with self._lock:
             self._pending = []
+            if request_id is not None:
+                self.requests_taken = max(self.requests_taken, request_id + 1)
         self._emit(EventKind.ABORTED, reason, {"uavs": {uid: u.state.phase.value for uid, u in self._uavs.items()}})
 
     def _emit(self, kind: EventKind, message: str, data: dict[str, Any] | None = None) -> None:

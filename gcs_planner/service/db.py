@@ -175,6 +175,25 @@ class OperationCheckpointRow(SQLModel, table=True):
     updated_at: datetime = Field(default_factory=utcnow)
 
 
+class OperationRequestRow(SQLModel, table=True):
+    """An operator request to a running operation (:class:`gcs_planner.operation.OperatorRequest`).
+
+    Written before the request is answered, so a service that dies before the operation's thread
+    takes it finds it at its next start; ``taken_seq`` is set (to the checkpoint's ``seq``) in the
+    same transaction as the first checkpoint that counts it taken, and the reattached operation
+    takes again exactly those without it.
+    """
+
+    __tablename__ = "operation_requests"
+
+    operation_id: str = Field(foreign_key="operations.id", primary_key=True, max_length=32)
+    request_id: int = Field(primary_key=True)
+    kind: str = Field(max_length=32)
+    body: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    created_at: datetime = Field(default_factory=utcnow)
+    taken_seq: int | None = None
+
+
 class OperationEventRow(SQLModel, table=True):
     """One entry of an operation's event log (:class:`gcs_planner.operation.OperationEvent`)."""
 

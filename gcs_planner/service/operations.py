@@ -7,6 +7,9 @@ same transaction, so the two always agree), so the operation's own loop never wa
 database. The checkpoint is what lets an operation survive the service: a stop (SIGTERM) or a crash
 (``kill -9``) leaves the row running and the checkpoint on disk, and the next start reattaches it
 (:meth:`OperationManager.resume`): it connects to the vehicles, reads what they fly and carries on.
+An operator's request (a site, a cancel, a value, a wind, a replan, an abort) is written to the
+``operation_requests`` table before it is answered, marked taken in the transaction of the first
+checkpoint that counts it, and taken again at the reattach if no checkpoint did.
 """
 
 from __future__ import annotations
@@ -18,16 +21,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sqlalchemy import update
 from sqlalchemy.engine import Engine
 from sqlmodel import col, select
 
 from gcs_planner.errors import GcsPlannerError
-from gcs_planner.operation import Operation, OperationEvent, OperationOptions, ReplanOptions, VehicleLink
+from gcs_planner.operation import (
+    Operation,
+    OperationEvent,
+    OperationOptions,
+    OperatorRequest,
+    ReplanOptions,
+    VehicleLink,
+)
 from gcs_planner.plan import Plan
 from gcs_planner.service import logs
 from gcs_planner.service.db import (
     OperationCheckpointRow,
     OperationEventRow,
+    OperationRequestRow,
     OperationRow,
     OperationState,
     Session,
@@ -111,8 +123,16 @@ class OperationManager:
     def prepare(self, operation_id: str, plan: Plan, links: list[VehicleLink], options: OperationOptions) -> LiveOperation:
         """The operation, checked (InputError before any row or link), for :meth:`start` once its row is stored."""
         op = Operation(plan, links, options, on_event=lambda ev: self._changed(operation_id),
-                       on_change=lambda: self._changed(operation_id))
+                       on_change=lambda: self._changed(operation_id),
+                       on_request=lambda req: self._store_request(operation_id, req))
         return LiveOperation(operation_id, op)
+
+    def _store_request(self, operation_id: str, req: OperatorRequest) -> None:
+        """Write an operator request before it is queued (and so before it is answered): a crash cannot lose it."""
+        with Session(self.engine) as s:
+            s.add(OperationRequestRow(operation_id=operation_id, request_id=req.id, kind=req.kind.value,
+                                      body=json_safe(req.body)))
+            s.commit()
 
     def _changed(self, operation_id: str, retire: bool = False) -> None:
         self._changes.put((operation_id, retire))
@@ -203,6 +223,12 @@ class OperationManager:
                             .order_by(col(OperationEventRow.seq))).all()
             events = [OperationEvent.from_dict(event_dict(e)) for e in stored]
             body = dict(ck.body)
+            # the requests no checkpoint counted taken: the operation takes them again, in order
+            untaken = s.exec(select(OperationRequestRow).where(
+                OperationRequestRow.operation_id == row.id,
+                col(OperationRequestRow.request_id) >= int(body.get("requests_taken", 0)))
+                .order_by(col(OperationRequestRow.request_id))).all()
+            requests = [OperatorRequest.from_dict({"id": r.request_id, "kind": r.kind, "body": r.body}) for r in untaken]
             links = []
             for uav, vid in dict(row.vehicles).items():
                 v = s.get(VehicleRow, vid)
@@ -213,7 +239,9 @@ class OperationManager:
         links += [VehicleLink(uav, str(u["link"]["connection"]), int(u["link"]["system_id"]))
                   for uav, u in body.get("uavs", {}).items() if uav not in known]
         op = Operation.restore(body, links, operation_options(row.options, self.settings), events=events,
-                               on_event=lambda ev: self._changed(op_id), on_change=lambda: self._changed(op_id))
+                               requests=requests, on_event=lambda ev: self._changed(op_id),
+                               on_change=lambda: self._changed(op_id),
+                               on_request=lambda req: self._store_request(op_id, req))
         return LiveOperation(row.id, op, state=OperationState.ATTACHING)
 
     def _run_attached(self, live: LiveOperation) -> None:
@@ -276,7 +304,7 @@ class OperationManager:
                 return
 
     def _store(self, operation_id: str) -> None:
-        """Store an operation's new events and its checkpoint, in one transaction."""
+        """Store an operation's new events, its checkpoint and the requests it took, in one transaction."""
         with self._store_lock:
             with self._lock:
                 op, start = self._ops.get(operation_id), self._stored.get(operation_id, 0)
@@ -297,6 +325,11 @@ class OperationManager:
                     else:
                         row.seq, row.body, row.updated_at = upto, ckpt, utcnow()
                     s.add(row)
+                    # the requests this checkpoint counts taken, marked with it (never taken twice)
+                    s.execute(update(OperationRequestRow).where(
+                        col(OperationRequestRow.operation_id) == operation_id,
+                        col(OperationRequestRow.request_id) < int(ckpt.get("requests_taken", 0)),
+                        col(OperationRequestRow.taken_seq).is_(None)).values(taken_seq=upto))
                     s.commit()
             except Exception as exc:  # a lost write must not stop the writer; the next change writes again
                 logs.warning("operation events not stored", operation_id=operation_id,

@@ -247,6 +247,25 @@ class WindWatch:
         return WindReading(time_s, planned, per, verdict, verdict.reason, used, self._outside_in_row, fire)
 
 
+    def running_state(self) -> dict[str, Any]:
+        """What the next verdict depends on besides the telemetry, JSON-ready (:meth:`restore` takes it back).
+
+        ``outside_in_row``: OUTSIDE verdicts in a row so far; ``planned``: the disturbance block they
+        were held against (None before any check).
+        """
+        planned = self._last_planned
+        return {"outside_in_row": self._outside_in_row, "planned": None if planned is None else disturbance_block(planned)}
+
+    def restore(self, state: Mapping[str, Any], planned: Disturbance) -> None:
+        """Carry on from a :meth:`running_state`, if its verdicts were held against ``planned`` (else the count restarts).
+
+        So a ground station restarted between two checks gives the verdict it would have given without the restart.
+        """
+        if state.get("planned") is not None and state["planned"] == disturbance_block(planned):
+            self._outside_in_row = int(state.get("outside_in_row", 0))
+            self._last_planned = planned
+
+
 def wind_trigger_source(
     sources: Sequence[WindLogSource],
     planned: Callable[[], Disturbance],

@@ -117,3 +117,49 @@ def test_attach_follows_the_mission_being_uploaded_and_loses_a_vehicle_flying_an
         assert op.uav("uav2").phase == UavPhase.FLYING and op.running
     finally:
         op.stop()
+
+
+def _windy_log(n: int = 240, hz: float = 2.0, seed: int = 2) -> dict:
+    """Wind telemetry of a vehicle circling in (3, −2) m/s with white gusts: far outside the small plan's calm set."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(n):
+        psi = 8.0 * k / n
+        wind = np.array([3.0, -2.0]) + 0.4 * rng.standard_normal(2)
+        ground = 20.0 * np.array([np.sin(psi), np.cos(psi)]) + wind
+        rows.append({"time_s": 100.0 + k / hz, "ground_velocity_en_m_s": [float(ground[0]), float(ground[1])],
+                     "airspeed_m_s": 20.0, "heading_from_north_rad": float(psi)})
+    return {"gnss_fix": True, "telemetry": rows}
+
+
+def test_a_restart_between_two_wind_checks_gives_the_verdict_it_would_have_given(small_plan):
+    """The window of telemetry and the OUTSIDE count live in the checkpoint: the second check still fires."""
+    from gcs_planner.link import VehicleMonitor
+
+    def flying(op: Operation, log: dict | None) -> dict:
+        sources = {}
+        for uid, u in op._uavs.items():
+            u.state.phase = UavPhase.FLYING
+            mon = op._monitor_for(u) if log is None else VehicleMonitor(u.link.connection, u.link.system_id)
+            if log is not None:
+                mon.seed_wind_telemetry(log)
+            u.monitor = sources[uid] = mon  # never started: the recorded telemetry is all it has
+        return sources
+
+    op = _operation(small_plan)
+    sources = flying(op, _windy_log())
+    first = op._wind_watch.read(sources, op.problem.disturbance)
+    assert first.check is not None and first.check.outside and first.outside_in_row == 1 and not first.fire, first.reason
+    ckpt = json.loads(json.dumps(op.checkpoint()))
+    assert len(ckpt["uavs"]["uav1"]["wind_telemetry"]["rows"]) == 121  # one window (60 s at 2 Hz), not the whole log
+    without = op._wind_watch.read(sources, op.problem.disturbance)  # no restart: the second OUTSIDE fires
+    again = Operation.restore(ckpt, options=op.options)
+    kept = again.checkpoint()  # restored, not yet attached (or detached): it keeps what it was given
+    assert kept["wind"] == ckpt["wind"] and kept["uavs"]["uav1"]["wind_telemetry"] == ckpt["uavs"]["uav1"]["wind_telemetry"]
+    restored = flying(again, None)  # the monitors a reattach would connect, holding the stored window
+    assert restored["uav1"].wind_log(60.0)["telemetry"] == sources["uav1"].wind_log(60.0)["telemetry"]
+    after = again._wind_watch.read(restored, again.problem.disturbance)
+    assert after.fire and without.fire, (after.reason, without.reason)
+    assert (after.reason, after.used, after.estimate.mean_m_s) == (without.reason, without.used, without.estimate.mean_m_s)

@@ -156,6 +156,100 @@ def test_operation_over_rest(service, client, emulator_factory, small_plan):
     final = client.get(f"/api/operations/{oid}").json()
     assert final["state"] == "finished" and final["finished_at"] and final["replans"]
     assert final["deliveries"][: len(first["deliveries"])] == first["deliveries"]
+    # each request it answered was stored before the answer, and is marked taken: none left for a restart
+    reqs = _stored_requests(service.settings.database_url, oid)
+    assert [r.kind for r in reqs] == ["add_site", "set_site_value", "set_wind", "abort"]
+    assert all(r.taken_seq is not None for r in reqs), [(r.kind, r.taken_seq) for r in reqs]
+
+
+def _stored_requests(url: str, operation_id: str) -> list[Any]:
+    """The operator requests the service stored for an operation, in their order."""
+    from sqlmodel import Session, col, select
+
+    from gcs_planner.service.db import OperationRequestRow, make_engine
+
+    engine = make_engine(url)
+    with Session(engine) as s:
+        rows = s.exec(select(OperationRequestRow).where(OperationRequestRow.operation_id == operation_id)
+                      .order_by(col(OperationRequestRow.request_id))).all()
+    engine.dispose()
+    return list(rows)
+
+
+def _silent_link(uav: str, system_id: int) -> Any:
+    """A link to a loopback UDP port nobody answers on."""
+    import socket
+
+    from gcs_planner.operation import VehicleLink
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return VehicleLink(uav, f"udpout:127.0.0.1:{sock.getsockname()[1]}", system_id)
+
+
+def test_requests_answered_before_a_crash_are_taken_once_after_it(tmp_path, small_plan):
+    """Accepted while the operation's thread could not take them (it never ran); a crash; a restart takes each once."""
+    from sqlmodel import Session
+
+    from gcs_planner.model import Disturbance, Site
+    from gcs_planner.operation import OperationOptions
+    from gcs_planner.plan import Plan
+    from gcs_planner.service import Settings
+    from gcs_planner.service.db import OperationRequestRow, OperationRow, PlanRow, init_db, make_engine
+    from gcs_planner.service.operations import OperationManager
+
+    url = f"sqlite:///{tmp_path / 'requests.db'}"
+    engine = make_engine(url)
+    init_db(engine)
+    settings = Settings(database_url=url, api_keys=(API_KEY,))
+    plan = Plan.from_dict(small_plan)
+    with Session(engine) as s:
+        s.add(PlanRow(id="p1", status=plan.status.value, body=small_plan))
+        s.commit()
+        s.add(OperationRow(id="op1", plan_id="p1", vehicles={}, state="running",
+                           options={"lost_after_s": 2.5, "navigation": "gnss", "budget_s": 3.0, "replanning": True}))
+        s.commit()
+    managers = [OperationManager(engine, settings) for _ in range(3)]
+    try:
+        first = managers[0]
+        live = first.prepare("op1", plan, [_silent_link("uav1", 1), _silent_link("uav2", 2)], OperationOptions())
+        first._register(live, 0)
+        first._store("op1")  # a running operation's checkpoint
+        wind = Disturbance((0.5, 0.0), ((0.6, 0.0), (0.0, 0.6)), (-1.5, -2.0), (2.5, 2.0))
+        op = live.operation  # what the routes call, answered 201/202 at once
+        op.add_site(Site("e", (-600.0, 700.0), "relief", 2.0))
+        op.cancel_site("d")
+        op.set_site_value("a", 5.0)
+        op.set_wind(wind, "the operator's new wind")
+        op.request_replan("asked just before the crash")
+        first._store("op1")  # a checkpoint written meanwhile does not count them taken
+        # the crash: nothing more is stored; the next start restores the operation from the database
+        with Session(engine) as s:
+            row = s.get(OperationRow, "op1")
+        again = managers[1]._restore(row)
+        restored = again.operation
+        assert restored.has_site("e") and all(s.id != "e" for s in restored.problem.sites)  # queued, not yet taken
+        restored._tick()  # the loop's step takes them, in the order they were answered
+        expected = ["SITE_ADDED", "SITE_CANCELLED", "SITE_VALUE_CHANGED", "WIND_CHANGED", "OPERATOR"]
+        assert [t.kind.value for t in restored._pending] == expected
+        assert restored.problem.site("e").value == 2.0 and restored.problem.site("a").value == 5.0
+        assert restored.cancelled == {"d"} and restored.problem.disturbance == wind
+        assert restored.requests_taken == 5
+        managers[1]._register(again, restored._next_seq)
+        managers[1]._store("op1")  # the checkpoint that holds their effects marks them taken
+        rows = _stored_requests(url, "op1")
+        assert [r.request_id for r in rows] == [0, 1, 2, 3, 4] and all(r.taken_seq is not None for r in rows)
+        # another start: their effects come from the checkpoint, and none is taken a second time
+        third = managers[2]._restore(row).operation
+        third._tick()
+        assert [t.kind.value for t in third._pending] == expected
+        assert [s.id for s in third.problem.sites].count("e") == 1 and third.requests_taken == 5
+        third.add_site(Site("f", (-700.0, 600.0), "relief", 1.0))  # numbered on from the stored ones
+        with Session(engine) as s:
+            assert s.get(OperationRequestRow, ("op1", 5)).body["id"] == "f"
+    finally:
+        for m in managers:
+            m.shutdown()
 
 
 def _serve(db_url: str, port: int) -> subprocess.Popen:
