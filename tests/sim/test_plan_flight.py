@@ -26,7 +26,10 @@ from gcs_planner.validation import MonteCarloOptions, monte_carlo
 from sim import WindConfig, setup_from_scenario
 
 SEQUENCE = ("1", "2", "3", "4", "5")
-SPEEDUP = 150.0
+# The physics steps 0.05 s of simulated time whatever the speed-up (time slips when the CPU cannot keep
+# up), and every check here is in simulated time: the speed-up only sets the wall time a flight takes
+# (150 → 1000: 1.6 s → 0.5 s a flight of the 243 s route).
+SPEEDUP = 1000.0
 # The L1 look-ahead starts each turn a little before the plan does, and the plan turns at the very
 # rate limit the airframe has, so through a max-rate turn the vehicle sits up to a few metres inside
 # it; measured: at most 2.4 m beyond ε − γ_i at the release on the two paper templates (docs/emulator.md).
@@ -80,7 +83,17 @@ def _fly(emulator_factory, plan: Plan, *, wind: WindConfig, navigation: str, see
         assert v.wait_until(lambda x: x.state["mission_complete"], wall_s), v.state
     finally:
         mon.stop()
+        stop_flying(emu)
     return mission, v
+
+
+def stop_flying(emu) -> None:
+    """Stop the emulator once its flight is over (its logs stay readable).
+
+    A vehicle home from its mission loiters on, stepping its physics at the speed-up: left running
+    until the test's end, the gust test's six finished flights took the CPU from the one in the air.
+    """
+    emu.stop()
 
 
 def _track_error_m(plan: Plan, vehicle) -> tuple[np.ndarray, np.ndarray]:
@@ -180,5 +193,6 @@ def test_the_old_mission_shape_does_not_fly_the_plan(emulator_factory, still_pla
         assert v.wait_until(lambda x: x.state["mission_complete"], 3.0 * still_plan.makespan_s / SPEEDUP + 20.0)
     finally:
         mon.stop()
+        stop_flying(emu)
     _, at_time = _track_error_m(still_plan, v)
     assert at_time.max() > 3 * (TRACK_MAX_TOL_M + 5.0)
