@@ -2,9 +2,12 @@
 
 One thread owns the operation: every ``poll_s`` it reads each vehicle's telemetry (one
 :class:`~gcs_planner.link.VehicleMonitor` per vehicle), records deliveries, detects triggers, and
-when any is pending replans and replaces the affected vehicles' missions in flight. Operator calls
-(:meth:`Operation.add_site`, :meth:`cancel_site`, …) are queued to that thread, so the state has
-one writer. Every event goes to the log (:attr:`Operation.events`) and to ``on_event``.
+when any is pending replans and replaces the affected vehicles' missions in flight (the replan's
+compute on a worker and the uploads on threads of their own, while it keeps copying telemetry into
+the state). Operator calls (:meth:`Operation.add_site`, :meth:`cancel_site`, …) are validated,
+numbered, given to ``on_request`` (which may store them) and queued to that thread as
+:class:`~gcs_planner.operation.requests.OperatorRequest`, so the state has one writer. Every event
+goes to the log (:attr:`Operation.events`) and to ``on_event``.
 """
 
 from __future__ import annotations

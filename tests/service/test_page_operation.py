@@ -143,7 +143,7 @@ def _start(page: Any, expect: Any) -> str:
     assert all(a != b for a, b in zip(before, after, strict=True)), (before, after)
     # a site far out, early: its replan sends a UAV a long way while both are still on their first
     # routes, so the operation still flies when the later steps reach it on a loaded machine (where a
-    # replan can take 10 s, and the operation's positions stand still meanwhile: one thread does both)
+    # replan can take 10 s)
     _add_site(page, expect, "f", -2500, 2500)
     expect(page.locator("#op-uavs tbody tr").first).to_contain_text("relief")  # capacity left
     expect(page.locator("polyline.op-route.current")).to_have_count(2)
@@ -160,7 +160,8 @@ def _add_site(page: Any, expect: Any, site_id: str, x_m: float, y_m: float) -> N
     page.fill("#op-site-x", str(x_m))
     page.fill("#op-site-y", str(y_m))
     page.click("#op-site-add")
-    # the answer took over 10 s once in CI, right after an operator replan (cause not yet found: see docs/operations.md)
+    # the answer took over 10 s once in CI, right after an operator replan: not the operation's lock, which the
+    # replan does not hold (docs/operations.md, "Known open points", has what was measured and what is left)
     expect(page.locator("#op-status")).to_contain_text(f"site {site_id} added", timeout=30_000)
 
 
