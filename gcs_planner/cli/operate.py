@@ -57,7 +57,7 @@ def operate(
     plan: Annotated[Path, typer.Argument(help="plan file written by `gcs-plan plan --out`")],
     to: Annotated[list[str], typer.Option("--to", help="one connection (UAV i on port + i, as `gcs-plan emulate` listens) or ID=CONNECTION per UAV")],
     add_site: Annotated[list[str] | None, typer.Option("--add-site", help="ID:X,Y,TYPE,VALUE@SECONDS, repeatable")] = None,
-    lost_after: Annotated[float, typer.Option("--lost-after", help="heartbeat silence (s) after which a UAV is lost")] = 5.0,
+    lost_after: Annotated[float, typer.Option("--lost-after", help="heartbeat silence after which a UAV is lost, in s of the vehicle's clock (never under 2.5 s of wall time)")] = 5.0,
     navigation: Annotated[str, typer.Option(help="gnss (margins restart at each replan) or dead-reckoning (they carry on)")] = "gnss",
     budget: Annotated[float, typer.Option("--budget", help="replan search budget (s)")] = 5.0,
     timeout: Annotated[float, typer.Option("--timeout", help="give up after this many wall-clock seconds")] = 3600.0,

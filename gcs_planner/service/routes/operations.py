@@ -80,7 +80,8 @@ class WindOptionsIn(BaseModel):
 class OperationOptionsIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    lost_after_s: float = Field(default=5.0, gt=0, le=600, description="heartbeat silence after which a UAV is lost")
+    lost_after_s: float = Field(default=5.0, gt=0, le=600, description="heartbeat silence after which a UAV is lost, in "
+                                "seconds of the vehicle's clock (at an emulator's speed-up, less wall time; never under 2.5 s of it)")
     navigation: Literal["gnss", "dead-reckoning"] = Field(
         default="gnss", description="gnss: margins restart at each replan; dead-reckoning: they carry the time flown")
     budget_s: float = Field(default=5.0, gt=0, le=600, description="replan search budget")
