@@ -11,8 +11,11 @@ The service takes a checkpoint after every event and stores it with the events i
 - one SQLite transaction replacing it (a fresh file database, WAL, as the service's; the JSON text
   is written by SQLAlchemy inside it).
 
-No vehicle is needed: the operation is built over its plan and not started. The machine is shared,
-so the absolute times are pessimistic; medians of ``--repeat`` runs.
+No vehicle is needed: the operation is built over its plan and not started. Each plan is measured
+twice: as before, and with what a flying operation's checkpoint also carries since the wind
+trigger survives a restart — one wind window per UAV (60 s of wind telemetry at 2 Hz, 121 rows, held
+by a monitor that is never connected). The machine is shared, so the absolute times are
+pessimistic; medians of ``--repeat`` runs.
 
     python bench/checkpoint.py [--repeat 200] [--json]
 """
@@ -32,6 +35,7 @@ from rich.console import Console
 from rich.table import Table
 
 from gcs_planner.assignment import PlannerOptions, plan_problem
+from gcs_planner.link import VehicleMonitor
 from gcs_planner.mission import build_mission
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.operation import Operation, VehicleLink
@@ -63,20 +67,30 @@ def _plans() -> dict[str, Plan]:
     return {"paper-two-uav-12-sites": paper, "tests/operation small": small}
 
 
-def _operation(plan: Plan) -> Operation:
+def _wind_window(n: int = 121, hz: float = 2.0) -> dict[str, Any]:
+    """One window of wind telemetry as a monitor records it (the values do not matter here, the size does)."""
+    rows = [{"time_s": 100.0 + k / hz, "ground_velocity_en_m_s": [19.87 + 0.01 * k, -2.13 - 0.01 * k],
+             "airspeed_m_s": 20.0 + 0.001 * k, "heading_from_north_rad": 0.013 * k} for k in range(n)]
+    return {"gnss_fix": True, "telemetry": rows}
+
+
+def _operation(plan: Plan, *, wind: bool) -> Operation:
     links = [VehicleLink(v.vehicle_id, f"udpout:127.0.0.1:{9 + i}", v.system_id) for i, v in enumerate(plan.vehicles)]
     op = Operation(plan, links)
     for u in op._uavs.values():  # what a launch leaves: a mission and a route per UAV
         u.missions.append((time.time(), build_mission(plan, u.state.uav_id)))
+        if wind:  # and, flying a while, a window of wind telemetry in its monitor
+            u.monitor = VehicleMonitor(u.link.connection, u.link.system_id)
+            u.monitor.seed_wind_telemetry(_wind_window())
     return op
 
 
-def measure(name: str, plan: Plan, repeat: int, db_dir: Path) -> dict[str, Any]:
-    op = _operation(plan)
+def measure(name: str, plan: Plan, repeat: int, db_dir: Path, *, wind: bool = False) -> dict[str, Any]:
+    op = _operation(plan, wind=wind)
     t0 = time.perf_counter()
     op.checkpoint()
     first_ms = 1e3 * (time.perf_counter() - t0)
-    engine = make_engine(f"sqlite:///{db_dir / (name.replace('/', '_') + '.db')}")
+    engine = make_engine(f"sqlite:///{db_dir / (name.replace('/', '_') + ('-wind' if wind else '') + '.db')}")
     init_db(engine)
     with Session(engine) as s:
         s.add(PlanRow(id="p", status=plan.status.value, body={}))
@@ -105,7 +119,7 @@ def measure(name: str, plan: Plan, repeat: int, db_dir: Path) -> dict[str, Any]:
         stored.append(1e3 * (t3 - t2))
         sizes.append(len(json.dumps(body)))
     engine.dispose()
-    return {"plan": name, "kb": statistics.median(sizes) / 1e3, "first_ms": first_ms,
+    return {"plan": name, "wind_window": wind, "kb": statistics.median(sizes) / 1e3, "first_ms": first_ms,
             "checkpoint_ms": statistics.median(taken), "json_safe_ms": statistics.median(text),
             "sqlite_write_ms": statistics.median(stored), "repeat": repeat}
 
@@ -116,15 +130,16 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        rows = [measure(name, plan, a.repeat, Path(d)) for name, plan in _plans().items()]
+        rows = [measure(name, plan, a.repeat, Path(d), wind=wind) for name, plan in _plans().items()
+                for wind in (False, True)]
     if a.json:
         print(json.dumps(rows, indent=2))
         return
     t = Table(title=f"operation checkpoint (medians of {a.repeat}; one more delivery before each, at most one per site)")
-    for col in ("plan", "size (kB)", "first (ms)", "checkpoint (ms)", "json_safe (ms)", "SQLite write (ms)"):
+    for col in ("plan", "wind window", "size (kB)", "first (ms)", "checkpoint (ms)", "json_safe (ms)", "SQLite write (ms)"):
         t.add_column(col)
     for r in rows:
-        t.add_row(r["plan"], f"{r['kb']:.0f}", f"{r['first_ms']:.2f}", f"{r['checkpoint_ms']:.2f}",
+        t.add_row(r["plan"], "2 × 121 rows" if r["wind_window"] else "none", f"{r['kb']:.0f}", f"{r['first_ms']:.2f}", f"{r['checkpoint_ms']:.2f}",
                   f"{r['json_safe_ms']:.2f}", f"{r['sqlite_write_ms']:.2f}")
     Console().print(t)
 
