@@ -122,7 +122,8 @@ def main() -> None:
     ap.add_argument("--plot", help="with --scaling: write the figure here")
     ap.add_argument("--budget", type=float, default=300.0, help="with --vs-ortools: our search's budget (s)")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
-    ap.add_argument("--executor", help="with --search-cost: inline, local, dask://HOST:PORT (default: the planner's)")
+    ap.add_argument("--executor", help="with --search-cost / --lower-level: inline, local, dask://HOST:PORT (default: the planner's)")
+    ap.add_argument("--lower-level", metavar="CASES", help="e.g. 12,96x16: the search with the lower level of before (RK4, cold multipliers) against today's")
     args = ap.parse_args()
     console = Console(width=220)
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
@@ -130,6 +131,8 @@ def main() -> None:
         return vs_ortools(console, args.vs_ortools.split(","), args.budget)
     if args.search_cost:
         return search_cost(console, args.search_cost.split(","), args.executor)
+    if args.lower_level:
+        return lower_level_cost(console, args.lower_level.split(","), args.executor, args.budget)
     if args.scaling:
         return scaling(console, args.scaling.split(","), args.plot)
     # Warm the pool once so no row pays the workers' start-up (each row still builds its own NLPs
@@ -236,6 +239,38 @@ def search_cost(console: Console, labels: list[str], executor: str | None) -> No
                 str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]),
             )
             console.print(f"{label} {name}: {wall:.1f} s wall, {LAST_CPU_S[0]:.1f} s CPU, makespan {plan.makespan_s:.2f} s")
+    console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+
+
+# The lower level before the closed-form step and the warm-started later stages: the baseline the
+# per-solve saving is measured against (same search, same settings otherwise).
+BEFORE_LOWER_LEVEL = TrajectoryOptions(integration="rk4", warm_multipliers=False)
+
+
+def lower_level_cost(console: Console, labels: list[str], executor: str | None, budget_s: float) -> None:
+    """The search with the lower level of before against today's, same case, same process, one after the other."""
+    table = Table(
+        "case", "lower level", "wall s", "CPU s", "solve CPU s", "CPU s / solve", "makespan s", "coarse / exact solves",
+        "perturbations", "stop",
+    )
+    for label in labels:
+        sc = case_scenario(label)
+        per_solve = {}
+        for name, traj in (("RK4, cold multipliers (before)", BEFORE_LOWER_LEVEL), ("closed form, warm (default)", TrajectoryOptions())):
+            wall, [plan] = _run(sc, PlannerOptions(executor=executor, trajectory=traj, budget_s=budget_s), 1)
+            s = plan.search
+            solves = s["coarse_solves"] + s["exact_solves"]
+            task = float(s.get("solve_time", {}).get("task_cpu_s", float("nan")))
+            per_solve[name] = task / max(solves, 1)
+            table.add_row(
+                sc.name, name, f"{wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{task:.1f}", f"{per_solve[name]:.3f}",
+                f"{plan.makespan_s:.2f}", f"{s['coarse_solves']} / {s['exact_solves']}", str(s.get("perturbations", 0)),
+                str(s["stop_reason"]),
+            )
+            console.print(f"{label} {name}: {wall:.1f} s wall, {LAST_CPU_S[0]:.1f} s CPU, makespan {plan.makespan_s:.2f} s")
+        before, after = per_solve.values()
+        console.print(f"{label}: CPU per lower-level solve before / after = {before / after:.2f}")
     console.print(table)
     console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 

@@ -37,9 +37,13 @@ class Instance:
     max_duration_s: tuple[float, ...]
     fixed: tuple[tuple[str, ...] | None, ...]  # per UAV: a fixed route, or None when the search decides
     _site_pos: dict[str, int] = field(default_factory=dict, compare=False, repr=False)
+    # capacity per (UAV, type): read in the local search's inner loop, where building the dict of
+    # capacity[m] on every call showed in the profile
+    _cap: dict[tuple[int, str], int] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         self._site_pos.update({s: i for i, s in enumerate(self.site_ids)})
+        self._cap.update({(m, k): c for m, caps in enumerate(self.capacity) for k, c in caps})
 
     @property
     def n_vehicles(self) -> int:
@@ -49,7 +53,7 @@ class Instance:
         return self._site_pos[site_id]
 
     def cap(self, m: int, demand_type: str) -> int:
-        return dict(self.capacity[m]).get(demand_type, 0)
+        return self._cap.get((m, demand_type), 0)
 
     def can_serve(self, m: int, site_id: str) -> bool:
         return self.cap(m, self.site_types[self._site_pos[site_id]]) > 0

@@ -148,16 +148,20 @@ class SearchContext:
         far, which removes the surrogate's bias per vehicle while keeping its ranking.
         """
         ratios: dict[int, list[float]] = {}
-        for (vid, seq, opt), res in self.evaluator.cache.items():
-            if opt == options and res.ok and seq:
-                m = self.inst.vehicle_ids.index(vid)
+        solved = self.evaluator.solved_at(options)
+        index = {vid: m for m, vid in enumerate(self.inst.vehicle_ids)}
+        for (vid, seq), res in solved.items():
+            if res.ok and seq:
+                m = index[vid]
                 ratios.setdefault(m, []).append(res.total_time_s / max(self.surrogate(m, seq), 1e-9))
         pooled = [x for v in ratios.values() for x in v]
         default = statistics.median(pooled) if pooled else 1.0
         ratio = {m: statistics.median(v) if len(v) >= 3 else default for m, v in ratios.items()}
 
+        ids = self.inst.vehicle_ids
+
         def cost(m: int, seq: tuple[str, ...]) -> float:
-            res = self.known(m, seq, options)
+            res = solved.get((ids[m], seq))
             if res is not None:
                 return res.total_time_s if res.ok else math.inf
             return self.surrogate(m, seq) * ratio.get(m, default)
@@ -193,8 +197,11 @@ class SearchContext:
             if r and res is not None and res.ok:
                 local[m] = res.total_time_s / max(self.surrogate(m, r), 1e-9)
 
+        solved = self.evaluator.solved_at(options)
+        ids = self.inst.vehicle_ids
+
         def cost(m: int, seq: tuple[str, ...]) -> float:
-            res = self.known(m, seq, options)
+            res = solved.get((ids[m], seq))
             if res is not None:
                 return res.total_time_s if res.ok else math.inf
             ratio = local.get(m)

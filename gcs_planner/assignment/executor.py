@@ -18,7 +18,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -328,6 +328,10 @@ class RouteEvaluator:
         self.cancel = cancel
         self.hard_deadline = hard_deadline  # time.perf_counter() value past which no solve is waited for
         self.cache: dict[RouteKey, RouteResult] = {}
+        # the same results by options, then (UAV, sequence): the search's route costs read one
+        # options' results per call, and hashing and comparing TrajectoryOptions per lookup showed
+        # in the 96-site profile
+        self._solved: dict[TrajectoryOptions, dict[tuple[str, tuple[str, ...]], RouteResult]] = {}
         self.stats = EvaluationStats({})
         # Solves started ahead of a request (prefetch): their answers reach the cache only when asked
         self._ahead: dict[RouteKey, Future[tuple[RouteResult, float]]] = {}
@@ -335,6 +339,10 @@ class RouteEvaluator:
 
     def known(self, key: RouteKey) -> RouteResult | None:
         return self.cache.get(key)
+
+    def solved_at(self, options: TrajectoryOptions) -> Mapping[tuple[str, tuple[str, ...]], RouteResult]:
+        """Every result at ``options`` by (UAV id, sequence), in the order solved (a live view)."""
+        return self._solved.setdefault(options, {})
 
     def _check_cancel(self) -> None:
         if self.cancel is not None and self.cancel.is_set():
@@ -455,6 +463,7 @@ class RouteEvaluator:
 
     def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
         self.cache[key] = result
+        self._solved.setdefault(key[2], {})[(key[0], key[1])] = result
         self.stats.task_cpu_s += cpu_s
         k = key[2].k
         self.stats.solves[k] = self.stats.solves.get(k, 0) + 1
