@@ -164,8 +164,15 @@ def test_a_stalled_api_shows_an_error_not_an_ellipsis(tmp_path):
             browser, page = _browser_page(p, svc, 1400)
             page.route("**/api/templates/*", lambda route: None)  # never answered: the API is stalled
             page.route("**/api/vehicles/*/telemetry", lambda route: None)
-            page.goto(f"{svc.base_url}/#key={API_KEY}")
-            expect(page.locator("#api-status")).to_contain_text("did not answer", timeout=40_000)
+            # The page's own clock, moved past its answer timeout once the stalled request is out, in
+            # place of 15 s of waiting (the timer is set before the request is sent)
+            page.clock.install()
+            with page.expect_request("**/api/templates/*", timeout=20_000):
+                page.goto(f"{svc.base_url}/#key={API_KEY}")
+            timeout_ms = page.evaluate("API_TIMEOUT_MS")
+            expect(page.locator("#api-status")).not_to_contain_text("did not answer")
+            page.clock.run_for(timeout_ms + 1000)
+            expect(page.locator("#api-status")).to_contain_text("did not answer GET /api/templates/", timeout=20_000)
             expect(page.locator("#vehicles tbody")).not_to_contain_text("…")
             browser.close()
     finally:
