@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -73,11 +72,15 @@ def test_plan_upload_and_watch_the_fleet(tmp_path, emulator_factory):
             markers = page.locator("circle.vehicle-marker")
             expect(markers).to_have_count(2, timeout=20_000)
             first = [markers.nth(i).get_attribute("cx") for i in range(2)]
-            time.sleep(2.0)
+            # both move on: waited for, not slept on (2 s were not always enough on a loaded machine)
+            page.wait_for_function(
+                """(first) => { const m = document.querySelectorAll('circle.vehicle-marker');
+                     return m.length === 2 && [0, 1].every((i) => m[i].getAttribute('cx') !== first[i]); }""",
+                arg=first, timeout=30_000,
+            )
             moved = [markers.nth(i).get_attribute("cx") for i in range(2)]
             assert all(a != b for a, b in zip(first, moved, strict=True)), (first, moved)
             expect(page.locator("#deliveries tbody tr").first).to_be_visible(timeout=60_000)
-            time.sleep(3.0)
             ARTIFACTS.mkdir(exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "service-page.png"), full_page=True)
             # the API docs, too, render with nothing from the internet
