@@ -10,7 +10,9 @@ this process even when it is SIGKILLed). Printed per run:
 
 - wall s, the driver's CPU s (this process: the search itself) and the workers' CPU s;
 - the solves' own CPU s (``search["solve_time"]``, measured inside each task) and the wall s the
-  driver waited for them; makespan and whether the plan is the first run's;
+  driver waited for them; the solves started ahead (speculation) that the search used / sent (the
+  workers' CPU beyond the solves' is mostly the unused ones); makespan and whether the plan is the
+  first run's;
 - the **parallelisable fraction** p = solve CPU / (solve CPU + driver CPU), which does not depend on
   the machine's load, with Amdahl's bound 1 / ((1 − p) + p / 2) for two workers, and the speed-up
   predicted from the run's own batches: (driver + solves) / (driver + the batches' span on two
@@ -75,6 +77,7 @@ def measure(label: str, workers: int, budget_s: float, log: Path | None) -> dict
         "pred2": (driver + solves) / max(driver + span2, 1e-9), "makespan": plan.makespan_s,
         "routes": tuple(v.sequence for v in plan.vehicles), "stop": plan.search.get("stop_reason"),
         "coarse": plan.search.get("coarse_solves"), "exact": plan.search.get("exact_solves"),
+        "ahead": f"{st.get('ahead_used', 0)} / {st.get('prefetched', 0)}",
     }
 
 
@@ -95,7 +98,7 @@ def main() -> None:
     counts = [int(n) for n in args.workers.split(",")]
     table = Table(
         "case", "workers", "wall s", "driver CPU s", "workers CPU s", "solve CPU s", "waited s", "batches",
-        "p", "Amdahl 2×", "predicted 2×", "makespan s", "same plan", "coarse / exact", "stop", "wall ratio",
+        "p", "Amdahl 2×", "predicted 2×", "ahead used / sent", "makespan s", "same plan", "coarse / exact", "stop", "wall ratio",
     )
     for label in args.cases.split(","):
         runs = []
@@ -109,7 +112,7 @@ def main() -> None:
             base = runs[0]
             table.add_row(
                 r["case"], str(n), f"{r['wall']:.1f}", f"{r['driver']:.1f}", f"{r['worker_cpu']:.1f}", f"{r['solves']:.1f}",
-                f"{r['wait']:.1f}", str(r["batches"]), f"{r['p']:.3f}", f"{r['amdahl2']:.2f}", f"{r['pred2']:.2f}",
+                f"{r['wait']:.1f}", str(r["batches"]), f"{r['p']:.3f}", f"{r['amdahl2']:.2f}", f"{r['pred2']:.2f}", r["ahead"],
                 f"{r['makespan']:.2f}", "yes" if (r["routes"], r["makespan"]) == (base["routes"], base["makespan"]) else "NO",
                 f"{r['coarse']} / {r['exact']}", str(r["stop"]), f"{base['wall'] / r['wall']:.2f}",
             )
