@@ -54,10 +54,18 @@ def test_the_monitor_catches_up_on_items_reached_while_the_link_was_down(emulato
         t_back = v.flight.time_s
         v.restore_link()
         assert v.wait_until(lambda x: x.flight.current_seq >= start + 5, 20.0)
-        time.sleep(2.0)
-        events = _drain(mon)
+        unheard = {seq for seq, t, _d in v.flight.log.reached if t_cut <= t <= t_back}
+        # until the monitor has told all of it (it took up to 2 s), not for a fixed time
+        events: list = []
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            events += _drain(mon)
+            reached = {e.seq for e in events if e.kind == "reached"}
+            if unheard <= reached and any(e.kind == "heartbeat_back" for e in events):
+                break
+            time.sleep(0.05)
+        events += _drain(mon)
     reached = {e.seq for e in events if e.kind == "reached"}
-    unheard = {seq for seq, t, _d in v.flight.log.reached if t_cut <= t <= t_back}
     assert unheard and unheard <= reached, (sorted(unheard), sorted(reached))  # reported although never heard
     caught = [e for e in events if e.kind == "reached" and "caught up" in e.text]
     assert caught and all(start <= e.seq < start + 5 for e in caught)
