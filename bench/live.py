@@ -81,11 +81,12 @@ def _replans(op: Operation) -> list[dict[str, Any]]:
     return out
 
 
-def flight(plan: Plan, scenario: str, *, seed: int, closed_loop: bool, speedup: float) -> dict[str, Any]:
+def flight(plan: Plan, scenario: str, *, seed: int, closed_loop: bool, speedup: float,
+           start_turn_reserve: float | None = None) -> dict[str, Any]:
     """One flight's record: deliveries, makespan, replans, triggers, the emulator's effective rate."""
     events = SCENARIOS[scenario]
     t0 = time.perf_counter()
-    op = fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup)
+    op = fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup, start_turn_reserve=start_turn_reserve)
     wall_s = time.perf_counter() - t0
     rec = trial_record(op)
     within = {d["site_id"] for d in rec["deliveries"] if d["within_eps"]}
@@ -203,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speedup", type=float, default=8.0)
     ap.add_argument("--budget", type=float, default=60.0, help="planning budget of the initial plan (s)")
     ap.add_argument("--plan-cache", type=Path, default=None, help="reuse (or write) the initial plan here")
+    ap.add_argument("--start-turn-reserve", type=float, default=None,
+                    help="the replanner's turn-rate reserve on a new route's first segment (default: the replanner's; 0: the baseline)")
     ap.add_argument("--json", action="store_true", help="print the whole record as JSON instead of tables")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON record here (after every pair of flights)")
     ap.add_argument("--tables", type=Path, default=None, help="print the tables of a record written by --out, fly nothing")
@@ -214,13 +217,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--flights must be ≥ 1 and --speedup positive")
     plan = spare_capacity_plan(a.budget, a.plan_cache)
     t0 = time.perf_counter()
-    out: dict[str, Any] = {"template": "paper-two-uav-12-sites (capacity 12, no V_min)", "speedup": a.speedup, "scenarios": {}}
+    out: dict[str, Any] = {"template": "paper-two-uav-12-sites (capacity 12, no V_min)", "speedup": a.speedup,
+                           "start_turn_reserve": a.start_turn_reserve, "scenarios": {}}
     closed_rows: list[dict[str, Any]] = []
     for scenario in SCENARIOS if a.scenario == "all" else [a.scenario]:
         rows: dict[str, list[dict[str, Any]]] = {"closed_loop": [], "static": []}
         for seed in range(a.seed0, a.seed0 + a.flights):
             for mode in rows:
-                rows[mode].append(flight(plan, scenario, seed=seed, closed_loop=mode == "closed_loop", speedup=a.speedup))
+                rows[mode].append(flight(plan, scenario, seed=seed, closed_loop=mode == "closed_loop", speedup=a.speedup,
+                                         start_turn_reserve=a.start_turn_reserve))
             # the record so far, written after every pair of flights: a long run stopped early keeps its figures
             out["scenarios"][scenario] = _scenario_record(scenario, rows, a.seed0)
             out["latency"] = latency_summary(closed_rows + rows["closed_loop"])

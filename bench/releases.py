@@ -61,6 +61,21 @@ def _plan(sites: int, budget_s: float) -> Plan:
     return plan_problem(problem_from_scenario(sc), PlannerOptions(budget_s=budget_s, seed=0), scenario=sc)
 
 
+def _with_turn_reserve(plan: Plan, reserve: float) -> Plan:
+    """The same site orders, each route planned again keeping ``reserve`` of its turn-rate limit."""
+    from gcs_planner.trajectory import TrajectoryOptions, plan_route
+
+    problem = plan.problem()
+    vehicles = tuple(
+        dataclasses.replace(v, route=plan_route(problem, v.vehicle_id, v.sequence, TrajectoryOptions(turn_reserve=reserve)))
+        for v in plan.vehicles
+    )
+    bad = [v.vehicle_id for v in vehicles if not v.route.ok]
+    if bad:
+        raise SystemExit(f"with a turn reserve of {reserve:g}, no route for {', '.join(bad)}")
+    return dataclasses.replace(plan, vehicles=vehicles, makespan_s=max(v.route.total_time_s for v in vehicles))
+
+
 def _to_sim(mission: Mission) -> list[SimItem]:
     return [
         SimItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
@@ -106,6 +121,9 @@ def main() -> None:
     ap.add_argument("--placements", default="site,flavour", help="site (before), flavour (after), or both")
     ap.add_argument("--plan", default=None, help="fly this saved plan (gcs-plan plan --out) instead of planning")
     ap.add_argument("--save-plan", default=None, help="save the plan flown here")
+    ap.add_argument("--turn-reserve", type=float, default=0.0,
+                    help="re-plan every route of the plan (same site orders) keeping this fraction of the turn-rate "
+                         "limit in reserve (TrajectoryOptions.turn_reserve; 0: the plan as it is)")
     args = ap.parse_args()
     flavours = [f.strip() for f in args.flavours.split(",") if f.strip()]
     bad = [f for f in flavours if f not in PROFILES]
@@ -117,6 +135,8 @@ def main() -> None:
     plan = Plan.load(args.plan) if args.plan else _plan(args.scenario, args.budget)
     if args.save_plan:
         plan.save(args.save_plan)
+    if args.turn_reserve:
+        plan = _with_turn_reserve(plan, args.turn_reserve)
     uavs = [v.vehicle_id for v in plan.vehicles if v.route.ok]
     if not uavs:
         raise SystemExit(f"the plan has no flyable route ({plan.status.value}: {plan.reason}); try a larger --budget")
@@ -134,7 +154,8 @@ def main() -> None:
                 str(sum(r.miss_m > r.param2_m for r in rel)) if placement == "site" else "—",
                 str(sum(r.miss_m > r.eps_m for r in rel)), f"{statistics.median(r.miss_m for r in rel):.1f}", f"{per_flight_s:.1f}",
             )
-    Console().print(f"{args.scenario}-site plan, {args.flights} GNSS flights per flavour and placement under the scenario's gusts")
+    Console().print(f"{args.scenario}-site plan (makespan {plan.makespan_s:.2f} s, turn reserve {args.turn_reserve:g}), "
+                    f"{args.flights} GNSS flights per flavour and placement under the scenario's gusts")
     Console().print(table)
 
 

@@ -61,6 +61,7 @@ def urgent_sites(plan: Plan, n: int = 3) -> list[Site]:
 def fly_trial(
     plan: Plan, events: TrialEvents, *, seed: int, closed_loop: bool, speedup: float = 8.0,
     navigation: str = "gnss", lost_after_s: float = 3.0, budget_s: float = 5.0, wind: WindWatchOptions | None = None,
+    start_turn_reserve: float | None = None,
 ) -> Operation:
     """Fly once on fresh emulated vehicles; the operation, stopped, with its events and deliveries.
 
@@ -69,7 +70,8 @@ def fly_trial(
     telemetry (``wind``, its wind trigger's options); with "operator" it is told at the shift, the
     shifted mean with the planned spread (an oracle to compare the estimate against). The emulator
     streams position telemetry at 2 Hz of vehicle time (a real autopilot's rate is 2–10 Hz), so an
-    estimate sees the same number of samples whatever the speed-up.
+    estimate sees the same number of samples whatever the speed-up. ``start_turn_reserve``: the
+    replanner's reserve on each new route's first segment (None: its default; 0: the baseline).
     """
     from sim import Emulator, NavigationConfig, Rates, ScheduledEvent, setup_from_scenario
 
@@ -81,7 +83,7 @@ def fly_trial(
         scheduled.append(ScheduledEvent("wind-shift", events.wind_at_s, mean_m_s=events.wind_mean_m_s))
     setup = setup_from_scenario(plan.scenario)
     options = OperationOptions(lost_after_s=lost_after_s, replanning=closed_loop, navigation=navigation,  # type: ignore[arg-type]
-                               replan=ReplanOptions(budget_s=budget_s), wind=wind or WindWatchOptions())
+                               replan=_replan_options(budget_s, start_turn_reserve), wind=wind or WindWatchOptions())
     rates = Rates(position_hz=max(Rates().position_hz, TELEMETRY_VEHICLE_HZ * speedup))
     with Emulator(list(setup.vehicles), wind=setup.wind, origin=setup.origin, speedup=speedup, seed=seed, rates=rates,
                   navigation=NavigationConfig(mode=navigation), events=scheduled) as emu:  # type: ignore[arg-type]
@@ -93,6 +95,12 @@ def fly_trial(
         finally:
             op.stop()
     return op
+
+
+def _replan_options(budget_s: float, start_turn_reserve: float | None) -> ReplanOptions:
+    if start_turn_reserve is None:
+        return ReplanOptions(budget_s=budget_s)
+    return ReplanOptions(budget_s=budget_s, start_turn_reserve=start_turn_reserve)
 
 
 def trial_record(op: Operation) -> dict[str, Any]:
