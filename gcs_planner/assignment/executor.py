@@ -277,7 +277,7 @@ class EvaluationStats:
     wait_s: float = 0.0  # wall seconds the search spent waiting for solves
     prefetched: int = 0  # solves started ahead of a request (evaluate's ``ahead``), used or not
     ahead_used: int = 0  # of those, the ones the search asked for later
-    # per batch sent (one evaluate call with new routes): each new solve's CPU seconds, in request order
+    # per batch sent (one evaluate call with new routes): each new solve's CPU seconds, in the order sent
     batches: list[tuple[float, ...]] = field(default_factory=list)
 
     def count(self, k: int) -> int:
@@ -286,7 +286,7 @@ class EvaluationStats:
     def span_s(self, workers: int) -> float:
         """CPU seconds the batches take on ``workers`` equal workers, each batch waited for whole.
 
-        Each solve goes to the worker free first, in request order (what the pool and Dask's
+        Each solve goes to the worker free first, in the order sent (what the pool and Dask's
         scheduler do with equal workers); a batch ends with its last solve. With one worker this is
         :attr:`task_cpu_s`; the gap to ``task_cpu_s / workers`` is the workers' idling at batch ends.
         """
@@ -415,7 +415,7 @@ class RouteEvaluator:
         return self.executor.submit(timed_solve, self.problem, *key)
 
     def _solve(self, todo: list[RouteKey], ahead: list[RouteKey]) -> list[float]:
-        """Solve ``todo`` (none of it cached), store each answer; the CPU seconds of each solve."""
+        """Solve ``todo`` (none of it cached), store each answer; each solve's CPU seconds, in the order sent."""
         cpu: list[float] = []
         if self.executor is None:
             # in this thread, so a cancel or the hard deadline can stop a solve in progress
@@ -429,11 +429,15 @@ class RouteEvaluator:
             return cpu
         # a pool runs in submission order: speculative solves not begun would go before these
         self.drop_ahead(keep=frozenset(todo) | frozenset(ahead))
-        futures = []
-        for key in todo:
-            fut = self._ahead.pop(key, None)
+        # Longest routes first (a solve's time grows with its sites): the worker that takes the last
+        # one ends the batch sooner. The answers are still read back and stored in request order.
+        order = sorted(range(len(todo)), key=lambda i: -len(todo[i][1]))
+        sent: dict[int, Future[tuple[RouteResult, float]]] = {}
+        for i in order:
+            fut = self._ahead.pop(todo[i], None)
             self.stats.ahead_used += fut is not None
-            futures.append(fut or self._submit(key))
+            sent[i] = fut or self._submit(todo[i])
+        futures = [sent[i] for i in range(len(todo))]
         for key in ahead:
             if key not in self._ahead and key not in todo:
                 self._ahead[key] = self._submit(key, ahead=True)
@@ -459,7 +463,7 @@ class RouteEvaluator:
             for fut in futures:
                 fut.cancel()
             raise SolverError(f"a lower-level worker failed: {type(exc).__name__}: {exc}") from exc
-        return cpu
+        return [cpu[i] for i in order]  # in the order sent, as EvaluationStats.span_s schedules them
 
     def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
         self.cache[key] = result

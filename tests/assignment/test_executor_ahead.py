@@ -7,7 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from gcs_planner.assignment import PlannerOptions
 from gcs_planner.assignment.context import coarse_options_for
-from gcs_planner.assignment.executor import RouteEvaluator
+from gcs_planner.assignment.executor import EvaluationStats, RouteEvaluator
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
 
@@ -45,3 +45,30 @@ def test_a_prefetched_route_is_solved_once_and_counted_when_asked_for() -> None:
         assert ev.cache == {} and ev.stats.solves == {} and ev.stats.prefetched == 1
         ev.evaluate([ASKED, LATER])
         assert ev.stats.ahead_used == 1 and ev.stats.solves == {4: 2} and list(ev.cache) == [ASKED, LATER]
+
+
+def test_the_span_of_a_batch_is_its_longest_worker() -> None:
+    # each solve to the worker free first, in the order sent: 3 | 1+1+1 on two workers
+    stats = EvaluationStats({}, batches=[(3.0, 1.0, 1.0, 1.0), (2.0,)])
+    assert stats.span_s(1) == 8.0 and stats.span_s(2) == 5.0 and stats.span_s(4) == 5.0
+    # one batch of equal solves halves on two workers; sent shortest first, its tail is longer
+    assert EvaluationStats({}, batches=[(1.0, 1.0, 3.0)]).span_s(2) == 4.0
+
+
+class _Recording(ThreadPoolExecutor):
+    """A real thread pool that notes the sequence of each solve sent to it."""
+
+    def __init__(self) -> None:
+        super().__init__(1)
+        self.sent: list[tuple[str, ...]] = []
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
+        self.sent.append(args[2])
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_longest_routes_are_sent_first_and_stored_in_request_order() -> None:
+    with _Recording() as pool, RouteEvaluator(PROBLEM, pool) as ev:
+        ev.evaluate([LATER, ASKED])
+        assert pool.sent == [("1", "2"), ("3",)]  # the two-site route first
+        assert list(ev.cache) == [LATER, ASKED]
