@@ -109,7 +109,8 @@ def test_link_cut_mid_transfer_fails_cleanly_and_keeps_the_old_mission(emulator_
         if phase == "upload" and done == 5:
             emu.vehicle("uav1").cut_link()
 
-    result = upload_mission(connect(emu), new, timeouts=Timeouts(overall_s=20.0), progress=cut)
+    # giving up after 2 s without progress, not the protocol's 8 s: the giving up is what is tested
+    result = upload_mission(connect(emu), new, timeouts=Timeouts(overall_s=20.0, stall_s=2.0), progress=cut)
     assert result.status == UploadStatus.TIMEOUT and "re-sends" in result.reason
     emu.vehicle("uav1").restore_link()
     assert emu.vehicle("uav1").wait_until(lambda v: not v.state["upload_in_progress"], 5.0)
