@@ -90,7 +90,7 @@ def test_signed_link(emulator_factory, connect):
     assert upload_mission(connect(emu), mission, signing_key=key).verified
     assert held(emu) == as_tuples(mission)
     # unsigned: the vehicle ignores us, so the transfer times out and the mission stays
-    quick = Timeouts(answer_s=0.3, item_s=0.1, retries=2, overall_s=5.0)
+    quick = Timeouts(answer_s=0.3, item_s=0.1, retries=2, stall_s=1.0, overall_s=5.0)  # (stall_s: 8 s by default)
     other = mission_for(spacing_m=300.0)
     unsigned = upload_mission(connect(emu), other, timeouts=quick)
     assert unsigned.status == UploadStatus.TIMEOUT and not unsigned.verified
