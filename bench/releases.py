@@ -77,11 +77,7 @@ def _with_turn_reserve(plan: Plan, reserve: float) -> Plan:
 
 
 def _to_sim(mission: Mission) -> list[SimItem]:
-    return [
-        SimItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                it.x, it.y, it.z, it.mission_type)
-        for it in mission.items
-    ]
+    return [SimItem.copy_of(it) for it in mission.items]
 
 
 def fly(plan: Plan, uav: str, profile: AutopilotProfile, placement: str, seed: int) -> list[Release]:

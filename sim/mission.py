@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -103,6 +103,11 @@ class MissionItem:
     y: int
     z: float
     mission_type: int = 0
+
+    @classmethod
+    def copy_of(cls, item: Any) -> MissionItem:
+        """The same item from any object that names MISSION_ITEM_INT's fields (a ground station's own)."""
+        return cls(*(getattr(item, f.name) for f in fields(cls)))
 
     @classmethod
     def from_message(cls, msg: Any) -> MissionItem:

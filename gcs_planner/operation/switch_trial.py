@@ -55,8 +55,7 @@ class SwitchFlight:
 def _sim_items(mission: Mission) -> list[Any]:
     from sim.mission import MissionItem
 
-    return [MissionItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
-                        it.param4, it.x, it.y, it.z, it.mission_type) for it in mission.items]
+    return [MissionItem.copy_of(it) for it in mission.items]
 
 
 class _Flyer:

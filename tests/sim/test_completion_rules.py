@@ -87,8 +87,7 @@ def _fly_built(plan, profile_name: str, placement: str = "flavour"):
     setup = setup_from_scenario(plan.scenario)
     cfg = dataclasses.replace(setup.vehicles[0], autopilot=profile.family, kind=profile.kind)
     f = Flight(cfg, setup.origin, NavigationConfig("gnss"), setup.wind.mean_m_s, np.random.default_rng(0))
-    f.load_mission([MissionItem(it.seq, it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
-                                it.param4, it.x, it.y, it.z, it.mission_type) for it in mission.items])
+    f.load_mission([MissionItem.copy_of(it) for it in mission.items])
     f.arm()
     f.set_mode("AUTO")
     mu = setup.wind.mean_m_s
