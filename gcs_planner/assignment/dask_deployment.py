@@ -87,16 +87,25 @@ class DaskDeployment:
             return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
 
     def start(self) -> DaskDeployment:
+        """Start the scheduler and the workers; on any failure (Ctrl-C too) stop what was started."""
+        try:
+            return self._start_all()
+        except BaseException:
+            self.stop()
+            raise
+
+    def _start_all(self) -> DaskDeployment:
         self._tmp = tempfile.TemporaryDirectory(prefix="gcs-dask-")
         sched_file = Path(self._tmp.name) / "scheduler.json"
-        self.scheduler = self._start("scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(sched_file))
+        scheduler = self.scheduler = self._start(
+            "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(sched_file)
+        )
         deadline = time.monotonic() + self.start_timeout_s
-        while not sched_file.exists():
-            if self.scheduler.poll() is not None or time.monotonic() > deadline:
-                self.stop()
-                raise SolverError(f"the dask scheduler did not start (exit code {self.scheduler.returncode}){self._log_tail()}")
+        while not (address := _address(sched_file)):  # the file can be seen before it is written whole
+            if scheduler.poll() is not None or time.monotonic() > deadline:
+                raise SolverError(f"the dask scheduler did not start (exit code {scheduler.returncode}){self._log_tail()}")
             time.sleep(0.05)
-        self.address = json.loads(sched_file.read_text())["address"]
+        self.address = address
         self.workers = [
             self._start("worker", self.address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "1", "--no-nanny")
             for _ in range(self.n_workers)
@@ -107,7 +116,6 @@ class DaskDeployment:
             with Client(self.address, timeout="30s", set_as_default=False) as client:
                 client.wait_for_workers(self.n_workers, timeout=max(1.0, deadline - time.monotonic()))
         except Exception as exc:
-            self.stop()
             raise SolverError(f"{self.n_workers} dask worker(s) did not come up: {exc}{self._log_tail()}") from exc
         return self
 
@@ -141,6 +149,14 @@ class DaskDeployment:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         self.stop()
+
+
+def _address(sched_file: Path) -> str:
+    """The scheduler's address from its file, or "" while the file is missing or half-written."""
+    try:
+        return str(json.loads(sched_file.read_text())["address"])
+    except (OSError, ValueError, KeyError):
+        return ""
 
 
 def _signal(p: subprocess.Popen[bytes], sig: signal.Signals) -> None:

@@ -405,6 +405,14 @@ class RouteEvaluator:
         self.drop_ahead()  # what the search did not ask for must not hold the workers past it
         self._ahead.clear()
 
+    def _workers(self) -> int | None:
+        """How many solves the executor runs at once (None: it does not say)."""
+        if self._dask:
+            client = getattr(self.executor, "_client", None)  # the Dask executor's own client
+            return sum(client.nthreads().values()) if client is not None else None
+        n = getattr(self.executor, "_max_workers", None)  # process and thread pools
+        return n if isinstance(n, int) and n > 0 else None
+
     def _submit(self, key: RouteKey, *, ahead: bool = False) -> Future[tuple[RouteResult, float]]:
         if self.executor is None:  # pragma: no cover - evaluate solves inline without submitting
             raise SolverError("no executor to submit to")
@@ -438,10 +446,13 @@ class RouteEvaluator:
             self.stats.ahead_used += fut is not None
             sent[i] = fut or self._submit(todo[i])
         futures = [sent[i] for i in range(len(todo))]
-        for key in ahead:
-            if key not in self._ahead and key not in todo:
-                self._ahead[key] = self._submit(key, ahead=True)
-                self.stats.prefetched += 1
+        # Only as many solves ahead as workers this batch leaves idle at its end: a solve sent ahead
+        # and then not asked for took a core from the driver (on 2 cores, 30 % of the workers' CPU
+        # at 96 sites when the whole next batch went ahead).
+        idle = -len(todo) % workers if (workers := self._workers()) else len(ahead)
+        for key in [k for k in ahead if k not in self._ahead and k not in todo][:idle]:
+            self._ahead[key] = self._submit(key, ahead=True)
+            self.stats.prefetched += 1
         try:
             for key, fut in zip(todo, futures, strict=True):
                 while True:

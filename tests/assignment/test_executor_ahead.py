@@ -18,7 +18,7 @@ LATER = ("uav1", ("3",), OPTIONS)
 
 
 def test_an_answer_solved_ahead_enters_the_cache_only_when_asked_for() -> None:
-    with ThreadPoolExecutor(1) as pool, RouteEvaluator(PROBLEM, pool) as ev:
+    with ThreadPoolExecutor(2) as pool, RouteEvaluator(PROBLEM, pool) as ev:
         [first] = ev.evaluate([ASKED], ahead=[LATER, ASKED])
         assert list(ev.cache) == [ASKED] and ev.stats.solves == {4: 1}
         assert ev.stats.prefetched == 1 and len(ev.stats.batches) == 1  # ASKED was not sent twice
@@ -32,7 +32,7 @@ def test_an_answer_solved_ahead_enters_the_cache_only_when_asked_for() -> None:
 
 
 def test_what_the_search_did_not_ask_for_is_never_counted() -> None:
-    with ThreadPoolExecutor(1) as pool:
+    with ThreadPoolExecutor(2) as pool:
         with RouteEvaluator(PROBLEM, pool) as ev:
             ev.evaluate([ASKED], ahead=[LATER])
         assert list(ev.cache) == [ASKED] and ev.stats.solves == {4: 1} and ev.stats.ahead_used == 0
@@ -53,6 +53,14 @@ def test_the_span_of_a_batch_is_its_longest_worker() -> None:
     assert stats.span_s(1) == 8.0 and stats.span_s(2) == 5.0 and stats.span_s(4) == 5.0
     # one batch of equal solves halves on two workers; sent shortest first, its tail is longer
     assert EvaluationStats({}, batches=[(1.0, 1.0, 3.0)]).span_s(2) == 4.0
+
+
+def test_only_the_workers_a_batch_leaves_idle_get_work_ahead() -> None:
+    # one solve asked for: one worker of two idles (one solve ahead), none of one
+    for workers, sent in ((2, 1), (1, 0)):
+        with ThreadPoolExecutor(workers) as pool, RouteEvaluator(PROBLEM, pool) as ev:
+            ev.evaluate([ASKED], ahead=[LATER, ("uav1", ("4",), OPTIONS)])
+            assert ev.stats.prefetched == sent
 
 
 class _Recording(ThreadPoolExecutor):
