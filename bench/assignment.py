@@ -2,13 +2,15 @@
 
     python bench/assignment.py [--repeats 3] [--large] [--dask]
     python bench/assignment.py --vs-ortools 12,48,96      # ours vs OR-Tools at equal wall time
+    python bench/assignment.py --vs-ortools 96 --layout reachable   # where the assignment decides
     python bench/assignment.py --search-cost 12 [--executor inline]   # screened vs unscreened search
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
 
 ``--vs-ortools`` plans each case with the bi-level search (its default budget), then gives the
 OR-Tools pipeline (``--method ortools``) that wall time as its budget, and prints both makespans and
 their ratio. 12 = the paper's robust 12-site template, 48 = relief-8-uav-48-sites, any other N a
-generated instance of N sites and N/6 UAVs (bench/instances.py, seed 1). ``--scaling NxM,…``
+generated instance of N sites and N/6 UAVs (bench/instances.py, seed 1, ``--layout`` spread or
+reachable). ``--scaling NxM,…``
 plans generated instances and plots wall time and solves against N (and M).
 
 Prints, per scenario: wall time to the final plan and its makespan (medians over the repeats), the
@@ -121,6 +123,7 @@ def main() -> None:
     ap.add_argument("--scaling", metavar="CASES", help="e.g. 24x4,48x8,96x16: cost against N and M")
     ap.add_argument("--plot", help="with --scaling: write the figure here")
     ap.add_argument("--budget", type=float, default=300.0, help="with --vs-ortools: our search's budget (s)")
+    ap.add_argument("--layout", choices=["spread", "reachable"], default="spread", help="generated cases: bench/instances.py's site layout")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
     ap.add_argument("--executor", help="with --search-cost / --lower-level: inline, local, dask://HOST:PORT (default: the planner's)")
     ap.add_argument("--lower-level", metavar="CASES", help="e.g. 12,96x16: the search with the lower level of before (RK4, cold multipliers) against today's")
@@ -128,7 +131,7 @@ def main() -> None:
     console = Console(width=220)
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/instances.py
     if args.vs_ortools:
-        return vs_ortools(console, args.vs_ortools.split(","), args.budget)
+        return vs_ortools(console, args.vs_ortools.split(","), args.budget, args.layout)
     if args.search_cost:
         return search_cost(console, args.search_cost.split(","), args.executor)
     if args.lower_level:
@@ -189,8 +192,8 @@ def _dask_speedup(console: Console, repeats: int) -> None:
     )
 
 
-def case_scenario(label: str):
-    """A scenario for a case label: a template's size, or a generated instance of N sites and N/6 UAVs."""
+def case_scenario(label: str, layout: str = "spread"):
+    """A scenario for a case label: a template's size, or a generated instance of N sites and N/6 UAVs (``layout``: bench/instances.py's)."""
     if label == "12":
         return _scenario("paper-two-uav-12-sites")
     if label == "48":
@@ -198,16 +201,16 @@ def case_scenario(label: str):
     n, _, m = label.partition("x")
     from instances import generate
 
-    return parse_scenario(generate(int(n), int(m) if m else max(2, int(n) // 6), 1))
+    return parse_scenario(generate(int(n), int(m) if m else max(2, int(n) // 6), 1, layout=layout))
 
 
-def vs_ortools(console: Console, labels: list[str], budget_s: float = 300.0) -> None:
+def vs_ortools(console: Console, labels: list[str], budget_s: float = 300.0, layout: str = "spread") -> None:
     table = Table(
         "case", "sites / UAVs", "bilevel wall s", "bilevel CPU s", "bilevel makespan s", "stop",
         "ortools wall s", "ortools CPU s", "ortools makespan s", "ortools / bilevel",
     )
     for label in labels:
-        sc = case_scenario(label)
+        sc = case_scenario(label, layout)
         ours_wall, [ours] = _run(sc, PlannerOptions(budget_s=budget_s), 1)
         ours_cpu = LAST_CPU_S[0]
         theirs_wall, [theirs] = _run(sc, PlannerOptions(method="ortools", budget_s=max(ours_wall, 2.0)), 1)

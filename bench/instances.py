@@ -15,10 +15,19 @@ Prints (or writes) a scenario file. The instances follow the 48-site template's 
   a demand rule (a fraction of ΣV, with per-site success rates below 1 so the owner matters), a
   random mean wind up to 4 m/s with gusts, either terminal condition.
 
-"The assignment decides": an instance where one far site, reachable only by the slow kind, sets the
-makespan whatever the assignment does is useless for comparing methods. Every site's out-and-back
-time from its nearest capable depot is kept below half of a makespan estimate (the fleet's work
-shared evenly); sites that break this are drawn again, nearer the centre.
+Two layouts of the sites (``--layout``):
+
+- ``spread`` (the default, the generator of the previous rounds): sites uniform over the square; a
+  site whose out-and-back time from its nearest capable depot exceeds half of a makespan estimate
+  (the fleet's work shared evenly, plus two crossings of the area at 45 m/s) is drawn again nearer the
+  centre. That estimate is loose (524 s for 96 sites / 16 UAVs, whose plans take 237–244 s), so one
+  far water site, reachable only by the slow kind, can still set every method's makespan: at 96 sites,
+  seed 1, site s93's straight-line out-and-back alone is 219 s, and every method ended within ~3 %.
+- ``reachable`` ("the assignment decides"): each site is drawn uniformly over the square *until* its
+  out-and-back time from its nearest capable depot is at most half of an even share of the work
+  (Σ out-and-back / (2 M), a route chaining its sites saving about half), a rejection sampling: the
+  sites are uniform over the region within that reach. No single site then comes near the makespan,
+  so it is the split and the orders — what the methods compare — that set it.
 """
 
 from __future__ import annotations
@@ -63,20 +72,24 @@ def generate(
     terminal: str | None = None,
     demand_fraction: float | None = None,
     endurance_s: float = 1800.0,
+    layout: str = "spread",
 ) -> dict[str, Any]:
     """A scenario dict (the scenario file's schema) drawn from ``seed``; the same seed gives the same dict.
 
-    ``terminal`` and ``demand_fraction`` default to random choices (position/state, 0.5–0.8 of ΣV).
+    ``terminal`` and ``demand_fraction`` default to random choices (position/state, 0.5–0.8 of ΣV);
+    ``layout`` is ``spread`` or ``reachable`` (see the module's text).
     """
     if sites < 1 or uavs < 1:
         raise ValueError(f"need at least one site and one UAV, got sites={sites}, uavs={uavs}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     rng = np.random.default_rng(seed)
     side_m = math.sqrt(sites * KM2_PER_SITE) * 1000.0
     kinds = _kinds(uavs, rng)
     depots = _depots(uavs, side_m, rng)
     fleet_xy = [depots[i % len(depots)] for i in range(uavs)]
     types = _site_types(sites, kinds, rng)
-    xy = _site_positions(types, kinds, fleet_xy, side_m, rng)
+    xy = LAYOUTS[layout](types, kinds, fleet_xy, side_m, rng)
     site_list = [
         {"id": f"s{i + 1:03d}" if sites > 99 else f"s{i + 1:02d}", "x_m": round(float(x), 1), "y_m": round(float(y), 1),
          "type": t, "value": round(float(rng.uniform(40.0, 100.0)), 1)}
@@ -86,7 +99,7 @@ def generate(
     mean = rng.uniform(0.0, 4.0) * np.array([math.cos(a := rng.uniform(0, 2 * math.pi)), math.sin(a)])
     frac = float(demand_fraction if demand_fraction is not None else round(rng.uniform(0.5, 0.8), 2))
     return {
-        "name": f"generated-{sites}-sites-{uavs}-uavs-seed-{seed}",
+        "name": f"generated-{sites}-sites-{uavs}-uavs-seed-{seed}" + ("" if layout == "spread" else f"-{layout}"),
         "origin": {"lat_deg": 47.38, "lon_deg": 8.54, "alt_m": 410.0},
         "delivery_radius_m": 60.0,
         "violation_probability": 0.05,
@@ -152,6 +165,25 @@ def _site_positions(
     return xy
 
 
+def _reachable_positions(
+    types: list[str], kinds: list[str], fleet_xy: list[np.ndarray], side_m: float, rng: np.random.Generator
+) -> np.ndarray:
+    xy = rng.uniform(-side_m / 2, side_m / 2, size=(len(types), 2))
+    work = sum(_out_and_back_s(p, t, kinds, fleet_xy) for p, t in zip(xy, types, strict=True))
+    reach_s = 0.5 * work / (2 * len(kinds))
+    for i, t in enumerate(types):
+        for _ in range(10_000):
+            if _out_and_back_s(xy[i], t, kinds, fleet_xy) <= reach_s:
+                break
+            xy[i] = rng.uniform(-side_m / 2, side_m / 2, size=2)
+        else:
+            raise ValueError(f"no place within {reach_s:.0f} s out and back for a {t!r} site: too few UAVs that carry it")
+    return xy
+
+
+LAYOUTS = {"spread": _site_positions, "reachable": _reachable_positions}
+
+
 def _fleet(
     kinds: list[str],
     fleet_xy: list[np.ndarray],
@@ -210,10 +242,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--terminal", choices=["position", "state"])
     ap.add_argument("--demand-fraction", type=float)
+    ap.add_argument("--layout", choices=sorted(LAYOUTS), default="spread", help="spread: the previous generator; reachable: no site near the makespan alone")
     ap.add_argument("--out", help="write the scenario here (YAML); default: print it")
     args = ap.parse_args(argv)
     try:
-        sc = generate(args.sites, args.uavs, args.seed, terminal=args.terminal, demand_fraction=args.demand_fraction)
+        sc = generate(
+            args.sites, args.uavs, args.seed, terminal=args.terminal, demand_fraction=args.demand_fraction, layout=args.layout
+        )
     except ValueError as exc:
         sys.exit(f"error: {exc}")
     text = yaml.safe_dump(sc, sort_keys=False, width=200)

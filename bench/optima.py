@@ -1,23 +1,30 @@
 """Proven optima of small random instances, by exhaustive search in our own model (offline).
 
     python bench/optima.py [--count 20] [--out tests/assignment/data/optima.json]
-    python bench/optima.py --check [--seeds 4]    # the planner's gap to each optimum, every seed
+    python bench/optima.py --no-planner --append --sizes 8x3,9x3,10x3,11x3,12x3,8x2,9x2 --first-seed 2000 --count 14
+    python bench/optima.py --check [--seeds 4] [--min-sites 8]   # the planner's gap to each optimum, every seed
 
 "Our own model" is the planner's: every route solved by the lower level at the default K with the
 scenario's robust margins, the upper level's constraints (capability, capacity per type, demand
-rule, endurance) checked exactly. For each instance (bench/instances.py, 5–7 sites, 2–3 UAVs of both
-kinds, random wind, both terminal conditions, a demand rule):
+rule, endurance) checked exactly. The instances come from bench/instances.py (2–3 UAVs of both
+kinds, random wind, both terminal conditions, capability limits, a demand rule).
 
-1. an upper bound U: the planner's own plan;
-2. every (UAV, ordered subset of the sites it can serve within its capacities) whose valid lower
-   bound (discs of radius ε flown at top ground speed) is below U is solved at the default K — any
-   other route cannot take part in a plan shorter than U;
-3. every assignment of sites to UAVs meeting capability, capacity and the demand rule is scored
-   with each UAV's best solved order of its sites; the least makespan over them (or U, when none is
-   shorter) is the optimum.
+The proof (``--proof bnb``, the default) is a best-first branch and bound over assignments:
 
-The file keeps each scenario, its optimum and the routes reaching it; tests/assignment checks that
-the planner gets within 0.5 % of it on every seed.
+1. every site → UAV map within capability, capacity and the demand rule is listed, each bounded by
+   the largest, over its UAVs, of the least lower bound over the orders of that UAV's sites (per leg:
+   the least time between the two ε-discs at top airspeed with the mean wind, valid for any
+   trajectory of the nominal dynamics; ``surrogate.leg_lower_bound_s``);
+2. by increasing bound, each assignment's site sets (the largest bound first) are resolved: a set's
+   orders are solved at the default K by increasing lower bound until the next bound reaches its best
+   solved order or the incumbent makespan; a set no better than the incumbent drops the assignment;
+3. the first assignment whose bound reaches the incumbent ends it: the incumbent is the optimum.
+
+The incumbent starts at the planner's makespan U (or at infinity with ``--no-planner``). The
+previous proof (``--proof enumerate``: every (UAV, ordered subset) whose bound is below U solved,
+then every admissible assignment scored) is kept as the baseline. The file keeps each scenario, its
+optimum, the routes reaching it and how it was proven; tests/assignment checks that the planner gets
+within 0.5 % of it.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import math
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -152,7 +160,8 @@ class _Orders:
 
 
 def prove_bnb(
-    d: dict[str, Any], pb: Problem, upper_s: float, executor: Any, *, batch: int = 4, max_routes: int = MAX_ROUTES, max_set: int = 9
+    d: dict[str, Any], pb: Problem, upper_s: float, executor: Any, *, batch: int = 4, max_routes: int = MAX_ROUTES, max_set: int = 9,
+    log: Callable[[str], None] | None = None,
 ) -> dict[str, Any] | None:
     """The optimum of ``pb`` by best-first branch and bound over assignments (``upper_s``: a plan's makespan).
 
@@ -204,6 +213,9 @@ def prove_bnb(
                 for seq, r in zip(todo, res, strict=True):
                     if r.ok and r.total_time_s <= inst.max_duration_s[m] * (1 + 1e-9) and r.total_time_s < o.best_s:
                         o.best_s, o.best_order = r.total_time_s, seq
+            if log is not None:
+                log(f"  {inst.vehicle_ids[m]} {len(a[m])} sites: {o.next}/{len(o.lb)} orders solved, best {o.best_s:.2f} s, "
+                    f"least bound {float(o.lb[0]):.2f} s, incumbent {incumbent:.2f} s, {solved} routes")
             if o.best_s >= incumbent:
                 break
             times.append(o.best_s)
@@ -229,11 +241,11 @@ def prove_bnb(
     }
 
 
-def check(path: str, seeds: int, exhaustive_limit: int) -> None:
-    """Plan every stored instance on seeds 0..seeds-1 (heuristic search forced) and print the gaps."""
+def check(path: str, seeds: int, exhaustive_limit: int, min_sites: int = 0) -> None:
+    """Plan every stored instance of at least ``min_sites`` sites on seeds 0..seeds-1 (heuristic search forced), print the gaps."""
     from gcs_planner.assignment import BilevelSettings
 
-    entries = json.loads(Path(path).read_text(encoding="utf-8"))["instances"]
+    entries = [e for e in json.loads(Path(path).read_text(encoding="utf-8"))["instances"] if len(e["scenario"]["sites"]) >= min_sites]
     pool = local_pool()
     gaps: list[float] = []
     for e in entries:
@@ -247,7 +259,8 @@ def check(path: str, seeds: int, exhaustive_limit: int) -> None:
             gap = plan.makespan_s / e["optimum_makespan_s"] - 1 if plan.ok else math.inf
             gaps.append(gap)
             row.append(f"{100 * gap:+.2f} % ({time.perf_counter() - t:.0f} s, {plan.search['stop_reason']})")
-        print(f"seed {e['seed']} optimum {e['optimum_makespan_s']:.2f} s: " + ", ".join(row), flush=True)
+        size = f"{len(e['scenario']['sites'])} sites, {len(e['scenario']['fleet'])} UAVs"
+        print(f"seed {e['seed']} ({size}) optimum {e['optimum_makespan_s']:.2f} s: " + ", ".join(row), flush=True)
     within = sum(1 for g in gaps if g <= 0.005)
     print(f"{within}/{len(gaps)} runs within 0.5 %; worst {100 * max(gaps):+.2f} %")
 
@@ -259,13 +272,16 @@ def main() -> None:
     ap.add_argument("--sizes", default="5x2,6x2,5x3,6x3,7x2", help="SITESxUAVS,… drawn in turn by seed (seed mod their number)")
     ap.add_argument("--proof", choices=["bnb", "enumerate"], default="bnb", help="branch and bound, or every route below U (the previous proof)")
     ap.add_argument("--max-routes", type=int, default=MAX_ROUTES, help="give an instance up past this many route solves")
+    ap.add_argument("--verbose", action="store_true", help="print each site set the proof resolves")
     ap.add_argument("--append", action="store_true", help="keep the stored instances and add the new ones")
+    ap.add_argument("--no-planner", action="store_true", help="bnb without the planner's makespan as the first incumbent (the heuristic runs in --check)")
     ap.add_argument("--out", default="tests/assignment/data/optima.json")
     ap.add_argument("--check", action="store_true", help="plan the stored instances (heuristic search) and print the gaps")
     ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--min-sites", type=int, default=0, help="with --check: only the instances of at least this many sites")
     args = ap.parse_args()
     if args.check:
-        check(args.out, args.seeds, 0)
+        check(args.out, args.seeds, 0, args.min_sites)
         return
     try:
         sizes = [tuple(int(x) for x in item.split("x")) for item in args.sizes.split(",")]
@@ -284,24 +300,32 @@ def main() -> None:
         sc = parse_scenario(d)
         pb = problem_from_scenario(sc)
         t, cpu = time.perf_counter(), cpu_s()
-        plan = plan_problem(pb, PlannerOptions(executor=pool), scenario=sc)
-        if not plan.ok:
-            print(f"seed {seed}: {plan.status.value} ({plan.reason[:80]}), skipped", flush=True)
-            continue
+        upper_s = math.inf
+        if args.proof == "enumerate" or not args.no_planner:
+            plan = plan_problem(pb, PlannerOptions(executor=pool), scenario=sc)
+            if not plan.ok:
+                print(f"seed {seed}: {plan.status.value} ({plan.reason[:80]}), skipped", flush=True)
+                continue
+            upper_s = plan.makespan_s
         if args.proof == "enumerate":
-            entry = prove(d, pb, plan.makespan_s, pool, max_routes=args.max_routes)
+            entry = prove(d, pb, upper_s, pool, max_routes=args.max_routes)
         else:
-            entry = prove_bnb(d, pb, plan.makespan_s, pool, max_routes=args.max_routes)
+            entry = prove_bnb(d, pb, upper_s, pool, max_routes=args.max_routes, log=(lambda m: print(m, flush=True)) if args.verbose else None)
+        if entry is not None and not math.isfinite(entry["optimum_makespan_s"]):
+            print(f"seed {seed}: no admissible plan, skipped", flush=True)
+            continue
         if entry is None:
             print(f"seed {seed}: {sites} sites, {uavs} UAVs: too many routes to prove, skipped ({time.perf_counter() - t:.0f} s)", flush=True)
             continue
         entry["seed"] = seed
         entry["proof"]["cpu_s"] = round(cpu_s() - cpu, 1)
         found.append(entry)
-        gap = plan.makespan_s / entry["optimum_makespan_s"] - 1
+        if not math.isfinite(upper_s):
+            del entry["planner_makespan_s"]
+        gap = f"planner {upper_s:.2f} s (+{100 * (upper_s / entry['optimum_makespan_s'] - 1):.2f} %)" if math.isfinite(upper_s) else "no planner run"
         print(
             f"seed {seed}: {sites} sites, {uavs} UAVs, {d['terminal']}: optimum {entry['optimum_makespan_s']:.2f} s, "
-            f"planner {plan.makespan_s:.2f} s (+{100 * gap:.2f} %), {entry['routes_solved']} routes, "
+            f"{gap}, {entry['routes_solved']} routes, "
             f"{time.perf_counter() - t:.0f} s wall, {entry['proof']['cpu_s']} s CPU",
             flush=True,
         )

@@ -5,8 +5,9 @@ the sites on straight-line times (distance / top airspeed, per UAV): a min-max o
 dimension's global span cost), one capacity dimension per demand type, capability as the vehicles
 allowed at each site, the endurance as the time dimension's bound, a first solution by cheapest
 arc, then guided local search until its time limit. The demand rule is not a routing constraint;
-when the routes miss V_min they are re-solved with each site allowed only on UAVs whose success
-rate there is at least that of the site's owner in the max-demand assignment (which meets V_min
+when the routes miss V_min they are re-solved with each site's lost demand (1 − λ)·V charged on
+the arcs into it, at rising prices, and as a last resort with each site allowed only on UAVs whose
+success rate there is at least that of its owner in the max-demand assignment (which meets V_min
 whenever any assignment does). The routes are then flown by our own lower level, as they are.
 """
 
@@ -22,28 +23,52 @@ from gcs_planner.assignment.euclidean import orient_tour
 from gcs_planner.errors import SolverError
 
 _TICKS_PER_S = 100  # OR-Tools works on integers: straight-line times in centiseconds
+_SPAN_COST = 100  # the makespan (time dimension's global span) weighed against the sum of arc costs
+
+
+# Makespan seconds charged per unit of lost demand λ·V, tried in turn while the routes miss V_min:
+# the least that meets the rule costs the least makespan.
+VALUE_PENALTIES_S = (0.1, 0.5, 2.0)
 
 
 def ortools_routes(inst: Instance, time_limit_s: float) -> tuple[Routes | None, str]:
-    """Routes from OR-Tools within ``time_limit_s`` (split over at most two solves), and how it went."""
+    """Routes from OR-Tools within ``time_limit_s`` (one solve, then the demand rule's), and how it went.
+
+    The demand rule is no routing constraint. When the first routes miss it, the arcs into each site
+    are charged its lost demand (1 − λ_mn)·V_n, priced in makespan seconds, with rising prices
+    (``VALUE_PENALTIES_S``) until the rule holds — what an engineer would do with a routing solver;
+    if no price meets it, the sites are limited to UAVs of at least their max-demand owner's success
+    rate (which meets V_min whenever any assignment does).
+    """
     deadline = time.perf_counter() + time_limit_s
     routes = _solve(inst, time_limit_s, restrict=False)
     note = f"guided local search for {time_limit_s:.1f} s"
     if routes is not None and assignment_problems(inst, routes) and inst.required_demand > 0:
-        # Guided local search runs to its limit, so the re-solve that meets the demand rule gets at
+        # Guided local search runs to its limit, so the re-solves that meet the demand rule get at
         # least a quarter of it more (the caller keeps 40 % of the budget for the lower level): with
         # the 1 s that was left, the 12-site template with a 190 s budget ended with no plan at all.
         left = max(0.25 * time_limit_s, deadline - time.perf_counter(), 1.0)
-        again = _solve(inst, left, restrict=True)
+        again, how = _meet_demand(inst, left)
         if again is not None:
-            routes, note = again, note + "; re-solved with sites limited to UAVs of at least the owner's success rate (demand rule)"
+            routes, note = again, f"{note}; {how}"
     if routes is None:
         return None, "OR-Tools found no routes within the capacities and endurance"
     oriented = tuple(r if inst.fixed[m] is not None else orient_tour(inst, m, r) for m, r in enumerate(routes))
     return oriented, note
 
 
-def _solve(inst: Instance, time_limit_s: float, *, restrict: bool) -> Routes | None:
+def _meet_demand(inst: Instance, time_limit_s: float) -> tuple[Routes | None, str]:
+    """Re-solves for the demand rule within ``time_limit_s``: priced lost demand first, then the restriction."""
+    share = time_limit_s / (len(VALUE_PENALTIES_S) + 1)
+    for price in VALUE_PENALTIES_S:
+        got = _solve(inst, share, restrict=False, value_penalty_s=price)
+        if got is not None and not assignment_problems(inst, got):
+            return got, f"re-solved with lost demand charged {price:g} s of makespan per unit of λ·V (demand rule)"
+    got = _solve(inst, share, restrict=True)
+    return got, "re-solved with sites limited to UAVs of at least the owner's success rate (demand rule)"
+
+
+def _solve(inst: Instance, time_limit_s: float, *, restrict: bool, value_penalty_s: float = 0.0) -> Routes | None:
     try:
         from ortools.constraint_solver import pywrapcp, routing_enums_pb2
     except ImportError as exc:  # pragma: no cover - a dependency of the package
@@ -59,20 +84,33 @@ def _solve(inst: Instance, time_limit_s: float, *, restrict: bool) -> Routes | N
     routing = pywrapcp.RoutingModel(manager)
     transits = []
     for j, m in enumerate(free_v):
-        ticks = np.rint(dist / inst.problem.vehicles[m].speed_bounds_m_s[1] * _TICKS_PER_S).astype(np.int64).tolist()
+        seconds = dist / inst.problem.vehicles[m].speed_bounds_m_s[1]
+        ticks = np.rint(seconds * _TICKS_PER_S).astype(np.int64).tolist()
 
         def transit(a: int, b: int, ticks: list[list[int]] = ticks) -> int:
             return ticks[manager.IndexToNode(a)][manager.IndexToNode(b)]
 
         cb = routing.RegisterTransitCallback(transit)
-        routing.SetArcCostEvaluatorOfVehicle(cb, j)
         transits.append(cb)
+        if value_penalty_s > 0:
+            # Arcs are summed once and the span _SPAN_COST times, so a makespan second is _SPAN_COST
+            # arc seconds; the charge goes on the arc cost only, never into the time dimension.
+            lost = [0.0] * n_v + [(1 - inst.rate[m, inst.site_index(s)]) * inst.value[inst.site_index(s)] for s in sites]
+            charged = np.rint((seconds + _SPAN_COST * value_penalty_s * np.array(lost)[None, :]) * _TICKS_PER_S)
+            costs = charged.astype(np.int64).tolist()
+
+            def cost(a: int, b: int, costs: list[list[int]] = costs) -> int:
+                return costs[manager.IndexToNode(a)][manager.IndexToNode(b)]
+
+            routing.SetArcCostEvaluatorOfVehicle(routing.RegisterTransitCallback(cost), j)
+        else:
+            routing.SetArcCostEvaluatorOfVehicle(cb, j)
     horizon = [
         int(min(inst.max_duration_s[m], 1e7) * _TICKS_PER_S) if math.isfinite(inst.max_duration_s[m]) else 10**9
         for m in free_v
     ]
     routing.AddDimensionWithVehicleTransitAndCapacity(transits, 0, horizon, True, "time")
-    routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(100)  # min-max: the makespan
+    routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(_SPAN_COST)  # min-max: the makespan
     _capacities(inst, routing, manager, free_v, sites)
     _allowed(inst, routing, manager, free_v, sites, restrict=restrict)
     params = pywrapcp.DefaultRoutingSearchParameters()
