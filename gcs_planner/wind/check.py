@@ -9,7 +9,8 @@ the time:
   along the line joining their centres (a sufficient test of disjointness: it never fires on
   overlapping sets);
 - gusts: the *lower* confidence bound of the accumulated covariance Σ_lo(T) is not ⪯ S_p(T) at some
-  T within the horizon (the data show more spread than the plan allowed);
+  T within the horizon (the data show more spread than the plan allowed); the bound rests on the
+  lag-1 autocovariance, which white sensor noise does not reach;
 - support: more than a share β of the samples lies outside the plan's support box.
 """
 
@@ -63,11 +64,15 @@ def _support_radius(u: np.ndarray, m: np.ndarray) -> float:
     return math.sqrt(max(float(u @ m @ u), 0.0))
 
 
-def _spread_ratio(planned: Disturbance, estimate: WindEstimate, horizon_s: float) -> tuple[float, float]:
+GUST_LOWER_BOUNDS = ("lag", "share")
+
+
+def _spread_ratio(planned: Disturbance, estimate: WindEstimate, horizon_s: float, gust_lower: str) -> tuple[float, float]:
+    bound = "lower" if gust_lower == "lag" else "lower-share"
     worst, at = 0.0, 0.0
     for t in np.geomspace(max(estimate.sample_interval_s, 1.0), horizon_s, 24):
         s_p = planned.deviation_second_moment_m2(float(t))
-        s_lo = estimate.accumulated_covariance_m2(float(t), bound="lower")
+        s_lo = estimate.accumulated_covariance_m2(float(t), bound=bound)
         w, v = np.linalg.eigh(0.5 * (s_p + s_p.T))
         if np.any(w <= 1e-12 * max(float(w.max()), 1e-300)):
             # a plan with no spread along some axis: any spread the data show there is outside
@@ -86,6 +91,7 @@ def check_wind(
     *,
     horizon_s: float = 600.0,
     samples_outside_share: float | None = None,
+    gust_lower: str = "lag",
 ) -> WindCheck:
     """Whether the wind of ``estimate`` lies outside the ``planned`` disturbance's set.
 
@@ -96,9 +102,14 @@ def check_wind(
     horizon_s : the longest accumulated time the plan's margins cover (its makespan).
     samples_outside_share : the share of samples outside the planned support box, if the caller
         counted it (see :func:`share_outside_support`).
+    gust_lower : the gust test's lower bound on the gusts' covariance: "lag" (the lag-1
+        autocovariance, blind to white sensor noise; the default) or "share" (the baseline: the fitted
+        signal share times Σ̂, which reads yaw noise across the track as gusts; docs/wind.md).
     """
     if not (isinstance(horizon_s, int | float) and math.isfinite(horizon_s) and horizon_s > 0):
         raise InputError(f"horizon_s must be a positive number of seconds, got {horizon_s!r}")
+    if gust_lower not in GUST_LOWER_BOUNDS:
+        raise InputError(f"gust_lower must be one of {', '.join(GUST_LOWER_BOUNDS)}, got {gust_lower!r}")
     reasons: list[str] = []
     beta = 1.0 - estimate.confidence
     d = estimate.mu - planned.mu
@@ -112,7 +123,7 @@ def check_wind(
                 f"planned ({planned.mean_m_s[0]:.2f}, {planned.mean_m_s[1]:.2f}) m/s, beyond the {reach:.2f} m/s "
                 f"both sets allow at {estimate.confidence:.0%} confidence"
             )
-    ratio, at_s = _spread_ratio(planned, estimate, float(horizon_s))
+    ratio, at_s = _spread_ratio(planned, estimate, float(horizon_s), gust_lower)
     if ratio > 1.0:
         reasons.append(
             f"gusts: even the {estimate.confidence:.0%} lower bound of the accumulated covariance exceeds the "

@@ -101,6 +101,8 @@ class WindEstimate:
     source: str = "telemetry"
     sensor_noise_m2_s2: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     notes: tuple[str, ...] = field(default=())
+    # the lag-1 autocovariance, symmetrised: white sensor noise adds nothing to it (see gust_covariance_lo_m2_s2)
+    lag_covariance_m2_s2: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
 
     @property
     def mu(self) -> np.ndarray:
@@ -129,13 +131,37 @@ class WindEstimate:
         elif bound == "upper":
             sw, tau = self.covariance_factor * self.sigma_w, self.correlation_time_hi_s
         elif bound == "lower":
+            sw, tau = self.gust_covariance_lo_m2_s2, self.correlation_time_lo_s
+        elif bound == "lower-share":
+            # the baseline: the signal share of the major axis applied to all of Σ̂ (counts sensor noise
+            # as gusts along an axis where the noise dominates: docs/wind.md, "False alarms")
             sw, tau = self.covariance_factor_lo * self.signal_fraction * self.sigma_w, self.correlation_time_lo_s
         else:
-            raise InputError(f"bound must be 'point', 'upper' or 'lower', got {bound!r}")
+            raise InputError(f"bound must be 'point', 'upper', 'lower' or 'lower-share', got {bound!r}")
         if tau <= 0.0:
             # white at the sampling interval: each sample independent over h
             return sw * self.sample_interval_s * max(time_s, 0.0)
         return 2.0 * sw * tau * gauss_markov_time_s(time_s, tau)
+
+    @property
+    def gust_covariance_lo_m2_s2(self) -> np.ndarray:
+        """Lower confidence bound on the gusts' stationary covariance, blind to white sensor noise.
+
+        Under the Gauss–Markov model the lag-1 autocovariance is C₁ = φ·Σ_w, so C₁/φ⁺ ⪯ Σ_w for the
+        upper bound φ⁺ (taken at least ½, which only lowers the bound), and white sensor noise
+        (one draw per reading) adds nothing to it, along any axis — unlike Σ̂, where the yaw's noise
+        V·σ_ψ across the track can exceed the gusts. Two sampling errors: the gusts' scale, as for Σ̂
+        (``covariance_factor_lo``, at the effective count), and the noise's additive spread of Ĉ₁ along
+        u, about uᵀΣ̂u/√N for N nearly independent readings (Bartlett):
+        (``covariance_factor_lo``·Ĉ₁ − z_{β/3}·Σ̂/√N)/φ⁺, clipped to positive semi-definite.
+        """
+        z = float(stats.norm.ppf(1.0 - (1.0 - self.confidence) / 3.0))
+        c1 = np.array(self.lag_covariance_m2_s2, dtype=float)
+        tau_hi = self.correlation_time_hi_s
+        phi_hi = math.exp(-self.sample_interval_s / tau_hi) if tau_hi > 0 else 0.0
+        m = (self.covariance_factor_lo * c1 - z * self.sigma_w / math.sqrt(max(self.samples, 1))) / max(phi_hi, 0.5)
+        w, v = np.linalg.eigh(0.5 * (m + m.T))
+        return (v * np.clip(w, 0.0, None)) @ v.T
 
     @property
     def gust_covariance_hi_m2_s2(self) -> np.ndarray:
@@ -427,7 +453,14 @@ def estimate_wind(
         source=samples.source,
         sensor_noise_m2_s2=((noise_var or 0.0, 0.0), (0.0, noise_var or 0.0)),
         notes=tuple(notes),
+        lag_covariance_m2_s2=_pair(_lag1_covariance(resid)),
     )
+
+
+def _lag1_covariance(resid: np.ndarray) -> np.ndarray:
+    """Symmetrised lag-1 autocovariance of the residuals (n, 2), divided by n like the fit's."""
+    c = resid[:-1].T @ resid[1:] / resid.shape[0]
+    return 0.5 * (c + c.T)
 
 
 def _check_arguments(confidence: float, tau_max_s: float | None, sensor_noise_m_s: float | None) -> None:

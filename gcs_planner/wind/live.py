@@ -22,7 +22,7 @@ from typing import Any, Protocol
 
 from gcs_planner.errors import InputError
 from gcs_planner.model import Disturbance, disturbance_block
-from gcs_planner.wind.check import WindCheck, check_wind
+from gcs_planner.wind.check import GUST_LOWER_BOUNDS, WindCheck, check_wind
 from gcs_planner.wind.estimate import MIN_SAMPLES, WindEstimate, estimate_wind
 from gcs_planner.wind.samples import InsufficientWindData, samples_from_flight_log
 
@@ -57,6 +57,9 @@ class WindWatchOptions:
         OUTSIDE verdicts in a row, on windows at least ``check_s`` apart, before the trigger fires.
     tau_max_s : float or None
         An outside bound on the gusts' correlation time (s); None: the data must bound it.
+    gust_lower : str
+        The gust test's lower bound (:func:`~gcs_planner.wind.check_wind`): "lag" (default) or
+        "share", the baseline that reads sensor noise as gusts (docs/wind.md, "False alarms").
     """
 
     enabled: bool = True
@@ -66,6 +69,7 @@ class WindWatchOptions:
     check_s: float = 5.0
     confirm: int = 2
     tau_max_s: float | None = None
+    gust_lower: str = "lag"
 
     def __post_init__(self) -> None:
         problems = []
@@ -80,6 +84,8 @@ class WindWatchOptions:
         t = self.tau_max_s
         if t is not None and not (isinstance(t, int | float) and math.isfinite(t) and t > 0):
             problems.append(f"tau_max_s must be a positive number of seconds, got {t!r}")
+        if self.gust_lower not in GUST_LOWER_BOUNDS:
+            problems.append(f"gust_lower must be one of {', '.join(GUST_LOWER_BOUNDS)}, got {self.gust_lower!r}")
         if not problems and self.min_window_s > self.window_s:
             problems.append(f"min_window_s ({self.min_window_s:g} s) must not exceed window_s ({self.window_s:g} s)")
         if problems:
@@ -227,7 +233,7 @@ class WindWatch:
         for uid in order:
             refusal: list[str] = []
             for est in _each_window(logs[uid], self.options, refusal):
-                v = check_wind(est, planned, horizon_s=horizon_s)
+                v = check_wind(est, planned, horizon_s=horizon_s, gust_lower=self.options.gust_lower)
                 if verdict is None:
                     verdict, used, per[uid] = v, uid, VehicleWind(est)
                 if v.outside:
