@@ -11,6 +11,8 @@ judging, the plan flown as it is), one of the issue's events scheduled:
   served before the loss, how many the other UAV delivered.
 - ``sites``: three urgent sites added at 20 s. Counted: urgent sites delivered; the makespan increase
   against the static flight of the same seed (which ignores them: the plan's own makespan).
+- ``calm``: no event at all, the template's own wind flown: every wind trigger is a false alarm
+  (counted per flight with its reason, in both modes; the rate per hour of flight).
 - ``wind``: the true mean wind shifts to (3, −2) m/s at 20 s, outside the planned support; nobody
   tells the operation, whose wind trigger must find it in its vehicles' telemetry. Counted: sites
   within ε, flights with all 12, flights whose wind trigger fired (and when).
@@ -22,6 +24,7 @@ left in. The emulator runs at ``--speedup``; the flight-seconds-per-wall-second 
 it really ran (the machine is shared: wall-clock latencies are pessimistic).
 
     python bench/live.py --scenario loss --flights 20 [--speedup 8] [--seed0 0] [--json] [--out FILE]
+    python bench/live.py --scenario calm --flights 10 [--gust-lower share]   # the wind trigger's false alarms
 """
 
 from __future__ import annotations
@@ -43,11 +46,13 @@ from gcs_planner.operation import Operation
 from gcs_planner.operation.trial import TrialEvents, fly_trial, trial_record
 from gcs_planner.plan import Plan
 from gcs_planner.scenario import load_scenario, parse_scenario
+from gcs_planner.wind.live import WindWatchOptions
 
 SCENARIOS: dict[str, TrialEvents] = {
     "loss": TrialEvents(kinds=("uav-loss",), loss_at_s=30.0, lost_uav="uav2"),
     "sites": TrialEvents(kinds=("new-sites",), sites_at_s=20.0),
     "wind": TrialEvents(kinds=("wind-shift",), wind_at_s=20.0, wind_mean_m_s=(3.0, -2.0)),
+    "calm": TrialEvents(kinds=()),
 }
 
 
@@ -82,11 +87,12 @@ def _replans(op: Operation) -> list[dict[str, Any]]:
 
 
 def flight(plan: Plan, scenario: str, *, seed: int, closed_loop: bool, speedup: float,
-           start_turn_reserve: float | None = None) -> dict[str, Any]:
+           start_turn_reserve: float | None = None, gust_lower: str = "lag") -> dict[str, Any]:
     """One flight's record: deliveries, makespan, replans, triggers, the emulator's effective rate."""
     events = SCENARIOS[scenario]
     t0 = time.perf_counter()
-    op = fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup, start_turn_reserve=start_turn_reserve)
+    op = fly_trial(plan, events, seed=seed, closed_loop=closed_loop, speedup=speedup, start_turn_reserve=start_turn_reserve,
+                   wind=WindWatchOptions(gust_lower=gust_lower))
     wall_s = time.perf_counter() - t0
     rec = trial_record(op)
     within = {d["site_id"] for d in rec["deliveries"] if d["within_eps"]}
@@ -106,6 +112,10 @@ def flight(plan: Plan, scenario: str, *, seed: int, closed_loop: bool, speedup: 
         "makespan_s": rec["makespan_s"],
         "replans": _replans(op),
         "wind_trigger_s": wind_trig[0].get("time_s") if wind_trig else None,
+        # each wind trigger's verdict: which window, which test, the estimate against the set in force
+        "wind_triggers": [{"time_s": e.time_s, "message": e.message} for e in op.events
+                          if e.kind.value == "TRIGGER" and e.data.get("kind") == "WIND_ESTIMATE"],
+        "flight_s": op.time_s,
         "triggers": sorted({str(t.get("kind")) for t in triggers}),
         "flight_s_per_wall_s": op.time_s / wall_s if wall_s > 0 else None,
     }
@@ -133,10 +143,13 @@ def summary(rows: list[dict[str, Any]], scenario: str) -> dict[str, Any]:
     if scenario == "sites":
         out["urgent_delivered"] = sum(r["urgent_delivered"] for r in rows)
         out["urgent_total"] = 3 * len(rows)
-    if scenario == "wind":
-        fired = [r["wind_trigger_s"] for r in rows if r["wind_trigger_s"] is not None]
-        out["wind_trigger_flights"] = len(fired)
-        out["wind_trigger_time_median_s"] = _med(fired)
+    fired = [r["wind_trigger_s"] for r in rows if r["wind_trigger_s"] is not None]
+    out["wind_trigger_flights"] = len(fired)
+    out["wind_trigger_time_median_s"] = _med(fired)
+    n_trig = sum(len(r.get("wind_triggers", ())) for r in rows)
+    hours = sum(r.get("flight_s") or 0.0 for r in rows) / 3600.0
+    out["wind_triggers"] = n_trig
+    out["wind_triggers_per_flight_hour"] = n_trig / hours if hours > 0 else None
     return out
 
 
@@ -173,18 +186,23 @@ def print_tables(out: dict[str, Any]) -> None:
                         f"speed-up {out['speedup']:g}")
         cols = ["mode", "within ε (median/min of 12+)", "all sites", "missed releases", "makespan median s", "replans/flight",
                 "flight s per wall s"]
-        extra = {"loss": "lost UAV's open sites delivered", "sites": "urgent delivered", "wind": "wind trigger fired (median s)"}[scenario]
+        extra = {"loss": "lost UAV's open sites delivered", "sites": "urgent delivered", "wind": "wind trigger fired (median s)",
+                 "calm": "wind triggers (flights; per flight hour)"}[scenario]
         for c in [*cols, extra]:
             t.add_column(c)
         for mode in ("closed_loop", "static"):
             s = d[mode]["summary"]
             ex = {"loss": f"{s.get('orphans_delivered')}/{s.get('orphans')}",
                   "sites": f"{s.get('urgent_delivered')}/{s.get('urgent_total')}",
-                  "wind": f"{s.get('wind_trigger_flights')} ({_fmt(s.get('wind_trigger_time_median_s'))})"}[scenario]
+                  "wind": f"{s.get('wind_trigger_flights')} ({_fmt(s.get('wind_trigger_time_median_s'))})",
+                  "calm": f"{s.get('wind_triggers')} ({s.get('wind_trigger_flights')}; {_fmt(s.get('wind_triggers_per_flight_hour'))})"}[scenario]
             t.add_row(mode, f"{_fmt(s['delivered_median'], 'g')} / {s['delivered_min']}", f"{s['all_delivered']}/{s['flights']}",
                       str(s["missed_releases"]), _fmt(s["makespan_median_s"]), _fmt(s["replans_per_flight_median"], "g"),
                       _fmt(s["flight_s_per_wall_s_median"]), ex)
         con.print(t)
+        for r in d["closed_loop"]["flights"] + d["static"]["flights"]:
+            for w in r.get("wind_triggers", ()) if scenario != "wind" else ():
+                con.print(f"  seed {r['seed']} at {w['time_s']:.1f} s: {w['message']}")
         if scenario == "sites":
             con.print(f"makespan increase (closed − static, same seed): median {_fmt(d['makespan_increase_median_s'])} s")
     lt = Table(title="replan latency, trigger → new missions in effect (s), all closed-loop flights")
@@ -206,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plan-cache", type=Path, default=None, help="reuse (or write) the initial plan here")
     ap.add_argument("--start-turn-reserve", type=float, default=None,
                     help="the replanner's turn-rate reserve on a new route's first segment (default: the replanner's; 0: the baseline)")
+    ap.add_argument("--gust-lower", choices=("lag", "share"), default="lag",
+                    help="the wind trigger's gust lower bound (share: the baseline that reads sensor noise as gusts)")
     ap.add_argument("--json", action="store_true", help="print the whole record as JSON instead of tables")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON record here (after every pair of flights)")
     ap.add_argument("--tables", type=Path, default=None, help="print the tables of a record written by --out, fly nothing")
@@ -218,14 +238,15 @@ def main(argv: list[str] | None = None) -> int:
     plan = spare_capacity_plan(a.budget, a.plan_cache)
     t0 = time.perf_counter()
     out: dict[str, Any] = {"template": "paper-two-uav-12-sites (capacity 12, no V_min)", "speedup": a.speedup,
-                           "start_turn_reserve": a.start_turn_reserve, "scenarios": {}}
+                           "start_turn_reserve": a.start_turn_reserve,
+                           "gust_lower": a.gust_lower, "scenarios": {}}
     closed_rows: list[dict[str, Any]] = []
     for scenario in SCENARIOS if a.scenario == "all" else [a.scenario]:
         rows: dict[str, list[dict[str, Any]]] = {"closed_loop": [], "static": []}
         for seed in range(a.seed0, a.seed0 + a.flights):
             for mode in rows:
                 rows[mode].append(flight(plan, scenario, seed=seed, closed_loop=mode == "closed_loop", speedup=a.speedup,
-                                         start_turn_reserve=a.start_turn_reserve))
+                                         start_turn_reserve=a.start_turn_reserve, gust_lower=a.gust_lower))
             # the record so far, written after every pair of flights: a long run stopped early keeps its figures
             out["scenarios"][scenario] = _scenario_record(scenario, rows, a.seed0)
             out["latency"] = latency_summary(closed_rows + rows["closed_loop"])
