@@ -75,7 +75,7 @@ def dump_checkpoint(op: Operation, cache: SerialCache) -> dict[str, Any]:
         head = {
             "seq": op._next_seq, "time_s": op.time_s, "finished": op.finished.is_set(),
             "plan": op.plan, "problem": op.problem, "cancelled": sorted(op.cancelled),
-            "deliveries": [d.to_dict() for d in op.deliveries], "pending": [t.to_dict() for t in op._pending],
+            "deliveries": [d.to_dict() for d in op.deliveries], "pending": [t.to_dict() for t in (*op._in_replan, *op._pending)],
             "replans": list(op.replans), "lead": op._lead.to_dict(), "known_deliveries": op._known_deliveries,
             "improve_due": op._improve_due,
             "requests_taken": op.requests_taken, "next_request_id": op._next_request_id,

@@ -12,6 +12,7 @@ goes to the log (:attr:`Operation.events`) and to ``on_event``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import queue
 import threading
@@ -59,6 +60,10 @@ from gcs_planner.trajectory.result import RouteResult
 from gcs_planner.wind.live import WindReading, WindWatch, WindWatchOptions
 
 _T = TypeVar("_T")
+
+
+class _Interrupted(Exception):
+    """The operation was stopped or aborted while a replan computed: its result is not used."""
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
@@ -202,6 +207,8 @@ class Operation:
         self.events: list[OperationEvent] = []
         self.replans: list[dict[str, Any]] = []
         self._pending: list[Trigger] = []
+        self._in_replan: list[Trigger] = []  # taken by the running replan: checkpointed as pending until it ends
+        self._abort_asked = threading.Event()  # an abort is queued: a running replan gives way to it
         self._commands: queue.Queue[OperatorRequest | None] = queue.Queue()  # None: only wakes the loop
         self._request_lock = threading.Lock()  # requests are numbered, stored and queued in one order
         self._next_request_id = 0
@@ -262,11 +269,14 @@ class Operation:
     def stop(self) -> None:
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(timeout=30.0)
-        for pool in (self._wind_pool, self._replan_pool):
+            # a replan's compute no longer holds the loop (it is left to its worker), only an upload
+            # under way does, up to its timeout
+            self._thread.join(timeout=self.options.upload_timeout_s + 10.0)
+        with self._lock:  # _compute creates no pool once _stop is set, so none outlives this
+            pools, self._wind_pool, self._replan_pool = (self._wind_pool, self._replan_pool), None, None
+        for pool in pools:
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
-        self._wind_pool = self._replan_pool = None
         for u in self._uavs.values():
             if u.monitor is not None:
                 u.monitor.stop()
@@ -348,6 +358,8 @@ class Operation:
                 self._on_request(req)
             self._next_request_id += 1
             self._commands.put(req)
+            if req.kind == RequestKind.ABORT:
+                self._abort_asked.set()
 
     def _requeue(self, req: OperatorRequest) -> None:
         """Queue a request stored before a restart (already numbered and stored), as it was accepted then."""
@@ -355,6 +367,8 @@ class Operation:
             self._queued_sites.add(str(req.body["id"]))
         self._next_request_id = max(self._next_request_id, req.id + 1)
         self._commands.put(req)
+        if req.kind == RequestKind.ABORT:
+            self._abort_asked.set()
 
     def _take(self, req: OperatorRequest) -> None:
         """Apply one operator request on the operation's thread; its mark goes with its effect.
@@ -622,17 +636,28 @@ class Operation:
             self._read(u)
         self._check_wind()
         flying = any(u.state.phase == UavPhase.FLYING for u in self._uavs.values())
+        if self._interrupted():
+            return  # a stop, or an abort queued meanwhile (taken first at the next tick): no replan now
         if self._pending and not self.options.replanning:
             with self._lock:
                 self._pending = []  # the static baseline: logged, not acted on
         elif self._pending and flying:
             with self._lock:
                 triggers, self._pending = self._pending, []
-            self._replan(triggers)
+                self._in_replan = triggers
+            try:
+                self._replan(triggers)
+            except _Interrupted:
+                with self._lock:  # not acted on: a restart (or nothing, after an abort) replans for them
+                    self._pending = [*triggers, *self._pending]
+            finally:
+                with self._lock:
+                    self._in_replan = []
         elif self._improve_due and flying:
             self._improve_due = False
-            self._replan([Trigger(TriggerKind.IMPROVE, "search for a better plan than the quick repair", self.time_s)],
-                         improve=True)
+            with contextlib.suppress(_Interrupted):  # a search is an option, not a debt: a stop or an abort drops it
+                self._replan([Trigger(TriggerKind.IMPROVE, "search for a better plan than the quick repair", self.time_s)],
+                             improve=True)
 
     def _read(self, u: _Uav) -> None:
         if u.monitor is None:
@@ -669,23 +694,38 @@ class Operation:
                 if u.route is not None and st.xy_m is not None:
                     u.route.follow(st.xy_m, st.vehicle_time_s)
 
-    def _wait_copying(self, futures: Sequence[Future[_T]]) -> list[_T]:
+    def _wait_copying(self, futures: Sequence[Future[_T]], *, interruptible: bool = False) -> list[_T]:
         """The futures' results, copying telemetry into the state while they run.
 
         A replan's search and a mission's upload take seconds; meanwhile the snapshot (GET, the
         page, the CLI's table) shows the vehicles where they are, not where they were when it began.
+        ``interruptible``: raise :class:`_Interrupted` on a stop or a queued abort instead of waiting.
         """
         while not all(f.done() for f in futures):
+            if interruptible and self._interrupted():
+                raise _Interrupted
             for u in self._uavs.values():
                 self._copy_telemetry(u)
             wait(futures, timeout=self.options.poll_s)
         return [f.result() for f in futures]
 
+    def _interrupted(self) -> bool:
+        """Whether the operation is stopping or an abort waits: a replan must not go on (nor upload)."""
+        return self._stop.is_set() or self._abort_asked.is_set()
+
     def _compute(self, fn: Callable[..., _T], *args: Any) -> _T:
-        """``fn(*args)`` on the replan worker, the loop copying telemetry meanwhile (see :meth:`_wait_copying`)."""
-        if self._replan_pool is None:
-            self._replan_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
-        return self._wait_copying([self._replan_pool.submit(fn, *args)])[0]
+        """``fn(*args)`` on the replan worker, the loop copying telemetry meanwhile (see :meth:`_wait_copying`).
+
+        Raises :class:`_Interrupted` as soon as the operation stops or an abort is queued: the loop
+        does not wait out a search's budget for them (the worker finishes alone, its result unused).
+        """
+        with self._lock:
+            if self._stop.is_set():
+                raise _Interrupted  # stop() may have shut the pool already: never start another
+            if self._replan_pool is None:
+                self._replan_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
+            fut = self._replan_pool.submit(fn, *args)
+        return self._wait_copying([fut], interruptible=True)[0]
 
     def _drain(self, u: _Uav) -> None:
         assert u.monitor is not None
@@ -776,12 +816,15 @@ class Operation:
         if not sources or now - self._last_wind_check_s < w.check_s:
             return
         self._last_wind_check_s = now
-        if self._wind_pool is None:
-            self._wind_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="wind")
         # the margins of the plan in force cover accumulated times up to its makespan
         horizon = max(self.plan.makespan_s if math.isfinite(self.plan.makespan_s) else 0.0, w.check_s)
-        self._wind_future = self._wind_pool.submit(
-            self._wind_watch.read, sources, self.problem.disturbance, time_s=now, horizon_s=horizon)
+        with self._lock:
+            if self._stop.is_set():
+                return  # stop() may have shut the pool already: never start another
+            if self._wind_pool is None:
+                self._wind_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="wind")
+            self._wind_future = self._wind_pool.submit(
+                self._wind_watch.read, sources, self.problem.disturbance, time_s=now, horizon_s=horizon)
 
     def _take_wind(self, reading: WindReading) -> None:
         """Keep the reading; when it fires against the set still in force, replan with the estimate's set."""
@@ -1070,8 +1113,15 @@ class Operation:
             waited_v, unreleased = self._await_start(u, origin)
             waited_wall = time.monotonic() - t_wait
             upload_v = self._vehicle_time_now(u)
+            if self._interrupted():
+                return self._not_switched(uid, "the operation was stopped or aborted before the upload: not sent")
             self._mark_switching(u, mission, plan.vehicle(uid).route, inp.starts[uid].deviation_time_s, origin)
             res = self._upload(u, mission)
+        if res["verified"] and self._interrupted():
+            # it holds the new mission (checkpointed as switching), not made current: a reattach adopts
+            # it, an abort's RTL follows; a set-current now could land after that RTL
+            return self._not_switched(uid, "uploaded, but the operation was stopped or aborted: not made current",
+                                      res)
         if not res["verified"]:
             with self._lock:
                 u.switching = None  # the protocol leaves the old mission in place after a refusal
@@ -1128,6 +1178,15 @@ class Operation:
                           "before the new one took over", uav_id=uid, site_id=site)
         return res
 
+    def _not_switched(self, uid: str, reason: str, res: dict[str, Any] | None = None) -> dict[str, Any]:
+        out = {**(res or {"status": "NOT_SENT", "elapsed_s": 0.0}), "reason": reason, "verified": False,
+               "interrupted": True}
+        if res is None:
+            with self._lock:
+                self._uavs[uid].switching = None
+        self._emit(EventKind.UPLOAD, f"{uid}: {reason}", {"uav_id": uid, **out})
+        return out
+
     def _mark_switching(self, u: _Uav, mission: Mission, route: RouteResult, deviation_s: float, origin_v: float) -> None:
         """Record the mission about to be uploaded, for a checkpoint before the vehicle holds it.
 
@@ -1161,7 +1220,8 @@ class Operation:
             released = {d.site_id for d in self.deliveries[self._known_deliveries:] if d.uav_id == uid}
             pending = [s for s in committed if s not in released]
             now_v = self._vehicle_time_now(u)
-            if (not pending and now_v >= send_at_v) or time.monotonic() >= deadline or u.monitor.state().heartbeat_age_s > 2.0:
+            if ((not pending and now_v >= send_at_v) or time.monotonic() >= deadline
+                    or u.monitor.state().heartbeat_age_s > 2.0 or self._interrupted()):
                 return max(0.0, now_v - begin_v), pending
             time.sleep(0.02)
 
