@@ -229,6 +229,7 @@ class Operation:
         self._wind_watch = WindWatch(self.options.wind)
         self._wind_pool: ThreadPoolExecutor | None = None  # the estimates run beside the loop (~1 s each)
         self._replan_pool: ThreadPoolExecutor | None = None  # the replan's compute, beside the loop's telemetry copy
+        self._abandoned_pools: list[ThreadPoolExecutor] = []  # an interrupted compute's, finishing alone
         self._wind_future: Future[WindReading] | None = None
         self._wind_reading: WindReading | None = None  # the last check
         self._wind_estimated: WindReading | None = None  # the last check that had an estimate
@@ -273,7 +274,8 @@ class Operation:
             # under way does, up to its timeout
             self._thread.join(timeout=self.options.upload_timeout_s + 10.0)
         with self._lock:  # _compute creates no pool once _stop is set, so none outlives this
-            pools, self._wind_pool, self._replan_pool = (self._wind_pool, self._replan_pool), None, None
+            pools = (self._wind_pool, self._replan_pool, *self._abandoned_pools)
+            self._wind_pool, self._replan_pool, self._abandoned_pools = None, None, []
         for pool in pools:
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
@@ -694,15 +696,15 @@ class Operation:
                 if u.route is not None and st.xy_m is not None:
                     u.route.follow(st.xy_m, st.vehicle_time_s)
 
-    def _wait_copying(self, futures: Sequence[Future[_T]], *, interruptible: bool = False) -> list[_T]:
+    def _wait_copying(self, futures: Sequence[Future[_T]], *, interrupt: Callable[[], bool] | None = None) -> list[_T]:
         """The futures' results, copying telemetry into the state while they run.
 
         A replan's search and a mission's upload take seconds; meanwhile the snapshot (GET, the
         page, the CLI's table) shows the vehicles where they are, not where they were when it began.
-        ``interruptible``: raise :class:`_Interrupted` on a stop or a queued abort instead of waiting.
+        ``interrupt``: when it says so, raise :class:`_Interrupted` instead of waiting.
         """
         while not all(f.done() for f in futures):
-            if interruptible and self._interrupted():
+            if interrupt is not None and interrupt():
                 raise _Interrupted
             for u in self._uavs.values():
                 self._copy_telemetry(u)
@@ -713,11 +715,13 @@ class Operation:
         """Whether the operation is stopping or an abort waits: a replan must not go on (nor upload)."""
         return self._stop.is_set() or self._abort_asked.is_set()
 
-    def _compute(self, fn: Callable[..., _T], *args: Any) -> _T:
+    def _compute(self, fn: Callable[..., _T], *args: Any, yield_to_requests: bool = False) -> _T:
         """``fn(*args)`` on the replan worker, the loop copying telemetry meanwhile (see :meth:`_wait_copying`).
 
         Raises :class:`_Interrupted` as soon as the operation stops or an abort is queued: the loop
         does not wait out a search's budget for them (the worker finishes alone, its result unused).
+        ``yield_to_requests``: an operator request queued meanwhile interrupts it too (an improve
+        search, whose residual the request makes stale: the request's repair goes first).
         """
         with self._lock:
             if self._stop.is_set():
@@ -725,7 +729,18 @@ class Operation:
             if self._replan_pool is None:
                 self._replan_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
             fut = self._replan_pool.submit(fn, *args)
-        return self._wait_copying([fut], interruptible=True)[0]
+        def interrupt() -> bool:
+            return self._interrupted() or (yield_to_requests and not self._commands.empty())
+
+        try:
+            return self._wait_copying([fut], interrupt=interrupt)[0]
+        except _Interrupted:
+            with self._lock:  # the next compute must not queue behind this one: a fresh worker; stop() joins both
+                if not fut.done() and self._replan_pool is not None:
+                    self._replan_pool.shutdown(wait=False)
+                    self._abandoned_pools.append(self._replan_pool)
+                    self._replan_pool = None
+            raise
 
     def _drain(self, u: _Uav) -> None:
         assert u.monitor is not None
@@ -1016,12 +1031,17 @@ class Operation:
         taus = {uid: r.tau_s for uid in inp.starts if (r := self._uavs[uid].route) is not None}
         self._known_deliveries = len(self.deliveries)
         before = self._makespan_now()
-        result = self._compute(replan, inp, warm, replace(opts, mode="search") if improve else opts)
+        result = self._compute(replan, inp, warm, replace(opts, mode="search") if improve else opts,
+                               yield_to_requests=improve)
         base = {"reason": reason, "triggers": [t.to_dict() for t in triggers], "compute_s": result.compute_s,
                 "makespan_before_s": before, "mode": "search" if improve else opts.mode}
         if improve:
             why = None
-            if result.compute_s > opts.budget_s + 0.5 * self._lead.default_wall_s:
+            lost = [uid for uid in inp.starts if self._lost_meanwhile(uid)]
+            if lost:
+                # its plan gives sites to a UAV that is gone: the loss's repair (next tick) plans without it
+                why = f"{', '.join(lost)} went silent during the search: its plan is stale"
+            elif result.compute_s > opts.budget_s + 0.5 * self._lead.default_wall_s:
                 # its starts were placed one budget ahead: the UAVs are past them now
                 why = f"the search took {result.compute_s:.1f} s, past its {opts.budget_s:g} s budget: its plan is stale"
             elif result.status != ReplanStatus.REPLANNED or result.plan is None or not self._better(result.plan, leads, taus):
@@ -1060,6 +1080,14 @@ class Operation:
         paths = {uid: _path_xy_m(plan.vehicle(uid).route) for uid in changed}
         self._emit(EventKind.REPLAN, f"replanned in {latency:.2f} s ({reason}): makespan {before:.1f} → {after:.1f} s",
                    {**rec, "paths_xy_m": paths})
+
+    def _lost_meanwhile(self, uid: str) -> bool:
+        """Whether a UAV of a search's residual is no longer flying or would be called lost now (the loop's check comes later)."""
+        u = self._uavs[uid]
+        if u.state.phase != UavPhase.FLYING:
+            return True
+        return uav_lost_reason(u.state, lost_after_s=self.options.lost_after_s, clock_rate=u.clock_rate(),
+                               min_wall_s=self.options.lost_min_wall_s) is not None
 
     def _better(self, plan: Plan, leads: dict[str, float], taus: dict[str, float]) -> bool:
         """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts.

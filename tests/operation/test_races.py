@@ -78,3 +78,58 @@ def test_abort_while_a_replan_computes_wins_and_no_mission_follows_the_rtl(small
     f.op.stop()
     assert _after(f.op, aborted, "REPLAN", "UPLOAD") == []
     assert all(u["phase"] == "ABORTED" for u in f.op.snapshot()["uavs"].values()), f.op.snapshot()["uavs"]
+
+
+@pytest.fixture
+def held_search(monkeypatch):
+    """Only the improve search's compute held (a quick repair runs as it is), until the test releases it."""
+    from gcs_planner.operation import live
+
+    searching, release = threading.Event(), threading.Event()
+    real = live.replan
+
+    def slow_search(inp, warm, options):
+        if options.mode == "search":
+            searching.set()
+            release.wait(30.0)
+        return real(inp, warm, options)
+
+    monkeypatch.setattr(live, "replan", slow_search)
+    yield searching, release
+    release.set()
+
+
+def _searching_options():
+    return OperationOptions(lost_after_s=2.5, replan=ReplanOptions(budget_s=2.0), improve=True)
+
+
+@pytest.mark.parametrize("autopilot", ["generic"])
+def test_a_request_during_the_improve_search_is_repaired_first_and_the_search_dropped(small_plan, flight, held_search,
+                                                                                      autopilot):
+    searching, release = held_search
+    f = flight(small_plan, options=_searching_options())
+    f.op.start()
+    f.op.request_replan("first")
+    assert searching.wait(30.0), f.kinds()
+    f.op.request_replan("second, during the search")
+    # its repair runs while the search is still held (it used to wait for the search's whole budget)
+    assert f.wait_for(lambda: any("second" in r["reason"] and r["mode"] != "search" for r in f.op.replans), 20.0), \
+        f.op.replans
+    assert not release.is_set()
+    assert [r["mode"] for r in f.op.replans].count("search") == 0  # the stale search left no record and no switch
+
+
+@pytest.mark.parametrize("autopilot", ["generic"])
+def test_an_improve_search_that_ends_after_a_uav_went_silent_is_discarded(small_plan, flight, held_search, autopilot):
+    searching, release = held_search
+    f = flight(small_plan, options=_searching_options())
+    f.op.start()
+    f.op.request_replan("first")
+    assert searching.wait(30.0), f.kinds()
+    f.emu.vehicle("uav2").cut_link()
+    assert f.wait_for(lambda: f.op.snapshot()["uavs"]["uav2"]["heartbeat_age_s"] > 3.0, 20.0)
+    release.set()
+    assert f.wait_for(lambda: any(r["mode"] == "search" for r in f.op.replans), 20.0), f.op.replans
+    search = next(r for r in f.op.replans if r["mode"] == "search")
+    assert search["status"] == "KEPT" and "uav2 went silent" in search["why"], search
+    assert f.wait_for(lambda: "UAV_LOST" in f.kinds(), 20.0), f.kinds()
