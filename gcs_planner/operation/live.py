@@ -306,7 +306,15 @@ class Operation:
             return site_id in self._queued_sites or any(s.id == site_id for s in self.problem.sites)
 
     def add_site(self, site: Site) -> None:
-        """A new site; raises InputError when its id is taken or no UAV of the operation carries its type."""
+        """A new site; raises InputError when its id is taken, a number of it is not finite (value < 0), or no UAV carries its type.
+
+        Checked before it is numbered and stored: a stored request is one the operation can take.
+        """
+        bad = [f"{name} must be a finite number{' ≥ 0' if name == 'value' else ''}, got {v!r}"
+               for name, v in (("x_m", site.xy_m[0]), ("y_m", site.xy_m[1]), ("value", site.value))
+               if not (isinstance(v, int | float) and math.isfinite(v) and (name != "value" or v >= 0))]
+        if bad:
+            raise InputError(f"site {site.id!r}: " + "; ".join(bad))
         with self._lock:  # checked and reserved at once: two quick adds of one id (mid-replan) cannot both pass
             if self.has_site(site.id):
                 raise InputError(f"site {site.id!r} already exists")

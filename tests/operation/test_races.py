@@ -133,3 +133,21 @@ def test_an_improve_search_that_ends_after_a_uav_went_silent_is_discarded(small_
     search = next(r for r in f.op.replans if r["mode"] == "search")
     assert search["status"] == "KEPT" and "uav2 went silent" in search["why"], search
     assert f.wait_for(lambda: "UAV_LOST" in f.kinds(), 20.0), f.kinds()
+
+
+@pytest.mark.parametrize(("xy_m", "value", "field"), [((float("nan"), 0.0), 1.0, "x_m"), ((0.0, float("inf")), 1.0, "y_m"),
+                                                      ((0.0, 0.0), -1.0, "value")])
+def test_a_site_with_a_bad_number_is_refused_by_name_before_it_is_stored(small_plan, xy_m, value, field):
+    """The library's add_site (the CLI's, any caller's besides the REST model): nothing stored, nothing queued."""
+    from gcs_planner.errors import InputError
+    from gcs_planner.model import Site
+    from gcs_planner.operation import Operation, VehicleLink
+
+    stored = []
+    links = [VehicleLink(u, "udpout:127.0.0.1:9", i) for i, u in enumerate(("uav1", "uav2"), start=1)]
+    op = Operation(small_plan, links, on_request=stored.append)  # never started: nothing connects
+    with pytest.raises(InputError, match=field):
+        op.add_site(Site("bad", xy_m, "relief", value))
+    assert stored == [] and not op.has_site("bad") and op._commands.empty()
+    op.add_site(Site("good", (-600.0, 700.0), "relief", 1.0))
+    assert [r.id for r in stored] == [0]  # numbering not spent on the refused one
