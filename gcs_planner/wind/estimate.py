@@ -159,9 +159,8 @@ class WindEstimate:
         c1 = np.array(self.lag_covariance_m2_s2, dtype=float)
         tau_hi = self.correlation_time_hi_s
         phi_hi = math.exp(-self.sample_interval_s / tau_hi) if tau_hi > 0 else 0.0
-        m = (self.covariance_factor_lo * c1 - z * self.sigma_w / math.sqrt(max(self.samples, 1))) / max(phi_hi, 0.5)
-        w, v = np.linalg.eigh(0.5 * (m + m.T))
-        return (v * np.clip(w, 0.0, None)) @ v.T
+        m = (self.covariance_factor_lo * c1 - z * _noise_spread(self.sigma_w, c1) / math.sqrt(max(self.samples, 1))) / max(phi_hi, 0.5)
+        return _psd(m)
 
     @property
     def gust_covariance_hi_m2_s2(self) -> np.ndarray:
@@ -455,6 +454,21 @@ def estimate_wind(
         notes=tuple(notes),
         lag_covariance_m2_s2=_pair(_lag1_covariance(resid)),
     )
+
+
+def _psd(m: np.ndarray) -> np.ndarray:
+    w, v = np.linalg.eigh(0.5 * (m + m.T))
+    return (v * np.clip(w, 0.0, None)) @ v.T
+
+
+def _noise_spread(cov: np.ndarray, c1: np.ndarray) -> np.ndarray:
+    """√(R(R + 2C₁)) as a matrix (R = (Σ̂ − Ĉ₁)₊ the white part): the noise's share of Ĉ₁'s sampling spread."""
+    r, c = _psd(cov - c1), _psd(c1)
+    w, v = np.linalg.eigh(r)
+    root = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+    g = _psd(root @ (r + 2.0 * c) @ root)
+    w, v = np.linalg.eigh(g)
+    return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
 
 
 def _lag1_covariance(resid: np.ndarray) -> np.ndarray:
