@@ -198,7 +198,7 @@ class VehicleMonitor:
         self._link: MavLink | None = None
         self._thread: threading.Thread | None = None
         self._last_hb = 0.0
-        self._catch_up = False  # a heartbeat loss happened: the next MISSION_CURRENT fills the gap
+        self._catch_up = False  # a heartbeat loss happened: the next MISSION_CURRENT or _ITEM_REACHED fills the gap
         self._state = VehicleState(system_id, 0)
 
     def start(self) -> VehicleMonitor:
@@ -267,14 +267,18 @@ class VehicleMonitor:
                 msg = self._link.recv(_TELEMETRY, 0.2)
             except LinkError:
                 return
-            if msg is not None and msg.src_system == self.system_id:
-                self._handle(msg)
+            # The silence is judged before the message that ends it is handled: the first messages
+            # after a cut are often MISSION_ITEM_REACHED / MISSION_CURRENT, and they must already
+            # know that a gap is to be filled.
             age = time.monotonic() - self._last_hb
             if not lost and age > self._lost_after_s:
                 lost = True
-                self._catch_up = True
+                with self._lock:
+                    self._catch_up = True
                 self.events.put(VehicleEvent("heartbeat_lost", time.time(), text=f"no heartbeat for {age:.1f} s"))
-            elif lost and age < self._lost_after_s:
+            if msg is not None and msg.src_system == self.system_id:
+                self._handle(msg)
+            if lost and time.monotonic() - self._last_hb < self._lost_after_s:
                 lost = False
                 self.events.put(VehicleEvent("heartbeat_back", time.time()))
 
@@ -287,6 +291,19 @@ class VehicleMonitor:
         """Wind telemetry recorded before this monitor (a :meth:`wind_log` of an earlier one), put before its own rows."""
         with self._lock:
             self._wind.seed(list(log.get("telemetry") or []), gnss_fix=bool(log.get("gnss_fix", False)))
+
+    def _gap_before(self, seq: int) -> range:
+        """After a heartbeat loss, the items before ``seq`` not yet reported (caller holds the lock); once."""
+        missed = range(self._state.last_reached + 1, seq) if self._catch_up else range(0)
+        self._catch_up = False
+        return missed
+
+    def _report_caught_up(self, missed: range) -> None:
+        # Back after a silence: the items before the current or reached one were reached while we
+        # could not hear the vehicle, and their MISSION_ITEM_REACHED are gone for good. Report them,
+        # marked as such.
+        for s in missed:
+            self.events.put(VehicleEvent("reached", time.time(), seq=s, text="caught up after a link loss: before the first MISSION_CURRENT or MISSION_ITEM_REACHED heard again"))
 
     def _handle(self, msg: Message) -> None:
         t = msg.type
@@ -315,9 +332,12 @@ class VehicleMonitor:
                     time_boot_s=msg["time_boot_ms"] / 1000.0,
                 )
         elif t == "MISSION_ITEM_REACHED":
+            seq = int(msg["seq"])
             with self._lock:
-                self._state = replace(self._state, last_reached=int(msg["seq"]))
+                missed = self._gap_before(seq)
+                self._state = replace(self._state, last_reached=seq)
                 st = self._state
+            self._report_caught_up(missed)
             self.events.put(
                 VehicleEvent("reached", time.time(), seq=int(msg["seq"]), lat_deg=st.lat_deg, lon_deg=st.lon_deg,
                              time_boot_s=st.time_boot_s)
@@ -326,15 +346,11 @@ class VehicleMonitor:
             seq = int(msg["seq"])
             with self._lock:
                 changed = seq != self._state.mission_current
-                missed = range(self._state.last_reached + 1, seq) if self._catch_up else range(0)
-                self._catch_up = False
+                missed = self._gap_before(seq)
                 if missed:
                     self._state = replace(self._state, last_reached=seq - 1)
                 self._state = replace(self._state, mission_current=seq, mission_state=int(msg.get("mission_state", 0) or 0))
-            # Back after a silence: the items before the current one were reached while we could not
-            # hear it, and their MISSION_ITEM_REACHED are gone for good. Report them, marked as such.
-            for s in missed:
-                self.events.put(VehicleEvent("reached", time.time(), seq=s, text="caught up from MISSION_CURRENT after a link loss"))
+            self._report_caught_up(missed)
             if changed:
                 self.events.put(VehicleEvent("current", time.time(), seq=seq))
         elif t == "STATUSTEXT":
