@@ -14,7 +14,8 @@ both are cvxpy Parameters and the problem is compiled once per grid size (DPP).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import cvxpy as cp
@@ -31,6 +32,7 @@ class _GridSdp:
     weights: cp.Parameter  # [S̃xx, 2 S̃xy, S̃yy], S̃ = diag(1/h) S diag(1/h)
     outside: cp.Parameter  # 1.0 where the grid point is at or beyond γ, else 0.0
     unit_grid: np.ndarray  # (n, 2) points of [−1, 1]²
+    lock: threading.Lock = field(default_factory=threading.Lock, compare=False, repr=False)
 
 
 def grid_side(n_grid: int) -> int:
@@ -86,16 +88,17 @@ def _setup(time_s: float, disturbance: Disturbance, n_grid: int) -> tuple[_GridS
 def _solve(sdp: _GridSdp, weights: np.ndarray, outside: np.ndarray, solver: str) -> float:
     if not outside.any():
         return 0.0
-    sdp.weights.value = weights
-    sdp.outside.value = outside
-    try:
-        sdp.problem.solve(solver=solver)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"grid-sdp: {solver} failed on the dual SDP: {exc}") from exc
-    if sdp.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or sdp.problem.value is None:
-        # The dual is always feasible (a = 1, b = 0, C = 0), so anything else is a broken solve.
-        raise SolverError(f"grid-sdp: {solver} returned status {sdp.problem.status!r} on the dual SDP")
-    return float(sdp.problem.value)
+    with sdp.lock:  # the compiled problem's parameters and answer are shared by every thread
+        sdp.weights.value = weights
+        sdp.outside.value = outside
+        try:
+            sdp.problem.solve(solver=solver)
+        except cp.error.SolverError as exc:
+            raise SolverError(f"grid-sdp: {solver} failed on the dual SDP: {exc}") from exc
+        if sdp.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or sdp.problem.value is None:
+            # The dual is always feasible (a = 1, b = 0, C = 0), so anything else is a broken solve.
+            raise SolverError(f"grid-sdp: {solver} returned status {sdp.problem.status!r} on the dual SDP")
+        return float(sdp.problem.value)
 
 
 def grid_sdp_margin(

@@ -34,6 +34,11 @@ _V = TypeVar("_V")
 _OK = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 _TIME = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
 _INFEASIBLE = frozenset({"Infeasible_Problem_Detected"})
+# One IPOPT solve at a time in a process. Two threads in one compiled solver (an operation's repair
+# beside the search it interrupted, two operations of one service) crash the interpreter with a
+# segmentation fault, and a solver's stats() are its last call's; processes (the pool, Dask workers)
+# each have their own lock, so parallel planning loses nothing.
+_IPOPT_LOCK = threading.Lock()
 _STOPPED = "User_Requested_Stop"  # what IPOPT answers when the intermediate callback asks it to stop
 
 Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # lbx, ubx, lbg, ubg
@@ -241,15 +246,16 @@ def solve_from_starts(solver: Any, starts: Sequence[SolverArgs | tuple[Any, Solv
         why = stop_requested()  # asked after the guess: building it may be what took the time
         if why is not None:
             return SolveOutcome(RouteStatus.TIME_LIMIT, f"{_STOPPED} ({why})", None, iters, wall, n - 1)
-        t0 = time.perf_counter()
-        try:
-            sol = run(**args)
-        except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN) in the callbacks
-            statuses.append(f"casadi error: {exc}")
-            wall += time.perf_counter() - t0
-            continue
+        with _IPOPT_LOCK:
+            t0 = time.perf_counter()  # the solve's own time, not the wait for the lock
+            try:
+                sol = run(**args)
+            except RuntimeError as exc:  # CasADi raises on evaluation errors (NaN) in the callbacks
+                statuses.append(f"casadi error: {exc}")
+                wall += time.perf_counter() - t0
+                continue
+            stats = run.stats()
         wall += time.perf_counter() - t0
-        stats = run.stats()
         iters += int(stats.get("iter_count", 0))
         status = str(stats.get("return_status", "unknown"))
         statuses.append(status)
