@@ -251,12 +251,19 @@ def main(argv: list[str] | None = None) -> None:
         )
     except ValueError as exc:
         sys.exit(f"error: {exc}")
-    text = yaml.safe_dump(sc, sort_keys=False, width=200)
+    text = yaml.dump(sc, Dumper=_PlainDumper, sort_keys=False, width=200)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as fh:
             fh.write(text)
     else:
         sys.stdout.write(text)
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """No anchors: UAVs of one kind share their limits' objects, and a scenario may not use aliases."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 if __name__ == "__main__":
