@@ -676,10 +676,14 @@ class Operation:
         self._drain(u)
         st = u.state
         if st.phase == UavPhase.FLYING:
-            reason = uav_lost_reason(st, lost_after_s=self.options.lost_after_s, clock_rate=u.clock_rate(),
-                                     min_wall_s=self.options.lost_min_wall_s)
+            reason = self._lost_reason(u)
             if reason is not None:
                 self._lose(u, reason)
+
+    def _lost_reason(self, u: _Uav) -> str | None:
+        """Why the UAV is lost now by the operation's silence limit (vehicle seconds, a wall floor), or None."""
+        return uav_lost_reason(u.state, lost_after_s=self.options.lost_after_s, clock_rate=u.clock_rate(),
+                               min_wall_s=self.options.lost_min_wall_s)
 
     def _copy_telemetry(self, u: _Uav) -> None:
         """The monitor's latest telemetry into the UAV's state (position, clock, link, mode, where on its route).
@@ -1094,8 +1098,7 @@ class Operation:
         u = self._uavs[uid]
         if u.state.phase != UavPhase.FLYING:
             return True
-        return uav_lost_reason(u.state, lost_after_s=self.options.lost_after_s, clock_rate=u.clock_rate(),
-                               min_wall_s=self.options.lost_min_wall_s) is not None
+        return self._lost_reason(u) is not None
 
     def _better(self, plan: Plan, leads: dict[str, float], taus: dict[str, float]) -> bool:
         """Whether ``plan`` ends clearly sooner than the current routes flown on from the same starts.
