@@ -367,15 +367,17 @@ class Operation:
             if self._on_request is not None:
                 self._on_request(req)
             self._next_request_id += 1
-            self._commands.put(req)
-            if req.kind == RequestKind.ABORT:
-                self._abort_asked.set()
+            self._enqueue(req)
 
     def _requeue(self, req: OperatorRequest) -> None:
         """Queue a request stored before a restart (already numbered and stored), as it was accepted then."""
         if req.kind == RequestKind.ADD_SITE:
             self._queued_sites.add(str(req.body["id"]))
         self._next_request_id = max(self._next_request_id, req.id + 1)
+        self._enqueue(req)
+
+    def _enqueue(self, req: OperatorRequest) -> None:
+        """Queue a numbered request for the loop; an abort also tells a running replan to give way."""
         self._commands.put(req)
         if req.kind == RequestKind.ABORT:
             self._abort_asked.set()
