@@ -16,7 +16,8 @@ Shkel & Lumelsky (2001).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,10 @@ import numpy as np
 from gcs_planner.model import Problem, Vehicle
 
 _TWO_PI = 2.0 * math.pi
-_PREFIX_STATES = 100_000  # DP states kept for route prefixes (RouteEstimator._prefixes)
+# Set once the compiled route DP has run in this process: from then on it costs nothing more, and
+# small searches use it too (SurrogateOptions.compiled None)
+_COMPILED_READY = threading.Event()
+_PREFIX_STATES = 100_000  # DP states kept for route prefixes (RouteEstimator._prefixes, the numpy DP)
 
 
 def _mod2pi(a: np.ndarray) -> np.ndarray:
@@ -104,6 +108,15 @@ def dubins_length(
 class SurrogateOptions:
     headings: int = 12  # heading grid at each site
     speeds: int = 4  # candidate airspeeds between the vehicle's bounds
+    # The route DP compiled (numba) over leg tensors stored per UAV kind, or the numpy DP, which
+    # resumes from the longest prefix seen. Both give the same value bit for bit (the same additions,
+    # and minima are exact). The numpy one spends most of its time in the overhead of two array calls
+    # per leg on 12 × 4 arrays (a third of the search's serial time at 96 sites); the compiled one
+    # costs about half a second once per process (numba's import and its cached machine code), more
+    # than a small instance's whole DP. None: compiled above ``compiled_above`` sites, and at any
+    # size once the process has paid that (a large plan, or warm_compiled_dp at a service's start).
+    compiled: bool | None = None
+    compiled_above: int = 16
 
 
 class RouteEstimator:
@@ -132,6 +145,17 @@ class RouteEstimator:
         # a new route resumes from its longest prefix seen (the same operations, so the same value)
         self._prefixes: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
         self.evaluations = 0
+        # for the compiled DP: site → site legs per UAV kind [a, b, h_a, h_b, s], filled a source row
+        # at a time (np.empty: untouched rows take no memory); the start legs per UAV
+        self._kind_legs: dict[tuple[float, ...], tuple[np.ndarray, set[int]]] = {}
+        self._out_legs: dict[str, np.ndarray] = {}
+        self._back_legs: dict[str, np.ndarray] = {}
+        compiled = self.options.compiled
+        if compiled is None:
+            compiled = len(self._ids) > self.options.compiled_above or _COMPILED_READY.is_set()
+        self.compiled = compiled
+        self._route_dp = _load_compiled_dp() if compiled else None
+        self._state = problem.terminal == "state"
 
     def _times(self, g: _VehicleGrid, p: np.ndarray, q: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
         """Leg times for points p → q (broadcast over trailing target axes) at the grid's speeds."""
@@ -153,6 +177,11 @@ class RouteEstimator:
         ground = np.maximum(s + along, 0.2 * s)
         return length / ground
 
+    def _row(self, g: _VehicleGrid, p: np.ndarray) -> np.ndarray:
+        """Leg times from point ``p`` to every site on the heading grid: T[h_p, h_site, s, site]."""
+        q = self._xy_all[None, None, None, :, :]
+        return self._times(g, p, q, g.heads[:, None, None, None], g.heads[None, :, None, None])
+
     def _site_leg(self, vid: str, a: str, b: str) -> np.ndarray:
         """Time tensor T[h_a, h_b, s] for flying site a → site b at leg airspeed s."""
         g = self._veh[vid]
@@ -160,8 +189,7 @@ class RouteEstimator:
         if got is not None:
             return got
         # One row: a → every site, in one vectorised evaluation (a route's next leg is usually there).
-        q = self._xy_all[None, None, None, :, :]
-        t = self._times(g, self._xy[a], q, g.heads[:, None, None, None], g.heads[None, :, None, None])
+        t = self._row(g, self._xy[a])
         for j, tid in enumerate(self._ids):
             self._site_legs[(g.kind, a, tid)] = t[..., j]
         return self._site_legs[(g.kind, a, b)]
@@ -197,9 +225,49 @@ class RouteEstimator:
         if got is not None:
             return got
         self.evaluations += 1
-        val = self._dp(vehicle_id, seq) if seq else 0.0
+        if not seq:
+            val = 0.0
+        elif self.compiled:
+            val = self._compiled_dp(vehicle_id, seq)
+        else:
+            val = self._dp(vehicle_id, seq)
         self._routes[key] = val
         return val
+
+    def _compiled_dp(self, vid: str, seq: tuple[str, ...]) -> float:
+        route_dp = self._route_dp
+        assert route_dp is not None  # bound in __init__ when compiled
+        g = self._veh[vid]
+        legs, filled = self._kind_legs.get(g.kind) or self._new_kind(g)
+        pos = self._site_pos
+        rows = [pos[s] for s in seq]
+        for a in rows[:-1]:
+            if a not in filled:
+                self._fill_row(g, a, legs, filled)
+        idx = np.array(rows, dtype=np.int64)
+        out = self._out_legs.get(vid)
+        if out is None:
+            out, back = self._vehicle_legs(vid)
+        else:
+            back = self._back_legs[vid]
+        return float(route_dp(out, legs, back, idx, g.penalty, g.start_penalty, g.end_penalty, self._state))
+
+    def _new_kind(self, g: _VehicleGrid) -> tuple[np.ndarray, set[int]]:
+        n, h, sp = len(self._ids), len(g.heads), len(g.speeds)
+        got = (np.empty((n, n, h, h, sp)), set[int]())
+        self._kind_legs[g.kind] = got
+        return got
+
+    def _fill_row(self, g: _VehicleGrid, a: int, legs: np.ndarray, filled: set[int]) -> None:
+        legs[a] = np.moveaxis(self._row(g, self._xy_all[a]), -1, 0)
+        filled.add(a)
+
+    def _vehicle_legs(self, vid: str) -> tuple[np.ndarray, np.ndarray]:
+        """Start → every site (N, H, S) and every site → start (N, H, H_end, S), as the numpy DP reads them."""
+        out = np.stack([self._start_leg(vid, sid, True) for sid in self._ids])
+        back = np.stack([self._start_leg(vid, sid, False) for sid in self._ids])
+        self._out_legs[vid], self._back_legs[vid] = out, back
+        return out, back
 
     def _dp(self, vid: str, seq: tuple[str, ...]) -> float:
         g = self._veh[vid]
@@ -249,6 +317,25 @@ class RouteEstimator:
         out = leg_lower_bound_s(chord, rad[:, None] + rad[None, :], g.speeds[-1], self.problem.disturbance.mu)
         self._bounds[vehicle_id] = out
         return out
+
+
+def warm_compiled_dp() -> None:
+    """Pay the compiled route DP's one-off cost now (numba's import, its cached machine code: about
+    half a second), so every later search of this process uses it, small ones too. A long-lived
+    process calls it at start, in the background (the service does)."""
+    _load_compiled_dp()
+
+
+def _load_compiled_dp() -> Callable[..., float]:
+    """The compiled route DP, run once on a one-point route so its machine code is loaded, and the
+    process marked as having paid for it (:data:`_COMPILED_READY`)."""
+    from gcs_planner.assignment._route_dp import route_dp  # numba: only where it is wanted
+
+    if not _COMPILED_READY.is_set():
+        one = np.zeros((1, 1, 1))
+        route_dp(one, np.zeros((1, 1, 1, 1, 1)), np.zeros((1, 1, 1, 1)), np.zeros(1, dtype=np.int64), np.zeros((1, 1)), np.zeros(1), np.zeros(1), True)
+        _COMPILED_READY.set()
+    return route_dp
 
 
 def leg_lower_bound_s(chord_m: np.ndarray, radii_m: np.ndarray, airspeed_max_m_s: float, wind_m_s: np.ndarray) -> np.ndarray:

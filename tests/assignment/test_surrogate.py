@@ -1,4 +1,6 @@
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -7,7 +9,7 @@ from hypothesis import strategies as st
 
 from gcs_planner.assignment import RouteEstimator, dubins_length
 from gcs_planner.assignment.executor import solve_route
-from gcs_planner.assignment.surrogate import leg_lower_bound_s
+from gcs_planner.assignment.surrogate import SurrogateOptions, leg_lower_bound_s
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario
 from gcs_planner.trajectory import TrajectoryOptions
@@ -107,3 +109,34 @@ def test_a_route_resumed_from_a_seen_prefix_costs_what_it_costs_alone(orders, cu
         seq = seq[:7]
         alone._prefixes.clear()  # its leg tensors are kept: only the DP starts from nothing
         assert shared.estimate("uav1", seq) == alone.estimate("uav1", seq)
+
+
+_PB48 = problem_from_scenario(load_scenario("relief-8-uav-48-sites"))  # a "position" terminal; the 12-site one is "state"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from([_PB12, _PB48]), st.data())
+def test_the_compiled_dp_gives_the_numpy_dps_value_bit_for_bit(pb, data):
+    # the compiled DP is a speed-up only: the search must see the same numbers whichever runs
+    vid = data.draw(st.sampled_from([v.id for v in pb.vehicles]))
+    seq = tuple(data.draw(st.lists(st.sampled_from([s.id for s in pb.sites]), min_size=1, max_size=8, unique=True)))
+    compiled = RouteEstimator(pb, SurrogateOptions(compiled=True))
+    numpy_dp = RouteEstimator(pb, SurrogateOptions(compiled=False))
+    assert compiled.compiled and not numpy_dp.compiled
+    assert compiled.estimate(vid, seq) == numpy_dp.estimate(vid, seq)
+
+
+def test_the_dp_is_compiled_above_the_size_where_it_pays_and_at_any_size_once_loaded():
+    # in a fresh process: this one may have loaded the compiled DP already (then every size uses it)
+    script = (
+        "from gcs_planner.assignment.surrogate import RouteEstimator, SurrogateOptions, warm_compiled_dp\n"
+        "from gcs_planner.model import problem_from_scenario\n"
+        "from gcs_planner.scenario import load_scenario\n"
+        "pb = problem_from_scenario(load_scenario('paper-two-uav-12-sites'))\n"
+        "print(RouteEstimator(pb).compiled, RouteEstimator(pb, SurrogateOptions(compiled_above=8)).compiled)\n"
+        "warm_compiled_dp()\n"
+        "print(RouteEstimator(pb).compiled, RouteEstimator(pb, SurrogateOptions(compiled=False)).compiled)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True).stdout.split()
+    # numba's one-off cost exceeds a 12-site search's DP, so not before it is paid; after, yes
+    assert out == ["False", "True", "True", "False"]
