@@ -44,8 +44,9 @@ from gcs_planner.assignment.search import (
     key_better,
     local_search,
     random_assignment,
+    ranked_head,
     regret_insertion,
-    scored_neighbours,
+    scored_changes,
     solution_key,
 )
 
@@ -56,7 +57,12 @@ class BilevelSettings:
 
     batch_size: int = 8  # candidate solutions solved per batch (fixed, so results do not depend on workers)
     patience: int = 2  # batches without improvement that end a round
-    restarts: int = 3  # random starts for the surrogate seeding (destroy-and-repair does the rest)
+    # Random starts for the surrogate seeding (and the Euclidean seed's own restarts); 3 was the
+    # baseline. No random start was ever the incumbent's only ancestor (the 12-site template and the
+    # optima set of 8-12 sites, seeds 0 and 1: the best coarse seed always came from the regret or the
+    # Euclidean start too), yet on the template they cost 0.4 s of surrogate descents and 13 of 37
+    # coarse solves; destroy-and-repair does the exploring they were meant for.
+    restarts: int = 0
     pool: int = 6  # seeds solved at the coarse K
     final_candidates: int = 3  # solutions re-solved at the default K
     exhaustive_limit: int = 400  # enumerate when there are at most this many (assignment, order) solutions
@@ -75,6 +81,9 @@ class BilevelSettings:
     # default K (coarse and default K agree within about 0.3 %); None: the best final_candidates.
     final_gap: float | None = 0.01
     redraws: int = 4  # perturbations drawn again when every solution they give was solved already
+    # On granular neighbourhoods (> 16 free sites) a repair's surrogate descent moves only the
+    # routes the repair changed and the makespan UAV's; False: every route (the search of before).
+    focused_repairs: bool = True
 
 
 @dataclass
@@ -124,7 +133,7 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
         # A perturbation whose repairs were all solved already teaches the search nothing: draw again
         # (the surrogate often leads a repair straight back to a solution it has seen).
         for _ in range(1 + settings.redraws):
-            starts = _perturb(ctx, best.routes, rng, nb)
+            starts = _perturb(ctx, settings, best.routes, rng, nb)
             fresh = [r for r in starts if r not in seen]
             if fresh:
                 break
@@ -206,27 +215,31 @@ def _descend(
 def _ranked_neighbours(
     ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood, incumbent: Evaluated, seen: dict[Routes, Evaluated]
 ) -> list[tuple[tuple[float, float, float], Routes]]:
-    """The unseen admissible neighbours of ``incumbent``, best predicted first, screened by ``screen_tol``."""
+    """The unseen admissible neighbours of ``incumbent``, best predicted first, screened by ``screen_tol``.
+
+    All of them when they fill at most ``full_neighbourhood_batches`` batches (the descent then
+    solves them all); else the head of that list, longer than those batches.
+    """
     inst = ctx.inst
     coarse = ctx.coarse_options
     screened = settings.screen_tol is not None
     cost = ctx.anchored(coarse, incumbent.routes) if screened else ctx.calibrated(coarse)
     limit = incumbent.makespan_s * (1.0 + settings.screen_tol) if settings.screen_tol is not None else math.inf
-    ranked: dict[Routes, tuple[float, float, float]] = {}
-    # At scale (a granular neighbourhood) a move that leaves the makespan UAV's route alone can only
-    # shorten Σ t_m: at 96 sites the descent spent 9 rounds of solves on such tie-breaks, the
-    # makespan unchanged, before its first perturbation. Small instances keep them (cheap there).
-    moves = scored_neighbours(inst, incumbent.routes, cost, nb, critical_only=nb.granular and screened)
-    for key, admissible, move in moves:
-        if not admissible or move in seen or move in ranked:
+    # Only the first few of thousands of neighbours at scale are ever solved (ranked_head)
+    scored: list[tuple[tuple[float, float, float], dict[int, tuple[str, ...]]]] = []
+    for key, admissible, change in scored_changes(inst, incumbent.routes, cost, nb, critical_only=nb.granular and screened):
+        if not admissible:
             continue
         if screened and (key[0] > 1e-9 or key[1] > limit):
             continue  # predicted infeasible or far slower: solving it would only confirm that
-        ranked[move] = key
-    return sorted(((k, r) for r, k in ranked.items()), key=lambda e: (e[0], e[1]))
+        scored.append((key, change))
+    want = max(settings.full_neighbourhood_batches * settings.batch_size + 1, (settings.patience + 1) * settings.batch_size)
+    return ranked_head(incumbent.routes, scored, seen, want)
 
 
-def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: Neighbourhood) -> list[Routes]:
+def _perturb(
+    ctx: SearchContext, settings: BilevelSettings, routes: Routes, rng: np.random.Generator, nb: Neighbourhood
+) -> list[Routes]:
     """Destroy and repair: take out a few related sites, re-insert them, descend on the surrogate.
 
     The sites taken out are a random one of the makespan UAV's route and, on alternate draws, its
@@ -264,7 +277,11 @@ def _perturb(ctx: SearchContext, routes: Routes, rng: np.random.Generator, nb: N
     # the repair is solved whatever the descent finds (unless seen already): the workers start on it
     # while this process descends (at 96 sites the descent is the perturbation's longest serial step)
     ctx.prefetch([repaired], ctx.coarse_options)
-    descended = local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.deadline).routes
+    # At scale the descent keeps to the routes the repair changed (and the makespan UAV's): the
+    # others are the local optimum's, and their Σ t tie-breaks cost most of a full descent
+    changed = frozenset(m for m, (a, b) in enumerate(zip(routes, repaired, strict=True)) if a != b)
+    active = changed if nb.granular and settings.focused_repairs else None
+    descended = local_search(inst, repaired, cost, neighbourhood=nb, deadline=ctx.search_deadline, active=active).routes
     # Both go to the lower level: the surrogate's descent often leads straight back to the local
     # optimum it misranks (a 6-site case: the surrogate put the optimum 3.8 % behind, K = 6 4 % ahead).
     return list(dict.fromkeys([repaired, descended]))
@@ -315,7 +332,7 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
             starts.append(owners)
     else:
         starts = [
-            euclidean_assignment(inst, rng, restarts=settings.restarts, deadline=ctx.deadline),
+            euclidean_assignment(inst, rng, restarts=settings.restarts, deadline=ctx.search_deadline),
             regret_insertion(inst, ctx.surrogate),
         ]
         owners = demand_seed(inst)
@@ -328,7 +345,7 @@ def _seeds(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Generat
     for s in starts:
         if ctx.out_of_budget:
             break
-        res = local_search(inst, s, ctx.surrogate, neighbourhood=nb, deadline=ctx.deadline)
+        res = local_search(inst, s, ctx.surrogate, neighbourhood=nb, deadline=ctx.search_deadline)
         optima[res.routes] = res.key
     admissible = [(k, r) for r, k in optima.items() if not assignment_problems(inst, r)]
     admissible.sort(key=lambda e: (e[0], e[1]))

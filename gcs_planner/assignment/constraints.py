@@ -12,7 +12,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from gcs_planner.errors import InputError
 from gcs_planner.model import Problem
@@ -40,10 +39,21 @@ class Instance:
     # capacity per (UAV, type): read in the local search's inner loop, where building the dict of
     # capacity[m] on every call showed in the profile
     _cap: dict[tuple[int, str], int] = field(default_factory=dict, compare=False, repr=False)
+    # a site's type and, per (UAV, site), λ_mn·V_n as a float: the same inner loop read them through
+    # numpy scalar indexing and a Counter per route (9 µs a route on the 12-site template)
+    _type_of: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
+    _site_demand: dict[tuple[int, str], float] = field(default_factory=dict, compare=False, repr=False)
+    # (capacity violation, demand) per (UAV, route) seen: a descent's ranking scores every neighbour's
+    # routes afresh each round, and these two do not change with the cost being ranked on
+    _route_static: dict[tuple[int, tuple[str, ...]], tuple[float, float]] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         self._site_pos.update({s: i for i, s in enumerate(self.site_ids)})
         self._cap.update({(m, k): c for m, caps in enumerate(self.capacity) for k, c in caps})
+        self._type_of.update(zip(self.site_ids, self.site_types, strict=True))
+        self._site_demand.update(
+            {(m, s): float(self.rate[m, i] * self.value[i]) for m in range(len(self.vehicle_ids)) for i, s in enumerate(self.site_ids)}
+        )
 
     @property
     def n_vehicles(self) -> int:
@@ -182,18 +192,37 @@ def assignment_problems(inst: Instance, routes: Routes) -> list[str]:
 
 def capacity_violation(inst: Instance, m: int, route: tuple[str, ...]) -> float:
     """Sites of ``route`` beyond UAV m's capacity per type (all of a type it cannot carry)."""
-    pos = inst._site_pos
+    type_of = inst._type_of
+    per_type: dict[str, int] = {}
+    for s in route:
+        k = type_of[s]
+        per_type[k] = per_type.get(k, 0) + 1
     v = 0.0
-    for k, n in Counter(inst.site_types[pos[s]] for s in route).items():
+    for k, n in per_type.items():
         c = inst.cap(m, k)
         v += n if c == 0 else max(0, n - c)
     return v
 
 
 def route_demand(inst: Instance, m: int, route: tuple[str, ...]) -> float:
-    """Σ λ_mn V_n over the sites of UAV m's route."""
-    pos = inst._site_pos
-    return float(sum(inst.rate[m, pos[s]] * inst.value[pos[s]] for s in route))
+    """Σ λ_mn V_n over the sites of UAV m's route (summed in route order, as the search always did)."""
+    d = inst._site_demand
+    return float(sum(d[(m, s)] for s in route))
+
+
+_ROUTE_STATIC_ENTRIES = 500_000  # about 150 B each; dropped whole past this (only speed is lost)
+
+
+def route_static(inst: Instance, m: int, route: tuple[str, ...]) -> tuple[float, float]:
+    """(:func:`capacity_violation`, :func:`route_demand`) of UAV m's route, cached on ``inst``."""
+    key = (m, route)
+    got = inst._route_static.get(key)
+    if got is None:
+        if len(inst._route_static) >= _ROUTE_STATIC_ENTRIES:
+            inst._route_static.clear()
+        got = (capacity_violation(inst, m, route), route_demand(inst, m, route))
+        inst._route_static[key] = got
+    return got
 
 
 def violation(inst: Instance, routes: Routes) -> float:
@@ -259,6 +288,8 @@ def demand_bound(inst: Instance) -> DemandBound:
             )
             continue
         gain = np.array([[inst.rate[m, pos[s]] * inst.value[pos[s]] for m in slots] for s in sites_k])
+        from scipy.optimize import linear_sum_assignment  # deferred: SciPy's ~1 s off the CLI's start
+
         rows, cols = linear_sum_assignment(gain, maximize=True)
         for i, j in zip(rows, cols, strict=True):
             owner[sites_k[i]] = slots[j]

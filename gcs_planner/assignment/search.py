@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Container, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,9 +22,8 @@ from gcs_planner.assignment.constraints import (
     DEMAND_TOL,
     Instance,
     Routes,
-    capacity_violation,
     demand_bound,
-    route_demand,
+    route_static,
     routes_from_owner,
 )
 
@@ -53,7 +52,8 @@ class RouteParts:
             inst = self.inst
             t = self.cost(m, seq)
             over = max(0.0, t - inst.max_duration_s[m]) / max(inst.max_duration_s[m], 1.0) if math.isfinite(t) else 0.0
-            got = (t, capacity_violation(inst, m, seq), route_demand(inst, m, seq), over)
+            cap, dem = route_static(inst, m, seq)
+            got = (t, cap, dem, over)
             self._cache[key] = got
         return got
 
@@ -103,29 +103,58 @@ class Neighbourhood:
     def moves(self, routes: Routes) -> Iterator[Routes]:
         """Every neighbour of ``routes`` as a whole solution."""
         for change in self.changes(routes):
-            yield _replace(routes, change)
+            yield with_changes(routes, change)
 
-    def changes(self, routes: Routes, *, critical: int = -1) -> Iterator[dict[int, tuple[str, ...]]]:
+    def changes(
+        self,
+        routes: Routes,
+        *,
+        critical: int = -1,
+        active: frozenset[int] | None = None,
+        focus: frozenset[int] | None = None,
+        skip_critical: bool = False,
+    ) -> Iterator[dict[int, tuple[str, ...]]]:
         """Every neighbour of ``routes`` as the routes it changes {UAV index: new route}.
 
         With ``critical`` (the UAV flying the makespan) on a granular neighbourhood, the moves that
         change its route come first: a first-improvement descent then finds a shorter makespan
-        after a small share of the pass.
+        after a small share of the pass. With ``active``, only the moves that change one of those
+        routes (or the critical one) are given; with ``focus``, only those that change one of the
+        ``focus`` routes; with ``skip_critical``, none of the critical route's.
         """
         if self.granular and critical >= 0:
-            yield from (c for c in self._changes(routes) if critical in c)
-            yield from (c for c in self._changes(routes) if critical not in c)
+            if not skip_critical:
+                yield from self._changes(routes, frozenset((critical,)), also=focus)
+            scope = focus if focus is not None else active
+            rest = scope - {critical} if scope is not None else None
+            if rest is None or rest:
+                yield from self._changes(routes, rest, avoid=critical)
             return
-        yield from self._changes(routes)
+        yield from self._changes(routes, active)
 
-    def _changes(self, routes: Routes) -> Iterator[dict[int, tuple[str, ...]]]:
+    def _changes(
+        self,
+        routes: Routes,
+        involving: frozenset[int] | None = None,
+        avoid: int = -1,
+        also: frozenset[int] | None = None,
+    ) -> Iterator[dict[int, tuple[str, ...]]]:
+        """The moves in a fixed order; only those changing a route of ``involving`` (None: any), one
+        of ``also`` too (None: any), and not the route ``avoid`` — a filter that keeps the order of
+        the whole neighbourhood."""
         inst = self.inst
         free_v = inst.free_vehicles
         where = {s: (m, i) for m in free_v for i, s in enumerate(routes[m])}
+
+        def wanted(ma: int, mb: int) -> bool:
+            return _wanted(ma, mb, involving, avoid, also)
+
         # relocate
         for s, (ma, ia) in where.items():
             without = routes[ma][:ia] + routes[ma][ia + 1 :]
             for mb in self.servable[s]:
+                if not wanted(ma, mb):
+                    continue
                 base = without if mb == ma else routes[mb]
                 for p in self._positions(s, mb, base, routes, where):
                     if mb == ma and p == ia:
@@ -143,13 +172,15 @@ class Neighbourhood:
                 mb, ib = where[t]
                 if mb == ma or (self.granular and t < s and s in self.near.get(t, ())):
                     continue
-                if mb not in self.servable[s] or ma not in self.servable[t]:
+                if mb not in self.servable[s] or ma not in self.servable[t] or not wanted(ma, mb):
                     continue
                 ra = routes[ma][:ia] + (t,) + routes[ma][ia + 1 :]
                 rb = routes[mb][:ib] + (s,) + routes[mb][ib + 1 :]
                 yield {ma: ra, mb: rb}
         # 2-opt and or-opt inside each route
         for m in free_v:
+            if not wanted(m, m):
+                continue
             r = routes[m]
             n = len(r)
             for i in range(n - 1):
@@ -180,7 +211,17 @@ class Neighbourhood:
                         yield p
 
 
-def _replace(routes: Routes, changes: dict[int, tuple[str, ...]]) -> Routes:
+def _wanted(ma: int, mb: int, involving: frozenset[int] | None, avoid: int, also: frozenset[int] | None) -> bool:
+    """Whether a move changing routes ma and mb passes :meth:`Neighbourhood._changes`' filter."""
+    if ma == avoid or mb == avoid:
+        return False
+    if also is not None and ma not in also and mb not in also:
+        return False
+    return involving is None or ma in involving or mb in involving
+
+
+def with_changes(routes: Routes, changes: dict[int, tuple[str, ...]]) -> Routes:
+    """``routes`` with the routes a move changes ({UAV index: new route}) put in."""
     return tuple(changes.get(m, r) for m, r in enumerate(routes))
 
 
@@ -199,6 +240,7 @@ def local_search(
     neighbourhood: Neighbourhood | None = None,
     max_iterations: int = 500,
     deadline: float | None = None,
+    active: frozenset[int] | None = None,
 ) -> LocalSearchResult:
     """Best-improvement descent on (violation, makespan, Σ t_m) until no move improves.
 
@@ -207,25 +249,39 @@ def local_search(
     (large) neighbourhoods the descent takes the first improving move instead of the best: a pass
     there is the expensive part, and the first improvement is found after a small share of it.
     ``deadline`` (a ``time.perf_counter()`` value) ends the descent early with the best so far.
+    ``active`` (UAV indices) limits the moves to those changing one of these routes, the makespan
+    UAV's or a route the descent has changed: from a solution that differs from a local optimum in
+    a few routes (a perturbation's repair), the moves among the others were tried already.
     """
     nb = neighbourhood or Neighbourhood(inst)
     rp = RouteParts(inst, cost)
     current = routes
     state = _Totals(rp, [rp(m, r) for m, r in enumerate(current)])
+    # A focused descent (``active``) on a granular neighbourhood, after a move that left the makespan
+    # route alone, looks first at the moves that change a route that move changed (the others were
+    # scanned without improvement, and stay so while the makespan route and the next longest do);
+    # only when none improves is the rest scanned again. Rescanning the makespan route's ~700 moves
+    # and the tie-breaks around them on every iteration was most of a repair's descent at 96 sites.
+    # (A heuristic: a demand rule could make a skipped move improving; the full scan before the
+    # descent stops sees every move but the makespan route's known ones.)
+    clean: tuple[int, tuple[str, ...], list[float]] | None = None
+    stale: frozenset[int] = frozenset()
     it = 0
     while it < max_iterations and (deadline is None or time.perf_counter() < deadline):
         it += 1
-        best_change: dict[int, tuple[str, ...]] | None = None
-        best_key = state.key
-        for change in nb.changes(current, critical=state.critical):
-            k = state.key_after({m: rp(m, r) for m, r in change.items()})
-            if key_better(k, best_key):
-                best_change, best_key = change, k
-                if nb.granular:
-                    break
+        critical = state.critical
+        scope = active | {critical} if active is not None else None
+        known = clean is not None and clean[:2] == (critical, current[critical]) and _no_lower(state.runners_up(), clean[2])
+        best_change = _first_or_best(nb, state, rp, nb.changes(current, critical=critical, active=scope, focus=stale if known else None))
+        if best_change is None and known:
+            best_change = _first_or_best(nb, state, rp, nb.changes(current, critical=critical, active=scope, skip_critical=True))
         if best_change is None:
             break
-        current = _replace(current, best_change)
+        if active is not None:
+            clean = None if critical in best_change else (critical, current[critical], state.runners_up())
+            active = active | best_change.keys()
+            stale = frozenset(best_change)
+        current = with_changes(current, best_change)
         parts = list(state.parts)
         for m, r in best_change.items():
             parts[m] = rp(m, r)
@@ -233,9 +289,28 @@ def local_search(
     return LocalSearchResult(current, state.key, it)
 
 
-def scored_neighbours(
+def _first_or_best(
+    nb: Neighbourhood, state: _Totals, rp: RouteParts, changes: Iterator[dict[int, tuple[str, ...]]]
+) -> dict[int, tuple[str, ...]] | None:
+    """The improving move a descent takes: the first on a granular neighbourhood, else the best."""
+    best_change: dict[int, tuple[str, ...]] | None = None
+    best_key = state.key
+    for change in changes:
+        k = state.key_after({m: rp(m, r) for m, r in change.items()})
+        if key_better(k, best_key):
+            best_change, best_key = change, k
+            if nb.granular:
+                break
+    return best_change
+
+
+def _no_lower(now: list[float], then: list[float]) -> bool:
+    return len(now) == len(then) and all(a >= b for a, b in zip(now, then, strict=True))
+
+
+def scored_changes(
     inst: Instance, routes: Routes, cost: RouteCost, nb: Neighbourhood, *, critical_only: bool = False
-) -> Iterator[tuple[Key, bool, Routes]]:
+) -> Iterator[tuple[Key, bool, dict[int, tuple[str, ...]]]]:
     """Every neighbour of ``routes`` with its key and whether it is admissible (capacity, V_min).
 
     Each is scored from the one or two routes it changes, as in :func:`local_search`: at 96 sites
@@ -260,7 +335,8 @@ def scored_neighbours(
     Yields
     ------
     tuple
-        (key (violation, makespan s, Σ t s), admissible, neighbour routes), in the neighbourhood's order.
+        (key (violation, makespan s, Σ t s), admissible, the routes it changes {UAV index: route}), in
+        the neighbourhood's order.
     """
     rp = RouteParts(inst, cost)
     state = _Totals(rp, [rp(m, r) for m, r in enumerate(routes)])
@@ -269,7 +345,39 @@ def scored_neighbours(
         if critical_only and critical not in change:
             continue
         parts = {m: rp(m, r) for m, r in change.items()}
-        yield state.key_after(parts), state.admissible_after(parts), _replace(routes, change)
+        yield state.key_after(parts), state.admissible_after(parts), change
+
+
+def ranked_head(
+    routes: Routes,
+    scored: list[tuple[Key, dict[int, tuple[str, ...]]]],
+    seen: Container[Routes],
+    want: int,
+) -> list[tuple[Key, Routes]]:
+    """The distinct neighbours not in ``seen``, sorted by (key, routes), at least the first ``want``.
+
+    ``scored`` holds (key, change) for neighbours of ``routes`` (:func:`scored_changes`). Sorting by key
+    first and building whole solutions only in that order, until ``want`` are found, gives the head of
+    the full list without building every neighbour: at 96 sites thousands, of which a descent solves 16.
+    Ties on the key are ordered by their routes, as the full sort does.
+    """
+    order = sorted(scored, key=lambda e: e[0])
+    out: list[tuple[Key, Routes]] = []
+    taken: set[Routes] = set()
+    i = 0
+    while i < len(order) and len(out) < want:
+        j = i
+        while j < len(order) and order[j][0] == order[i][0]:
+            j += 1
+        tied = []
+        for key, change in order[i:j]:
+            move = with_changes(routes, change)
+            if move not in seen and move not in taken:
+                taken.add(move)
+                tied.append((key, move))
+        out.extend(sorted(tied, key=lambda e: e[1]))
+        i = j
+    return out
 
 
 class _Totals:
@@ -285,6 +393,11 @@ class _Totals:
         self.n_inf = sum(1 for p in parts if not math.isfinite(p[0]))
         self.by_time = sorted(range(len(parts)), key=lambda m: -parts[m][0])
         self.key = rp.key(parts)
+
+    def runners_up(self) -> list[float]:
+        """The next three route times after the makespan's: what the critical route's moves are
+        measured against (a move is judged anew when one of these fell)."""
+        return [self.parts[m][0] for m in self.by_time[1:4]]
 
     @property
     def critical(self) -> int:
