@@ -58,10 +58,39 @@ class SearchContext:
     best_exact: float = math.inf
     best_coarse: float = math.inf
     warm: tuple[tuple[str, ...], ...] | None = None  # routes to start the search from (a replan's)
+    final_solutions: int = 3  # solutions the search re-solves at the default K when it ends (0: none)
 
     @property
     def out_of_budget(self) -> bool:
-        return time.perf_counter() >= self.deadline
+        """Whether the search must stop now to leave its plan in hand by the deadline."""
+        return time.perf_counter() >= self.search_deadline
+
+    @property
+    def search_deadline(self) -> float:
+        """The deadline less :meth:`finish_reserve_s`: when the search itself must stop."""
+        return self.deadline - self.finish_reserve_s()
+
+    def finish_reserve_s(self) -> float:
+        """Wall seconds kept back from the budget for what follows the search's last check: a batch
+        sent just before it, then the default-K re-solve of the best few solutions.
+
+        Estimated from the solves so far: their mean CPU time, scaled by the square of the K ratio (a
+        48-site plan's default-K re-solves, K = 12 and refined, took 4.0x its K = 6 solves' mean), for
+        the best solution's routes and about two more per other solution, spread over the workers;
+        plus the mean wait for a batch. At most a quarter of the budget, so that a short one still searches
+        (at 200 sites the plan came 3 s after a 300 s budget without it).
+        """
+        stats = self.evaluator.stats
+        solves = sum(stats.solves.values())
+        if solves == 0:
+            return 0.0
+        finals = 0.0
+        if self.final_solutions > 0:
+            per_route = stats.task_cpu_s / solves * max(1.0, self.final_options.k / self.coarse_options.k) ** 2
+            routes = self.inst.n_vehicles + 2 * (self.final_solutions - 1)
+            finals = per_route * math.ceil(routes / (self.evaluator.workers or 1))
+        in_flight = stats.wait_s / max(1, len(stats.batches))
+        return min(finals + in_flight, 0.25 * (self.deadline - self.started))
 
     @property
     def exact_solves(self) -> int:
@@ -212,6 +241,16 @@ class SearchContext:
         return cost
 
 
+# IPOPT's tolerance of the screening solves: they only rank solutions, which the default-K re-solve
+# (at the plan's own tolerance) confirms. 1e-5 against the default 1e-7 cut 16 template routes' K = 6
+# CPU by 13 %, their times within 1.1e-8 relative (1e-4: 16 %, 4.9e-6).
+COARSE_IPOPT_TOL = 1e-5
+
+
 def coarse_options_for(final: TrajectoryOptions, coarse_k: int) -> TrajectoryOptions:
-    # Refinement is skipped while screening: it moves times by well under the surrogate's error.
-    return replace(final, K=min(coarse_k, final.k), refine=False)
+    """The screening solves' options: ``final`` at K = ``coarse_k``, unrefined (refinement moves times
+    by well under the surrogate's error), at :data:`COARSE_IPOPT_TOL`; ``final`` itself (unrefined)
+    where ``coarse_k`` is no coarser."""
+    if coarse_k >= final.k:
+        return replace(final, refine=False)
+    return replace(final, K=coarse_k, refine=False, ipopt_tol=max(final.ipopt_tol, COARSE_IPOPT_TOL))

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 import warnings
 
+import pytest
+
 from gcs_planner.assignment import PlannerOptions, plan_problem
+from gcs_planner.assignment.constraints import build_instance
+from gcs_planner.assignment.context import SearchContext, coarse_options_for
 from gcs_planner.assignment.executor import BudgetOverrun, Cancelled, RouteEvaluator
+from gcs_planner.assignment.surrogate import RouteEstimator
 from gcs_planner.model import Problem, problem_from_scenario
 from gcs_planner.scenario import load_scenario, parse_scenario
 from gcs_planner.trajectory import TrajectoryOptions
@@ -83,3 +89,33 @@ def test_inline_the_hard_deadline_stops_a_solve_whatever_the_input() -> None:
         plan = plan_problem(problem, PlannerOptions(budget_s=0.5, overrun_s=0.5, executor="inline"))
     assert plan.search["stop_reason"] == "budget" and not plan.ok
     assert "overran the time budget by 0.5 s and was abandoned" in plan.reason, plan.reason
+
+
+def test_the_search_stops_early_enough_to_leave_its_default_k_resolve_inside_the_budget() -> None:
+    pb = problem_from_scenario(load_scenario("paper-two-uav-12-sites"))
+    final = PlannerOptions().route_options()
+    assert final.k == 12
+    ev = RouteEvaluator(pb, None)
+    now = time.perf_counter()
+    ctx = SearchContext(
+        inst=build_instance(pb), evaluator=ev, estimator=RouteEstimator(pb), final_options=final,
+        coarse_options=coarse_options_for(final, 6), deadline=now + 100.0, started=now - 100.0,
+    )
+    # nothing solved yet: nothing to go by, the whole budget is the search's
+    assert ctx.finish_reserve_s() == 0.0 and ctx.search_deadline == ctx.deadline
+    ev.stats.solves[6] = 10
+    ev.stats.task_cpu_s, ev.stats.wait_s = 1.0, 2.0
+    ev.stats.batches = [(0.2,) * 5, (0.2,) * 5]
+    # 0.1 s a coarse route x (12 / 6)² for 2 UAVs' routes and 2 more per other solution (3 in all),
+    # inline (one worker), plus a batch's mean wait of 1 s
+    assert ctx.finish_reserve_s() == pytest.approx(0.4 * 6 + 1.0)
+    ctx.deadline = time.perf_counter() + 2.0
+    assert ctx.out_of_budget  # 2 s left is less than the 3.4 s the finish needs
+    ctx.deadline = time.perf_counter() + 60.0
+    assert not ctx.out_of_budget
+    # a short budget still searches: at most a quarter of it is kept back
+    ctx.started = ctx.deadline - 2.0
+    assert ctx.finish_reserve_s() == pytest.approx(0.5)
+    # a search with no re-solve to follow (the GA's solves are at the default K) keeps back a batch only
+    ctx.started, ctx.final_solutions = ctx.deadline - 100.0, 0
+    assert ctx.finish_reserve_s() == pytest.approx(1.0)
