@@ -1,6 +1,6 @@
 """Scale-out on a real Dask deployment: the same plan on `dask scheduler` + 1, then 2, `dask worker`s.
 
-    python bench/dask_scaling.py [--cases 12,96] [--workers 1,2] [--budget 600] [--log DIR]
+    python bench/dask_scaling.py [--cases 12,96] [--workers 1,2] [--budget 600] [--log DIR] [--worker-env K=V]
 
 Per case (12 = the paper's robust 12-site template, N = a generated instance of N sites and N/6 UAVs,
 bench/instances.py seed 1) and per worker count it starts a scheduler and that many
@@ -59,10 +59,10 @@ def _cpu(pids: list[int]) -> float:
     return total
 
 
-def measure(label: str, workers: int, budget_s: float, log: Path | None) -> dict[str, Any]:
+def measure(label: str, workers: int, budget_s: float, log: Path | None, environ: dict[str, str]) -> dict[str, Any]:
     sc = case_scenario(label)
     pb = problem_from_scenario(sc)
-    with DaskDeployment(workers, log=log, pythonpath=ROOT) as dask:
+    with DaskDeployment(workers, log=log, pythonpath=ROOT, worker_environ=environ) as dask:
         pids = [p.pid for p in dask.workers]
         w0, d0, t0 = _cpu(pids), time.process_time(), time.perf_counter()
         plan = plan_problem(pb, PlannerOptions(executor=dask.spec, budget_s=budget_s), scenario=sc)
@@ -91,7 +91,15 @@ def main() -> None:
     ap.add_argument("--workers", default="1,2", help="worker counts to run, in order (the first is the baseline)")
     ap.add_argument("--budget", type=float, default=600.0, help="the search's budget s (large: it should stall by itself)")
     ap.add_argument("--log", type=Path, help="folder for the deployment's logs")
+    ap.add_argument(
+        "--worker-env", action="append", default=[], metavar="KEY=VALUE",
+        help="a variable in the workers' environment, e.g. MALLOC_TRIM_THRESHOLD_=65536 (what a default nanny sets)",
+    )
     args = ap.parse_args()
+    bad = [e for e in args.worker_env if "=" not in e or not e.split("=", 1)[0]]
+    if bad:
+        ap.error(f"--worker-env wants KEY=VALUE, got {bad[0]!r}")
+    environ = dict(e.split("=", 1) for e in args.worker_env)
     # SIGTERM ends the run the way Ctrl-C does: the deployments' exits stop their processes
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     console = Console(width=200)
@@ -107,7 +115,7 @@ def main() -> None:
             if args.log:
                 args.log.mkdir(parents=True, exist_ok=True)
             console.print(f"{label} sites, {n} worker(s): load {_load()} …")
-            r = measure(label, n, args.budget, log)
+            r = measure(label, n, args.budget, log, environ)
             runs.append(r)
             base = runs[0]
             table.add_row(
@@ -122,6 +130,8 @@ def main() -> None:
                 f"makespan {r['makespan']:.2f} s, load {_load()}"
             )
     console.print(table)
+    if environ:
+        console.print(f"workers' environment: {' '.join(f'{k}={v}' for k, v in environ.items())}")
     console.print(f"load average {_load()} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 
 

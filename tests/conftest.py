@@ -7,11 +7,23 @@ code, and a test that fails on it is a timed assertion.
 """
 
 import os
+from collections.abc import Iterator
 
+import pytest
 from hypothesis import settings
+
+from gcs_planner.assignment.dask_deployment import environ_kept
 
 pytest_plugins = ["sim.pytest_plugin"]
 
 settings.register_profile("dev", deadline=None)
 settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+
+@pytest.fixture(autouse=True)
+def _environ_kept() -> Iterator[None]:
+    """Each test leaves the environment as it found it: a Dask nanny (a LocalCluster) writes its
+    workers' variables into this process's, which every process a later test starts would inherit."""
+    with environ_kept():
+        yield

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -29,6 +30,29 @@ import click
 from gcs_planner.errors import InputError, SolverError
 
 _PRELOAD = __name__
+
+
+# Dask configuration under which a nanny leaves glibc's trim threshold alone (its default sets
+# MALLOC_TRIM_THRESHOLD_=65536, which makes the solves slower: executor.dask_worker_notes)
+NANNY_KEEPS_MALLOC = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
+@contextlib.contextmanager
+def environ_kept() -> Iterator[None]:
+    """This process's environment as it was, once the block ends.
+
+    A Dask nanny started in this process (a ``LocalCluster`` of processes) writes its workers'
+    variables into this process's own environment before it spawns them (``MALLOC_TRIM_THRESHOLD_``,
+    ``OMP_NUM_THREADS``, …; distributed's nanny.py says so), and every process started later would
+    inherit them: a subprocess's solves about 30 % slower (docs/assignment.md).
+    """
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        if os.environ != saved:
+            os.environ.clear()
+            os.environ.update(saved)
 
 
 @click.command()
@@ -54,13 +78,22 @@ class DaskDeployment:
         PYTHONPATH of the processes (the checkout whose planner the workers import).
     start_timeout_s : float
         How long the scheduler and the workers may take to come up.
+    worker_environ : mapping, optional
+        Variables added to the workers' environment (the benchmark sets the one a default nanny would).
     """
 
     def __init__(
-        self, workers: int, *, log: Path | None = None, pythonpath: str | None = None, start_timeout_s: float = 120.0
+        self,
+        workers: int,
+        *,
+        log: Path | None = None,
+        pythonpath: str | None = None,
+        start_timeout_s: float = 120.0,
+        worker_environ: Mapping[str, str] | None = None,
     ):
         if workers < 1:
             raise InputError(f"a Dask deployment needs at least one worker, got {workers}")
+        self.worker_environ = dict(worker_environ or {})
         self.n_workers = workers
         self.log = log
         self.pythonpath = pythonpath
@@ -79,6 +112,8 @@ class DaskDeployment:
         env = dict(os.environ)
         if self.pythonpath is not None:
             env["PYTHONPATH"] = self.pythonpath
+        if kind == "worker":
+            env.update(self.worker_environ)
         cmd = [sys.executable, "-m", f"distributed.cli.dask_{kind}", *args, "--no-dashboard",
                "--preload", _PRELOAD, "--owner-pid", str(os.getpid())]
         if self.log is None:

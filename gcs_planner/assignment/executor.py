@@ -12,6 +12,7 @@ fixed by the search, and the answers are read back in request order.
 from __future__ import annotations
 
 import atexit
+import logging
 import multiprocessing
 import os
 import sys
@@ -34,6 +35,7 @@ from gcs_planner.trajectory import (
 )
 
 ExecutorSpec = str | Executor | None
+_log = logging.getLogger("gcs_planner.assignment")
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
 _POOLS_LOCK = threading.Lock()
@@ -172,6 +174,12 @@ def pool_running(workers: int | None = None) -> bool:
 INLINE_SITES = 12
 
 
+def small_search(free_sites: int | None) -> bool:
+    """Whether a search that places ``free_sites`` sites is one the default executor runs inline
+    while no pool is warm (at most :data:`INLINE_SITES`)."""
+    return free_sites is not None and free_sites <= INLINE_SITES
+
+
 def new_local_pool(workers: int | None = None) -> ProcessPoolExecutor:
     """A pool of ``workers`` processes of the caller's own (not the process-wide one), which the
     caller may stop with :func:`stop_pool` without touching anyone else's solves."""
@@ -241,7 +249,7 @@ def open_executor(
     if isinstance(spec, Executor):
         yield spec
         return
-    if spec is None and free_sites is not None and free_sites <= INLINE_SITES and not pool_running(workers):
+    if spec is None and small_search(free_sites) and not pool_running(workers):
         yield None
         return
     if spec is None or spec == "local":
@@ -259,11 +267,40 @@ def open_executor(
         except (OSError, TimeoutError) as exc:
             raise SolverError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
         try:
+            for note in dask_worker_notes(client):
+                _log.warning(note)
             yield client.get_executor(pure=False)
         finally:
             client.close()
         return
     raise InputError(f"unknown executor {spec!r}: use local, inline, dask://HOST:PORT or an Executor")
+
+
+# A glibc trim threshold set in a worker's environment: the nanny of a default `dask worker` sets
+# MALLOC_TRIM_THRESHOLD_=65536 (distributed.nanny.pre-spawn-environ). Any value set turns off
+# glibc's dynamic trim and mmap thresholds, and the solves pay for the memory handed back and mapped
+# again: 30 coarse solves of the 12-site template took 2.84 s of CPU (median of 5) with 65536 and
+# 2.5-2.8 s with 32 MiB, against 2.08 s with none; in a nanny's worker 2.5-2.8 s against 1.9-2.2 s.
+def _trim_threshold() -> str | None:
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def dask_worker_notes(client: object) -> list[str]:
+    """What makes the workers of ``client``'s cluster slow at solves, each a sentence naming the fix:
+    today a glibc trim threshold in their environment (the default nanny's MALLOC_TRIM_THRESHOLD_)."""
+    try:
+        found: dict[str, str | None] = client.run(_trim_threshold)  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001 - a note is advice; the search must not fail for want of it
+        return []
+    slow = sorted(w for w, v in found.items() if v is not None)
+    if not slow:
+        return []
+    return [
+        f"{len(slow)} of {len(found)} Dask worker(s) run with MALLOC_TRIM_THRESHOLD_={found[slow[0]]} in their "
+        "environment (the default nanny sets it), which makes lower-level solves about 30 % slower: start them "
+        "with --no-nanny, or with distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_ set to null in "
+        "their Dask configuration"
+    ]
 
 
 RouteKey = tuple[str, tuple[str, ...], TrajectoryOptions]
@@ -335,6 +372,7 @@ class RouteEvaluator:
         self.stats = EvaluationStats({})
         # Solves started ahead of a request (prefetch): their answers reach the cache only when asked
         self._ahead: dict[RouteKey, Future[tuple[RouteResult, float]]] = {}
+        self._workers_seen: int | None = None  # RouteEvaluator.workers
         self._dask = _is_dask(executor)
 
     def known(self, key: RouteKey) -> RouteResult | None:
@@ -405,8 +443,17 @@ class RouteEvaluator:
         self.drop_ahead()  # what the search did not ask for must not hold the workers past it
         self._ahead.clear()
 
-    def _workers(self) -> int | None:
-        """How many solves the executor runs at once (None: it does not say)."""
+    @property
+    def workers(self) -> int | None:
+        """How many solves the executor runs at once (1 inline; None: it does not say), as the last
+        batch found it: a Dask cluster is asked once per batch, not on every budget check."""
+        if self._workers_seen is None:
+            self._workers_seen = self._count_workers()
+        return self._workers_seen
+
+    def _count_workers(self) -> int | None:
+        if self.executor is None:
+            return 1
         if self._dask:
             client = getattr(self.executor, "_client", None)  # the Dask executor's own client
             return sum(client.nthreads().values()) if client is not None else None
@@ -449,7 +496,8 @@ class RouteEvaluator:
         # Only as many solves ahead as workers this batch leaves idle at its end: a solve sent ahead
         # and then not asked for took a core from the driver (on 2 cores, 30 % of the workers' CPU
         # at 96 sites when the whole next batch went ahead).
-        idle = -len(todo) % workers if (workers := self._workers()) else len(ahead)
+        self._workers_seen = workers = self._count_workers()  # a worker may have left or joined
+        idle = -len(todo) % workers if workers else len(ahead)
         for key in [k for k in ahead if k not in self._ahead and k not in todo][:idle]:
             self._ahead[key] = self._submit(key, ahead=True)
             self.stats.prefetched += 1
