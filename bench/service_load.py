@@ -1,6 +1,7 @@
 """The service under load: open event streams, a burst of concurrent GETs and plan jobs at once.
 
     python bench/service_load.py [--streams 100] [--gets 500] [--jobs 2] [--port 0] [--executor local]
+    python bench/service_load.py --small-jobs 3 [--template paper-two-uav-12-sites]
 
 Starts ``gcs-plan serve`` as its own process on 127.0.0.1 (a fresh SQLite file, a fresh key), seeds
 it (scenarios, one imported plan, two vehicles whose endpoints are silent loopback ports), then at
@@ -12,7 +13,10 @@ budget), then stops the service with SIGTERM and counts what is left of its proc
 Prints: ``/api/health`` latency with only the jobs running (the baseline, same run), answers by status (every non-2xx is an error), GET latency p50/p95/max, health p50/p95/max,
 each job's final state and reason, and the processes left behind. Exit status 1 if any goal of the
 issue is missed: an error, health p95 > 200 ms, a job not finished or failed without a reason, or a
-process left. Everything runs on loopback; the whole run is bounded by ``--timeout`` (default 300 s).
+process left. ``--small-jobs N`` measures something else: POST to a finished small job (the 12-site
+template), on a pool per job (``GCS_EXECUTOR=local``, the service of before) against the default
+(inline at most 12 free sites), N jobs each after a first, printed with the ratio of the medians.
+Everything runs on loopback; the whole run is bounded by ``--timeout`` (default 300 s).
 The client runs on the same cores as the service, so the latencies are pessimistic.
 """
 
@@ -47,11 +51,13 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def start_service(port: int, key: str, db: Path, executor: str) -> subprocess.Popen[bytes]:
+def start_service(port: int, key: str, db: Path, executor: str | None) -> subprocess.Popen[bytes]:
+    """``gcs-plan serve`` on ``port``; ``executor`` None: the service's default (no GCS_EXECUTOR)."""
     env = {
-        **os.environ, "GCS_LOOP_STALL_MS": os.environ.get("GCS_LOOP_STALL_MS", "100"),  # the stalls' stacks
+        **{k: v for k, v in os.environ.items() if k != "GCS_EXECUTOR"},
+        "GCS_LOOP_STALL_MS": os.environ.get("GCS_LOOP_STALL_MS", "100"),  # the stalls' stacks
         "GCS_API_KEYS": key, "GCS_DATABASE_URL": f"sqlite:///{db}", "GCS_LOG_LEVEL": "WARNING",
-        "GCS_EXECUTOR": executor, "GCS_HOST": "127.0.0.1", "GCS_PORT": str(port),
+        "GCS_HOST": "127.0.0.1", "GCS_PORT": str(port), **({"GCS_EXECUTOR": executor} if executor else {}),
     }
     return subprocess.Popen(
         [sys.executable, "-c", "from gcs_planner.cli import main; main()", "serve"], env=env, stdout=subprocess.DEVNULL,
@@ -189,6 +195,76 @@ def stop_and_count(proc: subprocess.Popen[bytes]) -> tuple[int, float]:
     return len(left), stop_s
 
 
+def tree_cpu_s(proc: subprocess.Popen[bytes]) -> float:
+    """CPU seconds of the service and every process under it, reaped children included."""
+    total = 0.0
+    try:
+        procs = [psutil.Process(proc.pid)]
+        procs += procs[0].children(recursive=True)
+    except psutil.NoSuchProcess:
+        return total
+    for p in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            t = p.cpu_times()
+            total += t.user + t.system + t.children_user + t.children_system
+    return total
+
+
+def one_small_job(c: httpx.Client, proc: subprocess.Popen[bytes], template: str) -> dict[str, Any]:
+    """POST a plan job of ``template`` and poll it (every 20 ms) until it has finished."""
+    cpu0, t0 = tree_cpu_s(proc), time.perf_counter()
+    job = c.post("/api/plan-jobs", json={"template": template, "options": {"budget_s": 60}}).json()
+    while (row := c.get(f"/api/plan-jobs/{job['id']}").json())["state"] in ("queued", "running"):
+        time.sleep(0.02)
+    wall_s, cpu_s = time.perf_counter() - t0, tree_cpu_s(proc) - cpu0
+    plan = c.get(f"/api/plans/{row['plan_id']}").json() if row.get("plan_id") else {}
+    return {"wall_s": wall_s, "cpu_s": cpu_s, "state": row["state"], "makespan_s": plan.get("makespan_s"),
+            "executor": plan.get("options", {}).get("executor"),
+            "search_s": plan.get("search", {}).get("wall_time_s")}
+
+
+def small_jobs(repeats: int, template: str) -> int:
+    """Wall time from POST to a finished small job: a pool per job (GCS_EXECUTOR=local, the service of
+    before) against the default (inline at most 12 free sites), both services up at once, one job
+    at a time, alternating; the first job of each fresh service process apart from the rest."""
+    modes = {"pool per job (GCS_EXECUTOR=local)": "local", "default (inline <= 12 free sites)": None}
+    rows: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
+    with tempfile.TemporaryDirectory(prefix="gcs-small-") as tmp:
+        key, svcs = secrets.token_hex(16), {}
+        try:
+            for i, (mode, executor) in enumerate(modes.items()):
+                port = free_port()
+                svcs[mode] = (start_service(port, key, Path(tmp) / f"s{i}.db", executor), f"http://127.0.0.1:{port}")
+            for proc, base in svcs.values():
+                wait_up(base, proc)
+            clients = {m: httpx.Client(base_url=b, headers={"X-API-Key": key}, timeout=60) for m, (_, b) in svcs.items()}
+            for r in range(repeats + 1):
+                for mode in list(modes)[:: 1 if r % 2 == 0 else -1]:
+                    rows[mode].append(one_small_job(clients[mode], svcs[mode][0], template))
+            for cl in clients.values():
+                cl.close()
+        finally:
+            left = sum(stop_and_count(proc)[0] for proc, _ in svcs.values())
+    print(f"{template}: wall s from POST to finished, {repeats} jobs after the first (medians), "
+          f"load average {os.getloadavg()[0]:.1f}")
+    print("| service | first job wall s | wall s (each) | median wall s | median CPU s | search s | makespan s | solves on |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    med = {}
+    for mode, rs in rows.items():
+        rest = rs[1:]
+        med[mode] = statistics.median(x["wall_s"] for x in rest)
+        each = " / ".join(f"{x['wall_s']:.2f}" for x in rest)
+        print(f"| {mode} | {rs[0]['wall_s']:.2f} | {each} | {med[mode]:.2f} | "
+              f"{statistics.median(x['cpu_s'] for x in rest):.2f} | {statistics.median(x['search_s'] or 0 for x in rest):.2f} | "
+              f"{rest[-1]['makespan_s']:.2f} | {rest[-1]['executor']} |")
+    before, after = med.values()
+    first = [rs[0]["wall_s"] for rs in rows.values()]
+    print(f"ratio (pool per job / default): {before / after:.2f}x; first jobs: {first[0] / first[1]:.2f}x")
+    states = {x["state"] for rs in rows.values() for x in rs}
+    print(f"job states: {sorted(states)}; processes left after SIGTERM: {left}")
+    return 0 if states == {"succeeded"} and left == 0 else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--streams", type=int, default=100)
@@ -197,7 +273,12 @@ def main() -> int:
     ap.add_argument("--port", type=int, default=0, help="0: any free loopback port")
     ap.add_argument("--executor", default="local", help="the planner's executor in the service (local, inline)")
     ap.add_argument("--timeout", type=float, default=300.0)
+    ap.add_argument("--small-jobs", type=int, default=0, metavar="REPEATS",
+                    help="instead: time REPEATS small jobs (after a first) on a pool per job and on the default")
+    ap.add_argument("--template", default="paper-two-uav-12-sites", help="the small jobs' template")
     args = ap.parse_args()
+    if args.small_jobs:
+        return small_jobs(args.small_jobs, args.template)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(2))  # an outer timeout still stops the service below
     key = secrets.token_hex(16)
     port = args.port or free_port()

@@ -9,7 +9,7 @@ from gcs_planner.assignment.constraints import Instance, assignment_problems, bu
 from gcs_planner.assignment.context import ProgressEvent
 from gcs_planner.assignment.executor import local_pool, open_executor
 from gcs_planner.assignment.ga import GASettings
-from gcs_planner.assignment.planner import METHODS, PlannerOptions, plan_problem
+from gcs_planner.assignment.planner import METHODS, PlannerOptions, plan_problem, small_enough_inline
 from gcs_planner.assignment.surrogate import RouteEstimator, dubins_length
 
 __all__ = [
@@ -27,4 +27,5 @@ __all__ = [
     "local_pool",
     "open_executor",
     "plan_problem",
+    "small_enough_inline",
 ]

@@ -27,11 +27,12 @@ from gcs_planner.assignment.executor import (
     ExecutorSpec,
     RouteEvaluator,
     open_executor,
+    small_search,
 )
 from gcs_planner.assignment.ga import GASettings, genetic
 from gcs_planner.assignment.idle import settle_idle
 from gcs_planner.assignment.ortools_routing import ortools_routes
-from gcs_planner.assignment.surrogate import RouteEstimator
+from gcs_planner.assignment.surrogate import RouteEstimator, SurrogateOptions
 from gcs_planner.errors import InputError
 from gcs_planner.model import Problem, scenario_dict_from_problem
 from gcs_planner.plan import Plan, PlanStatus, VehiclePlan
@@ -51,12 +52,11 @@ class PlannerOptions:
     ``executor``: None (inline for up to 12 free sites while the process pool is not running, else
     the pool), "local" (process pool sized to the cores), "inline", "dask://HOST:PORT", or a
     concurrent.futures.Executor. ``fixed_sequences`` pins UAVs' whole routes {uav: (sites…)}.
-    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs. A solve
+    ``budget_s`` bounds the whole plan: the search stops early enough to leave time for the default-K
+    re-evaluation of its answer, estimated from its solves so far (which still always runs). A solve
     still running ``overrun_s`` past the budget (default: max(10 s, budget_s / 2)) is abandoned, and
     the plan is the best found so far, stopped on its budget, whatever the input.
 
-
-    ``budget_s`` bounds the search; the default-K re-evaluation of the answer always runs.
     ``warm_start`` {uav: (sites…)}: routes to start the search from (what is left of a plan being
     replanned); sites it names that the problem lacks are dropped, sites it misses are inserted.
     """
@@ -74,6 +74,7 @@ class PlannerOptions:
     trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
     coarse_k: int = 6  # steps per segment of the screening solves
     bilevel: BilevelSettings = field(default_factory=BilevelSettings)
+    surrogate: SurrogateOptions = field(default_factory=SurrogateOptions)
     ga: GASettings = field(default_factory=GASettings)
 
     def route_options(self) -> TrajectoryOptions:
@@ -174,13 +175,15 @@ def plan_problem(
         ctx = SearchContext(
             inst=inst,
             evaluator=evaluator,
-            estimator=RouteEstimator(problem),
+            estimator=RouteEstimator(problem, options.surrogate),
             final_options=final_options,
             coarse_options=coarse_options_for(final_options, options.coarse_k),
             deadline=started + options.budget_s,
             started=started,
             progress=progress,
             warm=warm_routes(inst, options.warm_start),
+            # the GA's solves are at the default K already; the others' one solve follows their search
+            final_solutions=options.bilevel.final_candidates if options.method == "bilevel" else 0,
         )
         rng = np.random.default_rng(options.seed)
         try:
@@ -204,6 +207,21 @@ def plan_problem(
         return finish(status, reason, outcome.best, outcome.stop_reason, ctx)
     status, reason = diagnose(inst, ctx, outcome)
     return finish(status, reason, None, outcome.stop_reason, ctx)
+
+
+def small_enough_inline(problem: Problem, options: PlannerOptions) -> bool:
+    """Whether the default executor would run this search inline while no pool is warm: at most
+    :data:`~gcs_planner.assignment.executor.INLINE_SITES` sites left free by ``options.fixed_sequences``.
+
+    For a caller that would otherwise start a pool of its own (the service's per-job pools): a
+    fresh pool's start costs more than such a search.
+
+    Raises
+    ------
+    InputError
+        Fixed sequences that name an unknown UAV or site, as :func:`plan_problem` would.
+    """
+    return small_search(len(build_instance(problem, options.fixed_sequences).free_sites))
 
 
 def _check_options(options: PlannerOptions) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
@@ -105,6 +106,10 @@ def _lifespan(engine: Engine, settings: Settings) -> Callable[[FastAPI], Abstrac
         from gcs_planner.service.operations import OperationManager  # as Fleet above
 
         app.state.operations = OperationManager(engine, settings)
+        # the surrogate's compiled DP loaded in the background: small plan jobs then use it too
+        from gcs_planner.assignment.surrogate import warm_compiled_dp  # as Fleet above
+
+        threading.Thread(target=warm_compiled_dp, name="warm-route-dp", daemon=True).start()
         resumed = app.state.operations.resume()
         if resumed:
             logs.warning("operations left running by the last stop: reattaching", count=resumed)

@@ -19,7 +19,7 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from sqlalchemy.engine import Engine
@@ -102,9 +102,8 @@ class LiveJob:
         return self.version
 
 
-def planner_options(options: dict[str, Any], settings: Settings, *, executor: Any = None) -> Any:
-    """The planner's options for a job: its stored ``options`` over the service's ``settings``;
-    ``executor`` (an Executor the job owns) replaces the settings' executor."""
+def planner_options(options: dict[str, Any], settings: Settings) -> Any:
+    """The planner's options for a job: its stored ``options`` over the service's ``settings``."""
     # the solver (SciPy, multiprocessing) loads with the first job, not on `import gcs_planner.service`
     from gcs_planner.assignment import PlannerOptions
 
@@ -114,7 +113,7 @@ def planner_options(options: dict[str, Any], settings: Settings, *, executor: An
         "refine": bool(options.get("refine", False)),
         "budget_s": float(options.get("budget_s") or settings.planner_budget_s),
         "seed": int(options.get("seed", 0)),
-        "executor": executor if executor is not None else settings.executor,
+        "executor": settings.executor,
     }
     seqs = options.get("sequences") or {}
     if seqs:
@@ -311,8 +310,10 @@ class JobManager:
                 raise NotFoundError(f"the job's scenario {job.scenario_id!r} is gone")
             scenario = parse_scenario(body, source=f"scenario {job.scenario_id}")
             problem = problem_from_scenario(scenario)
-            with self._solver_pool(live.id) as pool:
-                opts = planner_options(options, self._settings, executor=pool)
+            opts = planner_options(options, self._settings)
+            with self._job_executor(live.id, problem, opts) as executor:
+                logs.info("plan job solves", where=_where(executor))
+                opts = replace(opts, executor=executor)
                 plan = plan_problem(problem, opts, scenario=scenario, progress=on_progress, cancel=live.cancel)
         except GcsPlannerError as exc:
             logs.warning("plan job failed", error=str(exc))
@@ -343,11 +344,24 @@ class JobManager:
         self._finish(live, state, message, plan_id=plan_id)
 
     @contextmanager
-    def _solver_pool(self, job_id: str) -> Iterator[Any]:
-        """The job's own process pool (None where the settings name another executor), stopped with
-        its workers when the job ends: a cancelled or abandoned solve must not keep computing."""
-        if self._settings.executor not in (None, "local"):
-            yield None
+    def _job_executor(self, job_id: str, problem: Any, options: Any) -> Iterator[Any]:
+        """Where the job's solves run: the settings' executor where they name one other than the
+        local pool; with none named, ``"inline"`` (this thread) for a search the planner's default
+        runs inline (small enough, see ``small_enough_inline``); else the job's own process pool.
+
+        Inline, the job's cancel event stops a solve at its next IPOPT iteration. A pool's solve
+        cannot be interrupted, so the job's pool is stopped with its workers when the job ends: a
+        cancelled or abandoned solve must not keep computing. Its start (forkserver, imports, every
+        worker's NLP builds) costs a small job more than its whole search, and the service never
+        keeps a pool warm between jobs, so the planner's "while no pool is warm" holds for every job.
+        """
+        from gcs_planner.assignment import small_enough_inline
+
+        if options.executor is None and small_enough_inline(problem, options):
+            yield "inline"
+            return
+        if options.executor not in (None, "local"):
+            yield options.executor
             return
         # the solver's pool, like the solver, loads with the first job (see planner_options)
         from gcs_planner.assignment.executor import new_local_pool
@@ -374,6 +388,10 @@ class JobManager:
             s.add(row)
             s.commit()
             return row.id
+
+
+def _where(executor: Any) -> str:
+    return executor if isinstance(executor, str) else "the job's own process pool"
 
 
 def _stop_pool(pool: Any) -> None:

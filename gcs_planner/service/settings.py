@@ -53,7 +53,9 @@ class Settings(BaseSettings):
         description="largest request body accepted on any route, refused (413) before it is read or parsed",
     )
     executor: str | None = Field(
-        default=None, description="where the planner's lower-level solves run: local, dask://HOST:PORT, or in-thread"
+        default=None,
+        description="where the planner's lower-level solves run: none (a job of at most 12 free sites in its "
+        "thread, a larger one on a pool of its own), local (a pool per job), inline, or dask://HOST:PORT",
     )
     planner_budget_s: float = Field(default=60.0, gt=0, description="default search budget of a plan job")
     max_concurrent_jobs: int = Field(default=2, ge=1, description="plan jobs running at once; more wait queued")

@@ -1,4 +1,5 @@
 import math
+import re
 import threading
 
 import pytest
@@ -12,7 +13,10 @@ from gcs_planner.assignment import (
     assignment_problems,
     build_instance,
     plan_problem,
+    small_enough_inline,
 )
+from gcs_planner.assignment.executor import INLINE_SITES
+from gcs_planner.errors import InputError
 from gcs_planner.plan import Plan, PlanStatus
 from gcs_planner.trajectory import TrajectoryOptions, check_route, plan_route
 
@@ -228,4 +232,20 @@ def test_ortools_baseline_plans_within_capability_and_capacity_and_honours_the_b
     assert "4" in plan.vehicle("tanker").sequence  # only the tanker carries water
     assert len(plan.vehicle("carrier").sequence) <= 2 and len(plan.vehicle("tanker").sequence) <= 3
     assert not assignment_problems(build_instance(pb), tuple(v.sequence for v in plan.vehicles))
-    assert plan.search["stop_reason"] == "budget" and "guided local search for 1.2 s" in plan.search["stop_detail"]
+    # 60 % of the budget left when the routing starts (a loaded machine takes longer to get there)
+    assert plan.search["stop_reason"] == "budget", plan.search
+    limit = re.search(r"guided local search for ([0-9.]+) s", plan.search["stop_detail"])
+    assert limit and 1.0 <= float(limit[1]) <= 1.2, plan.search["stop_detail"]
+
+
+def test_small_enough_inline_counts_the_free_sites_against_the_executors_limit():
+    def problem(n: int):
+        sites = [(f"s{i}", 600.0 + 100.0 * i, 0.0) for i in range(n)]
+        return build(scenario_dict(sites, [vehicle("u1", 1, 0.0, 0.0, capacity={"relief": n})]))[1]
+
+    at, above = problem(INLINE_SITES), problem(INLINE_SITES + 1)
+    assert small_enough_inline(at, PlannerOptions()) and not small_enough_inline(above, PlannerOptions())
+    # a pinned route's sites are not the search's to place
+    assert small_enough_inline(above, PlannerOptions(fixed_sequences={"u1": ("s0",)}))
+    with pytest.raises(InputError, match="u9"):
+        small_enough_inline(at, PlannerOptions(fixed_sequences={"u9": ("s0",)}))

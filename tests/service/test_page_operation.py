@@ -83,10 +83,20 @@ def _log_on_failure(page: Any) -> Iterator[None]:
         raise AssertionError(f"{exc}\n--- the view then: {shown}") from exc
 
 
-def _drop_connections(svc: Any) -> None:
-    """Cut every open HTTP connection of the service, as a flaky network would (the page must reconnect)."""
-    for conn in list(svc.server.server_state.connections):
-        conn.loop.call_soon_threadsafe(conn.transport.abort)
+def _drop_connections(svc: Any, page: Any, streams: list[str]) -> None:
+    """Cut every open HTTP connection of the service, as a flaky network would, until the page has
+    opened a new event stream: a cut can miss the stream (once in a CI run the page never saw it
+    dropped, and the events kept coming on the old stream), which would leave nothing to check."""
+    before = len(streams)
+    for _ in range(5):
+        for conn in list(svc.server.server_state.connections):
+            conn.loop.call_soon_threadsafe(conn.transport.abort)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            page.wait_for_timeout(100)  # the page's request events are heard while it waits
+            if len(streams) > before:
+                return
+    raise AssertionError(f"the page opened no new event stream after its connections were cut five times: {streams}")
 
 
 def _no_horizontal_overflow(page: Any) -> None:
@@ -279,7 +289,7 @@ def test_operation_view_and_wind_inset(tmp_path, emulator_factory, small_plan, c
             _delivery_marked(page, expect)
             # the event stream dropped mid-flight resumes after the last event it had (no entry twice)
             resumed = len(streams)
-            _drop_connections(svc)
+            _drop_connections(svc, page, streams)
             _pick_site(page, expect)
             afters = [int(u.rsplit("after=", 1)[1]) for u in streams[resumed:]]
             assert afters and afters[0] >= 0, streams
