@@ -13,6 +13,7 @@ goes to the log (:attr:`Operation.events`) and to ``on_event``.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import queue
 import threading
@@ -59,6 +60,7 @@ from gcs_planner.plan import Plan
 from gcs_planner.trajectory.result import RouteResult
 from gcs_planner.wind.live import WindReading, WindWatch, WindWatchOptions
 
+_log = logging.getLogger("gcs_planner.operation")
 _T = TypeVar("_T")
 
 
@@ -631,6 +633,11 @@ class Operation:
                 self._tick()
             except GcsPlannerError as exc:
                 self._emit(EventKind.ERROR, f"operation step failed: {exc}")
+            except Exception as exc:  # noqa: BLE001 - a fault of ours must not stop the watching of the UAVs
+                # The step's triggers were taken off the queue before it failed, so it does not repeat
+                # every tick; the fault is logged whole and said in the log the operator reads.
+                _log.exception("operation step failed")
+                self._emit(EventKind.ERROR, f"operation step failed (an internal fault, logged): {type(exc).__name__}: {exc}")
             if all(not u.state.active for u in self._uavs.values()) and not self.finished.is_set():
                 self._emit(EventKind.FINISHED, "no UAV is flying any more", self._summary())
                 self.finished.set()
@@ -1021,7 +1028,7 @@ class Operation:
                 demand += self.problem.vehicle(uid).success_rate_at(s) * site.value
             self._committed[uid] = committed
             committed_all.update(committed)
-            x, y, v, h = ar.state_at(tau_start)
+            x, y, v, h = ar.state_at(tau_start) if ar.route.trajectory is not None else self._straight_start(u, lead)
             rest = tuple(s for s in open_here if s not in committed)
             starts[uid] = UavStart(
                 uid, (x, y), v, h, cap, u.state.endurance_left_s - (tau_start - ar.tau_s),
@@ -1033,6 +1040,26 @@ class Operation:
         open_sites = tuple(s.id for s in self.problem.sites
                            if s.id not in delivered and s.id not in self.cancelled and s.id not in committed_all)
         return ResidualInput(self.problem, starts, open_sites, demand), warm, leads
+
+    def _straight_start(self, u: _Uav, lead_s: float) -> tuple[float, float, float, float]:
+        """(x_m, y_m, airspeed_m_s, heading_from_east_rad) ``lead_s`` vehicle seconds ahead of a UAV whose
+        route has no trajectory: one a replan left without sites, whose mission flies straight home.
+
+        Read from its telemetry, carried on along its course (its ground speed, within its airspeed
+        bounds, stands in for the airspeed); without telemetry yet, its start state. (The next replan
+        once asked the route's trajectory for it, and the operation's thread died on it.)
+        """
+        veh = self.problem.vehicle(u.state.uav_id)
+        st = u.state
+        vx, vy = st.ground_velocity_m_s
+        if st.xy_m is None or not (math.isfinite(vx) and math.isfinite(vy)):
+            return veh.start_xy_m[0], veh.start_xy_m[1], veh.start_speed_m_s, veh.start_heading_rad
+        heading = math.atan2(vy, vx) if math.hypot(vx, vy) > 0.5 else st.course_from_east_rad
+        if not math.isfinite(heading):
+            heading = veh.start_heading_rad
+        lo, hi = veh.speed_bounds_m_s
+        step = max(0.0, lead_s)
+        return (st.xy_m[0] + vx * step, st.xy_m[1] + vy * step, min(max(math.hypot(vx, vy), lo), hi), heading)
 
     def _replan(self, triggers: list[Trigger], *, improve: bool = False) -> None:
         """Replan and switch the affected vehicles; ``improve``: a search that switches only if clearly better."""

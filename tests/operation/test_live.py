@@ -176,3 +176,23 @@ def test_positions_advance_and_requests_answer_while_a_replan_computes(small_pla
         release.set()
     assert f.wait_for(lambda: "REPLAN" in f.kinds(), 30.0), f.kinds()
     assert f.wait_for(lambda: any(e.data.get("kind") == "SITE_ADDED" for e in f.op.events), 30.0), f.kinds()
+
+
+def test_a_replan_while_a_uav_flies_home_without_sites_plans_it_from_its_telemetry(small_plan, flight):
+    # uav1's two sites cancelled: the replan leaves it no site, and its new mission flies it home. Its
+    # route then has no trajectory; the next replan, asked while it is still on the way, once asserted
+    # on that route's trajectory and the operation's thread died, every later request unanswered.
+    f = flight(small_plan)
+    mine = set(small_plan.vehicle("uav1").sequence)
+    assert mine, small_plan.vehicle("uav1").sequence
+    f.op.start()
+    for s in sorted(mine):
+        f.op.cancel_site(s)
+    assert f.wait_for(lambda: any(r["status"] == "REPLANNED" and not r["sequences"].get("uav1") for r in f.op.replans), 60), f.kinds()
+    emptied = len(f.op.replans)
+    assert f.op.snapshot()["uavs"]["uav1"]["phase"] == "FLYING"  # on its way home
+    f.op.request_replan("while uav1 flies home with no site")
+    assert f.wait_for(lambda: len(f.op.replans) > emptied, 60), f.kinds()
+    assert "ERROR" not in f.kinds(), [e.message for e in f.op.events if e.kind.value == "ERROR"]
+    assert f.op.wait(120), f.kinds()
+    assert f.kinds()[-1] == "FINISHED", f.kinds()

@@ -34,17 +34,24 @@ def _options():
     return OperationOptions(lost_after_s=2.5, replan=ReplanOptions(budget_s=2.0), improve=False)
 
 
+def _replan_held(flight, plan, held_replan):
+    """A flight whose operation is inside a replan's compute, held there until ``release`` is set."""
+    computing, _, _ = held_replan
+    f = flight(plan, options=_options())
+    f.op.start()
+    f.op.request_replan("held on purpose")
+    assert computing.wait(20.0), f.kinds()
+    return f
+
+
 def _after(op, seq, *kinds):
     return [e for e in op.events if e.seq > seq and e.kind.value in kinds]
 
 
 @pytest.mark.parametrize("autopilot", ["generic"])
 def test_stop_while_a_replan_computes_ends_the_loop_and_uploads_nothing(small_plan, flight, held_replan, autopilot):
-    computing, release, returned = held_replan
-    f = flight(small_plan, options=_options())
-    f.op.start()
-    f.op.request_replan("held on purpose")
-    assert computing.wait(20.0), f.kinds()
+    f = _replan_held(flight, small_plan, held_replan)
+    _, release, returned = held_replan
     last = f.op.events[-1].seq
     stopper = threading.Thread(target=f.op.stop)
     stopper.start()
@@ -63,11 +70,8 @@ def test_stop_while_a_replan_computes_ends_the_loop_and_uploads_nothing(small_pl
 
 @pytest.mark.parametrize("autopilot", ["generic"])
 def test_abort_while_a_replan_computes_wins_and_no_mission_follows_the_rtl(small_plan, flight, held_replan, autopilot):
-    computing, release, returned = held_replan
-    f = flight(small_plan, options=_options())
-    f.op.start()
-    f.op.request_replan("held on purpose")
-    assert computing.wait(20.0), f.kinds()
+    f = _replan_held(flight, small_plan, held_replan)
+    _, release, returned = held_replan
     f.op.abort("the operator aborted mid-replan")
     # the abort is taken while the compute is still held (it used to wait out the whole replan)
     assert f.wait_for(lambda: "ABORTED" in f.kinds(), 10.0), f.kinds()
