@@ -35,7 +35,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from gcs_planner.errors import InputError
 from gcs_planner.margins._registry import register_method
@@ -139,6 +138,8 @@ def independent_margin(
         lo = 0.0
         if excess(lo) <= 0:
             return 0.0
+        from scipy.optimize import brentq  # deferred: SciPy's ~1 s off the CLI's start
+
         best = float(brentq(excess, lo, best, xtol=tol_m))
         # brentq's root may sit a hair below the crossing; step up until the bound holds.
         while excess(best) > 0:

@@ -25,11 +25,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from gcs_planner.errors import InputError
 from gcs_planner.model import Disturbance, disturbance_block, gauss_markov_time_s
-from gcs_planner.wind import _wishart
 from gcs_planner.wind.samples import InsufficientWindData, WindSamples
 
 MIN_SAMPLES = 20
@@ -155,6 +153,8 @@ class WindEstimate:
         u, about uᵀΣ̂u/√N for N nearly independent readings (Bartlett):
         (``covariance_factor_lo``·Ĉ₁ − z_{β/3}·Σ̂/√N)/φ⁺, clipped to positive semi-definite.
         """
+        from scipy import stats  # deferred: SciPy's ~1 s off the CLI's start
+
         z = float(stats.norm.ppf(1.0 - (1.0 - self.confidence) / 3.0))
         c1 = np.array(self.lag_covariance_m2_s2, dtype=float)
         tau_hi = self.correlation_time_hi_s
@@ -425,6 +425,10 @@ def estimate_wind(
     tau, tau_hi, phi_hi = _correlation_time_hi(fit, phi_hi_or_none, h, tau_max_s, confidence, notes)
     n_mean, n_cov = _effective_samples(fit, phi_hi, tau_hi)
     dof = n_cov - 1.0
+    from scipy import stats  # deferred: SciPy's ~1 s off the CLI's start
+
+    from gcs_planner.wind import _wishart  # deferred: it imports SciPy
+
     gamma_cov = dof / _wishart.min_eigenvalue_quantile(round(dof, 3), beta)
     gamma_cov_lo = dof / _wishart.max_eigenvalue_quantile(round(dof, 3), beta)
     _require_noise_below_variance(noise_var, gamma_cov * cov, axis="least")
