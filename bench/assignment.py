@@ -4,7 +4,9 @@
     python bench/assignment.py --vs-ortools 12,48,96      # ours vs OR-Tools at equal wall time
     python bench/assignment.py --vs-ortools 96 --layout reachable   # where the assignment decides
     python bench/assignment.py --search-cost 12 [--executor inline]   # screened vs unscreened search
+    python bench/assignment.py --driver-cost 96x16,200x24 [--layout reachable]   # the search's serial part, before / today
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
+    python bench/assignment.py --small-cost 12 [--repeats 3]   # the small-instance search before / after, inline and pool
 
 ``--vs-ortools`` plans each case with the bi-level search (its default budget), then gives the
 OR-Tools pipeline (``--method ortools``) that wall time as its budget, and prints both makespans and
@@ -37,6 +39,7 @@ from rich.table import Table
 
 from gcs_planner.assignment import BilevelSettings, GASettings, PlannerOptions, plan_problem
 from gcs_planner.assignment.executor import local_pool, solve_route
+from gcs_planner.assignment.surrogate import SurrogateOptions, warm_compiled_dp
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario, parse_scenario
 from gcs_planner.trajectory import TrajectoryOptions
@@ -84,15 +87,30 @@ def cpu_s() -> float:
 LAST_CPU_S: list[float] = []  # CPU seconds of each plan of the last _run, beside its wall times
 
 
+LAST_PHASES_S: list[tuple[float, float, float]] = []  # wall s of each plan's seeding, coarse search, default-K re-solve
+
+
 def _run(sc, options: PlannerOptions, repeats: int):
     pb = problem_from_scenario(sc)
     walls, plans = [], []
     LAST_CPU_S.clear()
+    LAST_PHASES_S.clear()
     for _ in range(repeats):
+        marks: dict[str, float] = {}
+
+        def mark(event, marks=marks) -> None:
+            # the first "solving … seeds" ends the seeding, the first "re-solving" the coarse search
+            for word in ("solving", "re-solving"):
+                if event.message.startswith(word):
+                    marks.setdefault(word, time.perf_counter())
+
         t, c = time.perf_counter(), cpu_s()
-        plans.append(plan_problem(pb, options, scenario=sc))
-        walls.append(time.perf_counter() - t)
+        plans.append(plan_problem(pb, options, scenario=sc, progress=mark))
+        end = time.perf_counter()
+        walls.append(end - t)
         LAST_CPU_S.append(cpu_s() - c)
+        seeded, coarse = marks.get("solving", t), marks.get("re-solving", end)
+        LAST_PHASES_S.append((seeded - t, coarse - seeded, end - coarse))
     return statistics.median(walls), plans
 
 
@@ -126,6 +144,8 @@ def main() -> None:
     ap.add_argument("--layout", choices=["spread", "reachable"], default="spread", help="generated cases: bench/instances.py's site layout")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
     ap.add_argument("--executor", help="with --search-cost / --lower-level: inline, local, dask://HOST:PORT (default: the planner's)")
+    ap.add_argument("--small-cost", metavar="CASES", help="e.g. 12: the seeding of before (3 random starts) against today's, inline and on the warm pool")
+    ap.add_argument("--driver-cost", metavar="CASES", help="e.g. 96x16,200x24: the search's own serial work of before against today's")
     ap.add_argument("--lower-level", metavar="CASES", help="e.g. 12,96x16: the search with the lower level of before (RK4, cold multipliers) against today's")
     args = ap.parse_args()
     console = Console(width=220)
@@ -134,6 +154,10 @@ def main() -> None:
         return vs_ortools(console, args.vs_ortools.split(","), args.budget, args.layout)
     if args.search_cost:
         return search_cost(console, args.search_cost.split(","), args.executor)
+    if args.small_cost:
+        return small_cost(console, args.small_cost.split(","), args.repeats)
+    if args.driver_cost:
+        return driver_cost(console, args.driver_cost.split(","), args.executor, args.budget, args.layout)
     if args.lower_level:
         return lower_level_cost(console, args.lower_level.split(","), args.executor, args.budget)
     if args.scaling:
@@ -177,12 +201,21 @@ def main() -> None:
 
 
 def _dask_speedup(console: Console, repeats: int) -> None:
+    import dask.config
     from distributed import LocalCluster
+
+    from gcs_planner.assignment.dask_deployment import NANNY_KEEPS_MALLOC, environ_kept
 
     sc = _scenario("paper-two-uav-12-sites")
     walls: dict[int, float] = {}
     for n in (1, 2):
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        # the nannies as docs/assignment.md recommends (glibc's trim threshold left alone), and this
+        # process's environment left without what they write into it
+        with (
+            environ_kept(),
+            dask.config.set(NANNY_KEEPS_MALLOC),
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        ):
             spec = "dask://" + cluster.scheduler_address.removeprefix("tcp://")
             _run(sc, PlannerOptions(executor=spec), 1)  # workers build their NLPs
             walls[n], _ = _run(sc, PlannerOptions(executor=spec), repeats)
@@ -278,16 +311,88 @@ def lower_level_cost(console: Console, labels: list[str], executor: str | None, 
     console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 
 
-def scaling(console: Console, labels: list[str], plot: str | None) -> None:
-    rows = []
-    table = Table("sites", "UAVs", "wall s", "CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
+# The seeding before this round: three random starts (and three Euclidean restarts), each descended on
+# the surrogate and solved at the coarse K with the other seeds.
+RANDOM_SEEDS = BilevelSettings(restarts=3)
+
+
+def small_cost(console: Console, labels: list[str], repeats: int) -> None:
+    """The seeding of before against today's, inline and on the warm two-worker pool, medians over ``repeats``.
+
+    The pool is started and each of its workers has built the NLPs of the case (one plan) before the
+    rows are timed: a service keeps its pool between plans. CPU s counts the pool's workers too.
+    """
+    table = Table(
+        "case", "executor", "seeding", "wall s", "CPU s", "solve CPU s", "wall s: seeding / coarse search / default K",
+        "makespan s", "coarse / exact", "stop",
+    )
     for label in labels:
         sc = case_scenario(label)
+        walls: dict[tuple[str, str], float] = {}
+        for executor in ("inline", "local"):
+            warm_compiled_dp()  # as the service does at its start
+            _run(sc, PlannerOptions(executor=executor), 1)  # NLPs built (and the pool started)
+            for name, settings in (("3 random starts (before)", RANDOM_SEEDS), ("none (default)", BilevelSettings())):
+                wall, plans = _run(sc, PlannerOptions(executor=executor, bilevel=settings), repeats)
+                s = plans[0].search
+                walls[(executor, name)] = wall
+                table.add_row(
+                    sc.name, executor, name, f"{wall:.2f}", f"{statistics.median(LAST_CPU_S):.2f}",
+                    f"{float(s.get('solve_time', {}).get('task_cpu_s', float('nan'))):.2f}",
+                    " / ".join(f"{statistics.median(p[i] for p in LAST_PHASES_S):.2f}" for i in range(3)), f"{plans[0].makespan_s:.2f}",
+                    f"{s['coarse_solves']} / {s['exact_solves']}", str(s["stop_reason"]),
+                )
+        before = walls[("inline", "3 random starts (before)")]
+        for executor in ("inline", "local"):
+            console.print(f"{label}: wall before (inline) / today's ({executor}) = {before / walls[(executor, 'none (default)')]:.2f}")
+    console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+
+
+# The search's serial part as it was before the driver work of issue 14's last round: a repair's
+# surrogate descent over every route, the numpy route DP. Same lower level, same executor.
+BEFORE_DRIVER = (BilevelSettings(focused_repairs=False), SurrogateOptions(compiled=False))
+
+
+def driver_cost(console: Console, labels: list[str], executor: str | None, budget_s: float, layout: str) -> None:
+    """The search with the driver of before against today's: wall, the driver's own CPU, the solves' CPU."""
+    table = Table(
+        "case", "driver", "wall s", "driver CPU s", "solve CPU s", "makespan s", "coarse / exact solves", "perturbations", "stop",
+    )
+    for label in labels:
+        sc = case_scenario(label, layout)
+        walls = {}
+        for name, (settings, surrogate) in (("before", BEFORE_DRIVER), ("today (default)", (BilevelSettings(), SurrogateOptions()))):
+            driver = time.process_time()
+            options = PlannerOptions(executor=executor, bilevel=settings, surrogate=surrogate, budget_s=budget_s)
+            wall, [plan] = _run(sc, options, 1)
+            driver = time.process_time() - driver
+            s = plan.search
+            task = float(s.get("solve_time", {}).get("task_cpu_s", float("nan")))
+            walls[name] = wall
+            table.add_row(
+                sc.name, name, f"{wall:.1f}", f"{driver:.1f}", f"{task:.1f}", f"{plan.makespan_s:.2f}",
+                f"{s['coarse_solves']} / {s['exact_solves']}", str(s.get("perturbations", 0)), str(s["stop_reason"]),
+            )
+            console.print(f"{label} {name}: {wall:.1f} s wall, driver {driver:.1f} s CPU, makespan {plan.makespan_s:.2f} s, {s['stop_reason']}")
+        before, after = walls.values()
+        console.print(f"{label}: wall before / today = {before / after:.2f}")
+    console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+
+
+def scaling(console: Console, labels: list[str], plot: str | None) -> None:
+    rows = []
+    table = Table("sites", "UAVs", "wall s", "CPU s", "driver CPU s", "makespan s", "coarse solves", "exact solves", "perturbations", "stop")
+    for label in labels:
+        sc = case_scenario(label)
+        driver = time.process_time()
         wall, [plan] = _run(sc, PlannerOptions(), 1)
+        driver = time.process_time() - driver
         s = plan.search
-        rows.append((len(sc.sites), len(sc.fleet), wall, s["coarse_solves"], s["exact_solves"]))
+        rows.append((len(sc.sites), len(sc.fleet), wall, s["coarse_solves"], s["exact_solves"], driver))
         table.add_row(
-            str(len(sc.sites)), str(len(sc.fleet)), f"{wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{plan.makespan_s:.2f}",
+            str(len(sc.sites)), str(len(sc.fleet)), f"{wall:.1f}", f"{LAST_CPU_S[0]:.1f}", f"{driver:.1f}", f"{plan.makespan_s:.2f}",
             str(s["coarse_solves"]), str(s["exact_solves"]), str(s.get("perturbations", 0)), str(s["stop_reason"]),
         )
         console.print(f"{label}: {wall:.1f} s, makespan {plan.makespan_s:.2f} s")
@@ -302,15 +407,19 @@ def scaling(console: Console, labels: list[str], plot: str | None) -> None:
         fig, ax = plt.subplots(figsize=(6, 4))
         n = [r[0] for r in rows]
         ax.plot(n, [r[2] for r in rows], "o-", label="wall time s")
+        ax.plot(n, [r[5] for r in rows], "^-", label="the search's own CPU s (serial)")
         ax.plot(n, [r[3] + r[4] for r in rows], "s--", label="lower-level solves")
         for r in rows:
             ax.annotate(f"M = {r[1]}", (r[0], r[2]), textcoords="offset points", xytext=(4, 4), fontsize=8)
         ax.set_xlabel("sites N (UAVs M = N/6)")
         ax.set_yscale("log")
         ax.set_xscale("log")
+        ax.set_xticks(n, [str(x) for x in n])
+        ax.minorticks_off()
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
-        ax.set_title("bi-level search cost against N and M (2 cores, shared)")
+        load = os.getloadavg()[1]
+        ax.set_title(f"bi-level search cost against N and M (2 cores, load {load:.1f})", fontsize=10)
         fig.tight_layout()
         fig.savefig(plot, dpi=120)
         console.print(f"plot written to {plot}")

@@ -2,7 +2,7 @@
 
     python bench/optima.py [--count 20] [--out tests/assignment/data/optima.json]
     python bench/optima.py --no-planner --append --sizes 8x3,9x3,10x3,11x3,12x3,8x2,9x2 --first-seed 2000 --count 14
-    python bench/optima.py --check [--seeds 4] [--min-sites 8]   # the planner's gap to each optimum, every seed
+    python bench/optima.py --check [--seeds 4] [--from-seed 2] [--min-sites 8]   # the planner's gap to each optimum, every seed
 
 "Our own model" is the planner's: every route solved by the lower level at the default K with the
 scenario's robust margins, the upper level's constraints (capability, capacity per type, demand
@@ -241,8 +241,8 @@ def prove_bnb(
     }
 
 
-def check(path: str, seeds: int, exhaustive_limit: int, min_sites: int = 0) -> None:
-    """Plan every stored instance of at least ``min_sites`` sites on seeds 0..seeds-1 (heuristic search forced), print the gaps."""
+def check(path: str, seeds: int, exhaustive_limit: int, min_sites: int = 0, first_seed: int = 0) -> None:
+    """Plan every stored instance of at least ``min_sites`` sites on seeds first_seed..seeds-1 (heuristic search forced), print the gaps."""
     from gcs_planner.assignment import BilevelSettings
 
     entries = [e for e in json.loads(Path(path).read_text(encoding="utf-8"))["instances"] if len(e["scenario"]["sites"]) >= min_sites]
@@ -252,7 +252,7 @@ def check(path: str, seeds: int, exhaustive_limit: int, min_sites: int = 0) -> N
         sc = parse_scenario(e["scenario"])
         pb = problem_from_scenario(sc)
         row = []
-        for seed in range(seeds):
+        for seed in range(first_seed, seeds):
             t = time.perf_counter()
             opts = PlannerOptions(executor=pool, seed=seed, bilevel=BilevelSettings(exhaustive_limit=exhaustive_limit))
             plan = plan_problem(pb, opts, scenario=sc)
@@ -277,11 +277,12 @@ def main() -> None:
     ap.add_argument("--no-planner", action="store_true", help="bnb without the planner's makespan as the first incumbent (the heuristic runs in --check)")
     ap.add_argument("--out", default="tests/assignment/data/optima.json")
     ap.add_argument("--check", action="store_true", help="plan the stored instances (heuristic search) and print the gaps")
-    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=4, help="with --check: seeds below this")
+    ap.add_argument("--from-seed", type=int, default=0, help="with --check: the first seed (seeds 0 and 1 run already: --from-seed 2)")
     ap.add_argument("--min-sites", type=int, default=0, help="with --check: only the instances of at least this many sites")
     args = ap.parse_args()
     if args.check:
-        check(args.out, args.seeds, 0, args.min_sites)
+        check(args.out, args.seeds, 0, args.min_sites, args.from_seed)
         return
     try:
         sizes = [tuple(int(x) for x in item.split("x")) for item in args.sizes.split(",")]

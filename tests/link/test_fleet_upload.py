@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
+from collections.abc import Iterator
 
 import pytest
 from link_helpers import as_tuples, held, make_plan, vehicle_config
@@ -15,10 +17,16 @@ from gcs_planner.mission import build_mission
 from gcs_planner.mission._items import CMD_NAV_WAYPOINT, FRAME_GLOBAL
 
 
-def _free_udp_port() -> int:
+@contextlib.contextmanager
+def _silent_peer() -> Iterator[str]:
+    """A UDP address where a socket takes every datagram and never answers: a vehicle that is not there.
+
+    Held for the caller's block, so no other socket can get the port meanwhile (a port only found free
+    and let go once heard a heartbeat in CI: the CLI's arm then waited for an acknowledgement instead).
+    """
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        yield f"udpout:127.0.0.1:{s.getsockname()[1]}"
 
 
 @pytest.mark.parametrize(("autopilot", "placement"), [("ardupilot", "release_point"), ("px4", "release_point")])
@@ -55,10 +63,10 @@ def test_a_generic_plan_is_built_for_the_vehicle_that_answers(emulator_factory, 
 def test_an_unreachable_vehicle_is_a_link_error_and_the_others_go_on(emulator_factory, connect):
     emu = emulator_factory([vehicle_config("generic")], speedup=50.0)
     plan = make_plan()
-    silent = f"udpout:127.0.0.1:{_free_udp_port()}"
-    results = upload_plan(
-        plan, [UploadTarget("uav1", silent), UploadTarget("uav1", connect(emu))], timeout_s=20.0, heartbeat_timeout_s=1.5
-    )
+    with _silent_peer() as silent:
+        results = upload_plan(
+            plan, [UploadTarget("uav1", silent), UploadTarget("uav1", connect(emu))], timeout_s=20.0, heartbeat_timeout_s=1.5
+        )
     assert [r.status for r in results] == [UploadStatus.LINK_ERROR, UploadStatus.VERIFIED]
     assert "heartbeat" in results[0].reason and results[0].items_sent == 0 and results[0].mission is None
     assert results[0].to_dict()["status"] == "LINK_ERROR" and "mission" not in results[0].to_dict()
@@ -107,5 +115,6 @@ def test_vehicle_commands_on_the_cli(emulator_factory, connect):
     bad = runner.invoke(app, ["vehicle", "set-current", "--to", connect(emu)])
     assert bad.exit_code == 2 and "--seq" in bad.output
     assert runner.invoke(app, ["vehicle", "launch", "--to", connect(emu)]).exit_code == 2
-    silent = runner.invoke(app, ["vehicle", "arm", "--to", f"udpout:127.0.0.1:{_free_udp_port()}", "--timeout", "1"])
+    with _silent_peer() as nobody:
+        silent = runner.invoke(app, ["vehicle", "arm", "--to", nobody, "--timeout", "1"])
     assert silent.exit_code == 1 and "heartbeat" in silent.output

@@ -136,7 +136,8 @@ def test_multi_uav_tradeoff_uses_the_upper_level():
     out = risk_time_tradeoff(
         load_scenario("paper-two-uav-12-sites"),
         [0.1],
-        planner_options=PlannerOptions(budget_s=10, executor="inline"),
+        # it stalls by itself in about 2 s quiet; the budget only guards a loaded machine
+        planner_options=PlannerOptions(budget_s=120, executor="inline"),
         monte_carlo=MonteCarloOptions(samples=3000),
         include_deterministic=False,
     )
