@@ -13,7 +13,10 @@
 3b. Iterated local search: the local optimum is perturbed (destroy a few related sites around the
    makespan UAV's route, repair by regret insertion on the corrected surrogate) and descended
    again; ``kicks`` perturbations in a row without improvement end the search ("stalled"), as does
-   the budget ("budget").
+   the budget ("budget"). From ``parallel_kicks_sites`` = 64 free sites ``parallel_kicks`` = 4
+   perturbations are in flight at once, each a whole task on the executor (its surrogate work, solves and descent), taken in in
+   the order started: the search's own work runs on the workers, and the plan still does not
+   depend on them.
 4. The best few solutions (within ``final_gap`` of the best) are solved at the default K; the plan
    is the best admissible one there.
 
@@ -25,8 +28,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections import Counter
-from dataclasses import dataclass, field, replace
+import threading
+import time
+import uuid
+from collections import Counter, deque
+from concurrent.futures import Future
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +45,7 @@ from gcs_planner.assignment.constraints import (
 )
 from gcs_planner.assignment.context import Evaluated, SearchContext
 from gcs_planner.assignment.euclidean import euclidean_assignment
+from gcs_planner.assignment.executor import RouteEvaluator, RouteKey
 from gcs_planner.assignment.search import (
     Neighbourhood,
     RouteCost,
@@ -49,6 +58,9 @@ from gcs_planner.assignment.search import (
     scored_changes,
     solution_key,
 )
+from gcs_planner.assignment.surrogate import RouteEstimator, SurrogateOptions
+from gcs_planner.trajectory import RouteResult, TrajectoryOptions
+from gcs_planner.trajectory.result import SolverStats
 
 
 @dataclass(frozen=True)
@@ -84,6 +96,15 @@ class BilevelSettings:
     # On granular neighbourhoods (> 16 free sites) a repair's surrogate descent moves only the
     # routes the repair changed and the makespan UAV's; False: every route (the search of before).
     focused_repairs: bool = True
+    # From parallel_kicks_sites free sites the iterated local search keeps this many perturbations in
+    # flight, each a whole task (destroy, repair, surrogate descent, its coarse solves and coarse
+    # descent) on the executor: the search's own work then runs on the workers too, not in this
+    # process between their batches. A fixed count, so the plan does not depend on how many workers
+    # there are; 1: one perturbation after another, in this process (the search of before). Below
+    # the size the serial search is faster on two cores: at 24 sites / 4 UAVs it took 6.9 s against
+    # 12.5 s in flight (20 perturbations instead of 11), where its own work is 1.5 s of CPU.
+    parallel_kicks: int = 4
+    parallel_kicks_sites: int = 64
 
 
 @dataclass
@@ -125,26 +146,16 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     # taken out) and repaired (regret insertion and a descent on the surrogate corrected by every
     # solve so far), then descended again; the search ends when that many kicks in a row bring
     # nothing, or on the budget.
-    while best is not None and stop == "local optimum" and idle < settings.kicks:
+    in_tasks = settings.parallel_kicks > 1 and nb.granular and len(inst.free_sites) >= settings.parallel_kicks_sites
+    if in_tasks and best is not None and stop == "local optimum":
+        best, stop, kicks, r = _kicks_as_tasks(ctx, settings, nb, best, seen, rng)
+        rounds += r
+    while not in_tasks and best is not None and stop == "local optimum" and idle < settings.kicks:
         if ctx.out_of_budget:
             stop = "budget"
             break
         kicks += 1
-        # A perturbation whose repairs were all solved already teaches the search nothing: draw again
-        # (the surrogate often leads a repair straight back to a solution it has seen).
-        for _ in range(1 + settings.redraws):
-            starts = _perturb(ctx, settings, best.routes, rng, nb)
-            fresh = [r for r in starts if r not in seen]
-            if fresh:
-                break
-        if fresh:
-            seen.update({e.routes: e for e in ctx.evaluate(fresh, coarse)})
-        ev = min((seen[r] for r in starts), key=lambda e: (e.key, e.routes))
-        # The repairs were descended on the corrected surrogate already; a coarse descent from one
-        # still more than screen_tol behind the best mostly walks back to the best (three rounds of
-        # solves per such perturbation on the 12-site template), so it is skipped.
-        promising = ev.ok and (settings.screen_tol is None or ev.makespan_s <= best.makespan_s * (1.0 + settings.screen_tol))
-        found, stop, r = _descend(ctx, settings, nb, ev, seen) if promising else (ev, "local optimum", 0)
+        found, stop, r = _kick(ctx, settings, nb, best, seen, rng)
         rounds += r
         if found.ok and key_better(found.key, best.key):
             best, idle = found, 0
@@ -158,6 +169,29 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     outcome.detail = _stop_detail(stop, settings, kicks)
     _finalise(ctx, finals, settings, outcome)
     return outcome
+
+
+def _kick(
+    ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood, best: Evaluated, seen: dict[Routes, Evaluated], rng: np.random.Generator
+) -> tuple[Evaluated, str, int]:
+    """One perturbation of ``best`` and the coarse descent from its repair: (what it found, "local
+    optimum" | "budget", descent rounds)."""
+    coarse = ctx.coarse_options
+    # A perturbation whose repairs were all solved already teaches the search nothing: draw again
+    # (the surrogate often leads a repair straight back to a solution it has seen).
+    for _ in range(1 + settings.redraws):
+        starts = _perturb(ctx, settings, best.routes, rng, nb)
+        fresh = [r for r in starts if r not in seen]
+        if fresh:
+            break
+    if fresh:
+        seen.update({e.routes: e for e in ctx.evaluate(fresh, coarse)})
+    ev = min((seen[r] for r in starts), key=lambda e: (e.key, e.routes))
+    # The repairs were descended on the corrected surrogate already; a coarse descent from one
+    # still more than screen_tol behind the best mostly walks back to the best (three rounds of
+    # solves per such perturbation on the 12-site template), so it is skipped.
+    promising = ev.ok and (settings.screen_tol is None or ev.makespan_s <= best.makespan_s * (1.0 + settings.screen_tol))
+    return _descend(ctx, settings, nb, ev, seen) if promising else (ev, "local optimum", 0)
 
 
 def _stop_detail(stop: str, settings: BilevelSettings, kicks: int) -> str:
@@ -446,3 +480,192 @@ def exhaustive(ctx: SearchContext, solutions: list[Routes], settings: BilevelSet
                 outcome.best = e
         ctx.report(f"exhaustive: {i}/{len(order)} solutions")
     return outcome
+
+
+# Perturbations as tasks (BilevelSettings.parallel_kicks). A task carries what its perturbation
+# reads of the search: the incumbent, every coarse solve so far (without trajectories: the search
+# reads status and time) and the solutions seen; the worker keeps what it builds from the instance
+# (the neighbourhood, the surrogate's tables) per search and thread, so each search builds them once
+# per worker. The answers are merged in task order, so the plan is the same on any executor.
+
+
+@dataclass(frozen=True)
+class _KickTask:
+    token: str  # the search's: what a worker built for it is kept under this
+    inst: Instance  # without its caches
+    surrogate: SurrogateOptions
+    final_options: TrajectoryOptions
+    coarse_options: TrajectoryOptions
+    settings: BilevelSettings
+    incumbent: Routes
+    solved: tuple[tuple[str, tuple[str, ...], RouteResult], ...]  # every coarse solve so far, in order
+    seen: frozenset[Routes]
+    seed: int
+    deadline_unix_s: float  # the search's own deadline (time.time(): the same clock in every process of a machine)
+
+
+@dataclass(frozen=True)
+class _KickAnswer:
+    found: Routes
+    stop: str
+    rounds: int
+    solved: tuple[tuple[RouteKey, RouteResult, float], ...]  # the task's own solves and their CPU s, in order
+    batches: tuple[tuple[float, ...], ...]
+    seen: tuple[Routes, ...]  # the solutions it evaluated that the search had not seen
+
+
+class _KickTasks:
+    """The driver's side: makes a round's tasks, runs them on the evaluator, merges their answers."""
+
+    def __init__(self, ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood):
+        self.ctx, self.settings = ctx, settings
+        self.token = uuid.uuid4().hex
+        self.bare = Instance(**{f.name: getattr(ctx.inst, f.name) for f in fields(Instance) if not f.name.startswith("_")})
+        self._slim: dict[tuple[str, tuple[str, ...]], RouteResult] = {}
+        # inline, the tasks run in this thread on the search's own instance, neighbourhood and surrogate
+        _worker_state()[self.token] = (ctx.inst, nb, ctx.estimator)
+
+    def close(self) -> None:
+        _worker_state().pop(self.token, None)
+
+    def submit(self, best: Evaluated, seen: dict[Routes, Evaluated], rng: np.random.Generator) -> Future[_KickAnswer]:
+        """A perturbation of ``best`` from what the search knows now, started on the executor."""
+        ctx, coarse = self.ctx, self.ctx.coarse_options
+        for (vid, seq), res in ctx.evaluator.solved_at(coarse).items():
+            if (vid, seq) not in self._slim:
+                self._slim[(vid, seq)] = _slim(res)
+        deadline = time.time() + max(0.0, ctx.search_deadline - time.perf_counter())
+        task = _KickTask(
+            self.token, self.bare, ctx.estimator.options, ctx.final_options, coarse, self.settings, best.routes,
+            tuple((vid, seq, res) for (vid, seq), res in self._slim.items()), frozenset(seen),
+            int(rng.integers(0, 2**63 - 1)), deadline,
+        )
+        return ctx.evaluator.submit_task(_run_kick, task)
+
+    def merge(self, future: Future[_KickAnswer], seen: dict[Routes, Evaluated]) -> tuple[Evaluated, str, int]:
+        """Wait for a perturbation and take in what it learnt: (what it found, its stop, its rounds)."""
+        ctx, coarse = self.ctx, self.ctx.coarse_options
+        a = ctx.evaluator.task_result(future)
+        for key, res, cpu in a.solved:
+            ctx.evaluator.absorb(key, res, cpu)
+        ctx.evaluator.stats.batches.extend(a.batches)
+        new = [ctx.score(r, coarse) for r in a.seen if r not in seen]
+        seen.update({e.routes: e for e in new})
+        ctx.note(new, coarse)
+        return seen[a.found], a.stop, a.rounds
+
+
+def _kicks_as_tasks(
+    ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood, best: Evaluated, seen: dict[Routes, Evaluated], rng: np.random.Generator
+) -> tuple[Evaluated, str, int, int]:
+    """The iterated local search with ``parallel_kicks`` perturbations in flight: (best, stop, kicks, rounds).
+
+    Perturbation i starts once perturbation i − parallel_kicks has been taken in, from the best and
+    the solves known then, and the answers are taken in in the order started, so what each one saw,
+    hence the plan, does not depend on the workers or on which answer came first. The window, not a
+    round of tasks waited for together, keeps the workers busy when one perturbation's descent runs
+    long. Once ``kicks`` in a row brought nothing (or the budget is spent) none is started; those in
+    flight are still taken in. As one after another, ``kicks`` perturbations of the best in a row
+    that bring nothing end the search: one started from a best beaten since does not count.
+    """
+    tasks = _KickTasks(ctx, settings, nb)
+    pending: deque[tuple[Routes, Future[_KickAnswer]]] = deque()  # (the best it perturbs, its answer)
+    stop, kicks, idle, rounds, stopping = "local optimum", 0, 0, 0, False
+    try:
+        while True:
+            while not stopping and len(pending) < settings.parallel_kicks:
+                if ctx.out_of_budget:
+                    stop, stopping = "budget", True
+                    break
+                pending.append((best.routes, tasks.submit(best, seen, rng)))
+            if not pending:
+                break
+            base, future = pending.popleft()
+            found, why, r = tasks.merge(future, seen)
+            kicks += 1
+            rounds += r
+            if found.ok and key_better(found.key, best.key):
+                best, idle = found, 0
+            elif base == best.routes:
+                idle += 1  # only a perturbation of the best counts against it, not one of a best since beaten
+            if why == "budget":
+                stop = "budget"
+            stopping = stopping or why == "budget" or idle >= settings.kicks
+            ctx.report(f"perturbation {kicks}: best K = {ctx.coarse_options.k} makespan {ctx.best_coarse:.2f} s")
+    finally:
+        ctx.evaluator.cancel_tasks([f for _, f in pending])
+        tasks.close()
+    return best, stop, kicks, rounds
+
+
+def _slim(res: RouteResult) -> RouteResult:
+    """What a perturbation reads of a solve (status, reason, time): no trajectory, arrivals or solver stats."""
+    return replace(res, arrivals=(), trajectory=None, steps=None, solver=SolverStats(), margin_basis=None)
+
+
+_LOCAL = threading.local()
+_KEPT_SEARCHES = 2  # per worker thread: a Dask worker may serve two searches at once
+
+
+def _worker_state() -> dict[str, tuple[Instance, Neighbourhood, RouteEstimator]]:
+    state: dict[str, tuple[Instance, Neighbourhood, RouteEstimator]] | None = getattr(_LOCAL, "state", None)
+    if state is None:
+        state = _LOCAL.state = {}
+    return state
+
+
+class _TaskSeen(dict[Routes, Evaluated]):
+    """A task's ``seen``: the search's solutions (scored from the cache when first read) and its own."""
+
+    def __init__(self, ctx: SearchContext, known: frozenset[Routes]):
+        super().__init__()
+        self.ctx, self.known = ctx, known
+
+    def __contains__(self, routes: object) -> bool:
+        return dict.__contains__(self, routes) or routes in self.known
+
+    def __missing__(self, routes: Routes) -> Evaluated:
+        if routes not in self.known:
+            raise KeyError(routes)
+        ev = self[routes] = self.ctx.score(routes, self.ctx.coarse_options)
+        return ev
+
+    def own(self) -> tuple[Routes, ...]:
+        return tuple(r for r in self if r not in self.known)
+
+
+class _TaskEvaluator(RouteEvaluator):
+    """Solves inline (in the task) and keeps a log of them for the answer."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.log: list[tuple[RouteKey, RouteResult, float]] = []
+
+    def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
+        super()._store(key, result, cpu_s)
+        self.log.append((key, result, cpu_s))
+
+
+def _run_kick(task: _KickTask, cancel: threading.Event | None = None) -> _KickAnswer:
+    """One perturbation as a task (module level: it pickles by reference); ``cancel`` only inline."""
+    state = _worker_state()
+    if task.token not in state:
+        while len(state) >= _KEPT_SEARCHES:
+            del state[next(iter(state))]
+        state[task.token] = (task.inst, Neighbourhood(task.inst), RouteEstimator(task.inst.problem, task.surrogate))
+    inst, nb, estimator = state[task.token]
+    if time.time() >= task.deadline_unix_s:  # queued behind others past the budget: nothing to do
+        return _KickAnswer(task.incumbent, "budget", 0, (), (), ())
+    evaluator = _TaskEvaluator(inst.problem, None, cancel)
+    for vid, seq, res in task.solved:
+        evaluator.preload((vid, seq, task.coarse_options), res)
+    now = time.perf_counter()
+    ctx = SearchContext(
+        inst=inst, evaluator=evaluator, estimator=estimator, final_options=task.final_options,
+        coarse_options=task.coarse_options, deadline=now + (task.deadline_unix_s - time.time()), started=now,
+        final_solutions=0,
+    )
+    seen = _TaskSeen(ctx, task.seen)
+    found, stop, rounds = _kick(ctx, task.settings, nb, seen[task.incumbent], seen, np.random.default_rng(task.seed))
+    seen.setdefault(found.routes, found)
+    return _KickAnswer(found.routes, stop, rounds, tuple(evaluator.log), tuple(evaluator.stats.batches), seen.own())

@@ -138,8 +138,13 @@ class SearchContext:
         later = [self._key(m, r, options) for routes in ahead for m, r in enumerate(routes)]
         self.evaluator.evaluate(keys, ahead=later)
         out = [self.score(routes, options) for routes in solutions]
+        self.note(out, options)
+        return out
+
+    def note(self, evaluated: Sequence[Evaluated], options: TrajectoryOptions) -> None:
+        """Record the best makespans among ``evaluated`` (scored at ``options``) in the histories."""
         now = self.elapsed_s()
-        for ev in out:
+        for ev in evaluated:
             if not ev.ok:
                 continue
             if options.k == self.final_options.k and options == self.final_options:
@@ -149,7 +154,6 @@ class SearchContext:
             elif ev.makespan_s < self.best_coarse:
                 self.best_coarse = ev.makespan_s
                 self.coarse_history.append((now, ev.makespan_s))
-        return out
 
     def prefetch(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> None:
         """Have the workers start on ``solutions``' routes while this process works on, before the

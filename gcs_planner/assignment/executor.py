@@ -19,10 +19,11 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 from gcs_planner.errors import InputError, SolverError
 from gcs_planner.model import Problem
@@ -35,6 +36,7 @@ from gcs_planner.trajectory import (
 )
 
 ExecutorSpec = str | Executor | None
+_R = TypeVar("_R")
 _log = logging.getLogger("gcs_planner.assignment")
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
@@ -501,17 +503,25 @@ class RouteEvaluator:
         for key in [k for k in ahead if k not in self._ahead and k not in todo][:idle]:
             self._ahead[key] = self._submit(key, ahead=True)
             self.stats.prefetched += 1
+        for key, (result, c) in zip(todo, self._gather(futures), strict=True):
+            self._store(key, result, c)
+            cpu.append(c)
+        return [cpu[i] for i in order]  # in the order sent, as EvaluationStats.span_s schedules them
+
+    def _gather(self, futures: Sequence[Future[_R]]) -> Iterator[_R]:
+        """The futures' answers in their order, each as it comes; a cancel, the hard deadline or a
+        failed worker cancels the rest (a cancel or a deadline raised as such, a worker's failure as
+        SolverError)."""
         try:
-            for key, fut in zip(todo, futures, strict=True):
+            for fut in futures:
                 while True:
                     self._check_cancel()
                     try:
-                        result, c = fut.result(timeout=0.2)
+                        answer = fut.result(timeout=0.2)
                         break
                     except TimeoutError:
                         continue
-                self._store(key, result, c)
-                cpu.append(c)
+                yield answer
         except Cancelled:
             for fut in futures:
                 fut.cancel()
@@ -522,11 +532,56 @@ class RouteEvaluator:
             for fut in futures:
                 fut.cancel()
             raise SolverError(f"a lower-level worker failed: {type(exc).__name__}: {exc}") from exc
-        return [cpu[i] for i in order]  # in the order sent, as EvaluationStats.span_s schedules them
 
-    def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
+    def submit_task(self, fn: Callable[..., _R], item: Any) -> Future[_R]:
+        """``fn(item)`` on the executor, for work larger than one solve that the search hands out whole
+        (its own steps and their solves: bilevel's perturbations); read it with :meth:`task_result`.
+
+        ``fn`` must be a pure module-level function, so its answer does not depend on where it ran.
+        Inline it runs now, in this thread, with ``cancel=`` this evaluator's cancel event. What the
+        answer solved reaches the cache only through :meth:`absorb`.
+        """
+        self._check_cancel()
+        if self.executor is None:
+            done: Future[_R] = Future()
+            started = time.perf_counter()
+            try:
+                done.set_result(fn(item, cancel=self.cancel))
+            finally:
+                self.stats.wait_s += time.perf_counter() - started
+            return done
+        self.drop_ahead()  # speculative solves must not hold the workers the task waits for
+        return self.executor.submit(fn, item)
+
+    def task_result(self, future: Future[_R]) -> _R:
+        """The answer of a :meth:`submit_task`, waited for as a batch of solves is (cancel, deadline)."""
+        started = time.perf_counter()
+        try:
+            return next(self._gather([future]))
+        finally:
+            self.stats.wait_s += time.perf_counter() - started
+
+    def cancel_tasks(self, futures: Sequence[Future[Any]]) -> None:
+        """Cancel tasks whose answers will not be read (one running is left to finish)."""
+        for fut in futures:
+            fut.cancel()
+
+    def absorb(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
+        """Store a solve made elsewhere (inside a task of :meth:`submit_task`): cached and counted as this
+        evaluator's own; one already cached adds its CPU seconds only (the work was done twice)."""
+        if key in self.cache:
+            self.stats.task_cpu_s += cpu_s
+            return
+        self._store(key, result, cpu_s)
+
+    def preload(self, key: RouteKey, result: RouteResult) -> None:
+        """Know ``key``'s answer from elsewhere (a task's copy of its search's solves): cached, not
+        counted as a solve."""
         self.cache[key] = result
         self._solved.setdefault(key[2], {})[(key[0], key[1])] = result
+
+    def _store(self, key: RouteKey, result: RouteResult, cpu_s: float) -> None:
+        self.preload(key, result)
         self.stats.task_cpu_s += cpu_s
         k = key[2].k
         self.stats.solves[k] = self.stats.solves.get(k, 0) + 1

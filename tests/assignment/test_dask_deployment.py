@@ -70,3 +70,27 @@ def test_dask_processes_give_the_inline_result_and_survive_a_killed_worker(deplo
     assert survived.ok, survived.reason
     assert [v.sequence for v in survived.vehicles] == [v.sequence for v in inline.vehicles]
     assert survived.makespan_s == inline.makespan_s
+
+
+@pytest.mark.slow
+def test_kicks_as_tasks_on_dask_give_the_inline_plan_and_survive_a_killed_worker(deployment):
+    """Above 16 free sites whole perturbations are the tasks (BilevelSettings.parallel_kicks)."""
+    from .test_parallel_kicks import _options, _same, eighteen_sites
+
+    spec, workers = deployment
+    sc, pb = eighteen_sites()
+    inline = plan_problem(pb, _options(executor="inline"), scenario=sc)
+    assert inline.ok and inline.search["perturbations"] > 0
+    killed = threading.Event()
+
+    def progress(event) -> None:
+        # the first perturbation taken in: the others of the window are out on the workers
+        if not killed.is_set() and event.message.startswith("perturbation"):
+            killed.set()
+            os.killpg(workers[0].pid, signal.SIGKILL)
+
+    survived = plan_problem(pb, _options(executor=spec), scenario=sc, progress=progress)
+    workers[0].wait(timeout=30)
+    assert killed.is_set() and workers[0].returncode == -signal.SIGKILL
+    assert survived.ok, survived.reason
+    _same(survived, inline)
