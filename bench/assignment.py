@@ -5,6 +5,7 @@
     python bench/assignment.py --vs-ortools 96 --layout reachable   # where the assignment decides
     python bench/assignment.py --search-cost 12 [--executor inline]   # screened vs unscreened search
     python bench/assignment.py --driver-cost 96x16,200x24 [--layout reachable]   # the search's serial part, before / today
+    python bench/assignment.py --kicks-cost 48,96x16 [--executor dask://HOST:PORT]   # perturbations one at a time / in flight
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
     python bench/assignment.py --small-cost 12 [--repeats 3]   # the small-instance search before / after, inline and pool
 
@@ -146,6 +147,7 @@ def main() -> None:
     ap.add_argument("--executor", help="with --search-cost / --lower-level: inline, local, dask://HOST:PORT (default: the planner's)")
     ap.add_argument("--small-cost", metavar="CASES", help="e.g. 12: the seeding of before (3 random starts) against today's, inline and on the warm pool")
     ap.add_argument("--driver-cost", metavar="CASES", help="e.g. 96x16,200x24: the search's own serial work of before against today's")
+    ap.add_argument("--kicks-cost", metavar="CASES", help="e.g. 48,96x16: one perturbation after another (parallel_kicks=1) against today's in flight")
     ap.add_argument("--lower-level", metavar="CASES", help="e.g. 12,96x16: the search with the lower level of before (RK4, cold multipliers) against today's")
     args = ap.parse_args()
     console = Console(width=220)
@@ -158,6 +160,8 @@ def main() -> None:
         return small_cost(console, args.small_cost.split(","), args.repeats)
     if args.driver_cost:
         return driver_cost(console, args.driver_cost.split(","), args.executor, args.budget, args.layout)
+    if args.kicks_cost:
+        return driver_cost(console, args.kicks_cost.split(","), args.executor, args.budget, args.layout, ONE_KICK_AT_A_TIME)
     if args.lower_level:
         return lower_level_cost(console, args.lower_level.split(","), args.executor, args.budget)
     if args.scaling:
@@ -351,18 +355,25 @@ def small_cost(console: Console, labels: list[str], repeats: int) -> None:
 
 # The search's serial part as it was before the driver work of issue 14's last round: a repair's
 # surrogate descent over every route, the numpy route DP. Same lower level, same executor.
-BEFORE_DRIVER = (BilevelSettings(focused_repairs=False), SurrogateOptions(compiled=False))
+BEFORE_DRIVER = (BilevelSettings(focused_repairs=False, parallel_kicks=1), SurrogateOptions(compiled=False))
 
 
-def driver_cost(console: Console, labels: list[str], executor: str | None, budget_s: float, layout: str) -> None:
-    """The search with the driver of before against today's: wall, the driver's own CPU, the solves' CPU."""
+# The iterated local search of before: one perturbation after another in this process (--kicks-cost)
+ONE_KICK_AT_A_TIME = (BilevelSettings(parallel_kicks=1), SurrogateOptions())
+
+
+def driver_cost(
+    console: Console, labels: list[str], executor: str | None, budget_s: float, layout: str, before: tuple[BilevelSettings, SurrogateOptions] | None = None
+) -> None:
+    """The search with the driver of before (``before``, default the serial driver of two rounds ago)
+    against today's: wall, the driver's own CPU, the solves' CPU."""
     table = Table(
         "case", "driver", "wall s", "driver CPU s", "solve CPU s", "makespan s", "coarse / exact solves", "perturbations", "stop",
     )
     for label in labels:
         sc = case_scenario(label, layout)
         walls = {}
-        for name, (settings, surrogate) in (("before", BEFORE_DRIVER), ("today (default)", (BilevelSettings(), SurrogateOptions()))):
+        for name, (settings, surrogate) in (("before", before or BEFORE_DRIVER), ("today (default)", (BilevelSettings(), SurrogateOptions()))):
             driver = time.process_time()
             options = PlannerOptions(executor=executor, bilevel=settings, surrogate=surrogate, budget_s=budget_s)
             wall, [plan] = _run(sc, options, 1)
@@ -375,8 +386,8 @@ def driver_cost(console: Console, labels: list[str], executor: str | None, budge
                 f"{s['coarse_solves']} / {s['exact_solves']}", str(s.get("perturbations", 0)), str(s["stop_reason"]),
             )
             console.print(f"{label} {name}: {wall:.1f} s wall, driver {driver:.1f} s CPU, makespan {plan.makespan_s:.2f} s, {s['stop_reason']}")
-        before, after = walls.values()
-        console.print(f"{label}: wall before / today = {before / after:.2f}")
+        wall_before, wall_today = walls.values()
+        console.print(f"{label}: wall before / today = {wall_before / wall_today:.2f}")
     console.print(table)
     console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 

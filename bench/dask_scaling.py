@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from assignment import case_scenario  # noqa: E402  (bench/assignment.py)
 
-from gcs_planner.assignment import PlannerOptions, plan_problem  # noqa: E402
+from gcs_planner.assignment import BilevelSettings, PlannerOptions, plan_problem  # noqa: E402
 from gcs_planner.assignment.dask_deployment import DaskDeployment  # noqa: E402
 from gcs_planner.model import problem_from_scenario  # noqa: E402
 
@@ -59,13 +59,16 @@ def _cpu(pids: list[int]) -> float:
     return total
 
 
-def measure(label: str, workers: int, budget_s: float, log: Path | None, environ: dict[str, str]) -> dict[str, Any]:
+def measure(
+    label: str, workers: int, budget_s: float, log: Path | None, environ: dict[str, str], parallel_kicks: int | None = None
+) -> dict[str, Any]:
     sc = case_scenario(label)
     pb = problem_from_scenario(sc)
     with DaskDeployment(workers, log=log, pythonpath=ROOT, worker_environ=environ) as dask:
         pids = [p.pid for p in dask.workers]
         w0, d0, t0 = _cpu(pids), time.process_time(), time.perf_counter()
-        plan = plan_problem(pb, PlannerOptions(executor=dask.spec, budget_s=budget_s), scenario=sc)
+        bilevel = BilevelSettings() if parallel_kicks is None else BilevelSettings(parallel_kicks=parallel_kicks)
+        plan = plan_problem(pb, PlannerOptions(executor=dask.spec, budget_s=budget_s, bilevel=bilevel), scenario=sc)
         wall, driver, worker_cpu = time.perf_counter() - t0, time.process_time() - d0, _cpu(pids) - w0
     st = plan.search.get("solve_time", {})
     solves, span2 = float(st.get("task_cpu_s", 0.0)), float(st.get("span_2_workers_s", 0.0))
@@ -95,6 +98,9 @@ def main() -> None:
         "--worker-env", action="append", default=[], metavar="KEY=VALUE",
         help="a variable in the workers' environment, e.g. MALLOC_TRIM_THRESHOLD_=65536 (what a default nanny sets)",
     )
+    ap.add_argument(
+        "--parallel-kicks", type=int, help="perturbations in flight at scale (BilevelSettings.parallel_kicks; 1: one after another)"
+    )
     args = ap.parse_args()
     bad = [e for e in args.worker_env if "=" not in e or not e.split("=", 1)[0]]
     if bad:
@@ -115,7 +121,7 @@ def main() -> None:
             if args.log:
                 args.log.mkdir(parents=True, exist_ok=True)
             console.print(f"{label} sites, {n} worker(s): load {_load()} …")
-            r = measure(label, n, args.budget, log, environ)
+            r = measure(label, n, args.budget, log, environ, args.parallel_kicks)
             runs.append(r)
             base = runs[0]
             table.add_row(
