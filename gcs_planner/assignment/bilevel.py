@@ -515,7 +515,8 @@ class _KickAnswer:
 
 
 class _KickTasks:
-    """The driver's side: makes a round's tasks, runs them on the evaluator, merges their answers."""
+    """The driver's side: makes a perturbation's task from what the search knows, starts it on the
+    evaluator's executor, and takes its answer in (its solves, the solutions it saw, what it found)."""
 
     def __init__(self, ctx: SearchContext, settings: BilevelSettings, nb: Neighbourhood):
         self.ctx, self.settings = ctx, settings
