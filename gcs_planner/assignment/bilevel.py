@@ -649,14 +649,14 @@ class _TaskEvaluator(RouteEvaluator):
 
 def _run_kick(task: _KickTask, cancel: threading.Event | None = None) -> _KickAnswer:
     """One perturbation as a task (module level: it pickles by reference); ``cancel`` only inline."""
+    if time.time() >= task.deadline_unix_s:  # queued behind others past the budget: nothing to do
+        return _KickAnswer(task.incumbent, "budget", 0, (), (), ())
     state = _worker_state()
     if task.token not in state:
         while len(state) >= _KEPT_SEARCHES:
             del state[next(iter(state))]
         state[task.token] = (task.inst, Neighbourhood(task.inst), RouteEstimator(task.inst.problem, task.surrogate))
     inst, nb, estimator = state[task.token]
-    if time.time() >= task.deadline_unix_s:  # queued behind others past the budget: nothing to do
-        return _KickAnswer(task.incumbent, "budget", 0, (), (), ())
     evaluator = _TaskEvaluator(inst.problem, None, cancel)
     for vid, seq, res in task.solved:
         evaluator.preload((vid, seq, task.coarse_options), res)
