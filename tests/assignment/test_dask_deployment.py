@@ -20,7 +20,7 @@ import gcs_planner
 from gcs_planner.assignment import BilevelSettings, PlannerOptions, plan_problem
 from gcs_planner.assignment.dask_deployment import DaskDeployment
 
-from .conftest import build, scenario_dict, vehicle
+from .conftest import assert_same_plan, build, eighteen_sites, in_flight_options, scenario_dict, vehicle
 
 REPO = Path(gcs_planner.__file__).resolve().parents[1]
 SETTINGS = BilevelSettings(exhaustive_limit=0, batch_size=4, restarts=1, pool=3, kicks=2)
@@ -75,11 +75,9 @@ def test_dask_processes_give_the_inline_result_and_survive_a_killed_worker(deplo
 @pytest.mark.slow
 def test_kicks_as_tasks_on_dask_give_the_inline_plan_and_survive_a_killed_worker(deployment):
     """Above 16 free sites whole perturbations are the tasks (BilevelSettings.parallel_kicks)."""
-    from .test_parallel_kicks import _options, _same, eighteen_sites
-
     spec, workers = deployment
     sc, pb = eighteen_sites()
-    inline = plan_problem(pb, _options(executor="inline"), scenario=sc)
+    inline = plan_problem(pb, in_flight_options(executor="inline"), scenario=sc)
     assert inline.ok and inline.search["perturbations"] > 0
     killed = threading.Event()
 
@@ -89,8 +87,8 @@ def test_kicks_as_tasks_on_dask_give_the_inline_plan_and_survive_a_killed_worker
             killed.set()
             os.killpg(workers[0].pid, signal.SIGKILL)
 
-    survived = plan_problem(pb, _options(executor=spec), scenario=sc, progress=progress)
+    survived = plan_problem(pb, in_flight_options(executor=spec), scenario=sc, progress=progress)
     workers[0].wait(timeout=30)
     assert killed.is_set() and workers[0].returncode == -signal.SIGKILL
     assert survived.ok, survived.reason
-    _same(survived, inline)
+    assert_same_plan(survived, inline)
