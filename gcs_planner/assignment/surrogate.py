@@ -33,9 +33,10 @@ _PREFIX_STATES = 100_000  # DP states kept for route prefixes (RouteEstimator._p
 
 def _mod2pi(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
-    m = a - _TWO_PI * np.floor(a * (1.0 / _TWO_PI))  # np.mod is several times slower on large arrays
+    m = np.asarray(a - _TWO_PI * np.floor(a * (1.0 / _TWO_PI)))  # np.mod is several times slower on large arrays
     # Round-off just below 2π would add a full spurious loop to a word (e.g. an exact quarter circle).
-    return np.where(m > _TWO_PI - 1e-9, 0.0, m)
+    m[m > _TWO_PI - 1e-9] = 0.0  # in place: np.where cost as much as the rest of the function
+    return m
 
 
 def dubins_length(
@@ -56,6 +57,10 @@ def dubins_length(
     -------
     ndarray
         Dubins path length (m), broadcast shape of the inputs.
+
+    The time goes into arctan2 and arccos (a microsecond each per thousand points, fifty times an
+    addition), so each is evaluated only where its word exists: the two words of three arcs exist
+    only for points less than about 6.5 radii apart, which on a leg table are few.
     """
     dx = np.asarray(x1, dtype=float) - x0
     dy = np.asarray(y1, dtype=float) - y0
@@ -66,42 +71,64 @@ def dubins_length(
     b = _mod2pi(np.asarray(h1, dtype=float) - phi)
     sa, sb, ca, cb = np.sin(a), np.sin(b), np.cos(a), np.cos(b)
     cab = np.cos(a - b)
+    shape = np.broadcast_shapes(d.shape, a.shape, b.shape)
     inf = np.inf
     with np.errstate(invalid="ignore"):
         # LSL
         p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
         tmp = np.arctan2(cb - ca, d + sa - sb)
-        lsl = np.where(p2 >= 0, _mod2pi(-a + tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(b - tmp), inf)
+        root = np.sqrt(np.maximum(p2, 0))
+        lsl = np.asarray(_mod2pi(-a + tmp) + root + _mod2pi(b - tmp))
+        lsl[p2 < 0] = inf
         # With no straight part the tangent direction is round-off; the word is then one left arc
         # (plus what straight part there is: for a chord of 1e-6 r the arc alone came out 0).
-        lsl = np.where(np.abs(p2) < 1e-12, _mod2pi(b - a) + np.sqrt(np.maximum(p2, 0)), lsl)
+        _arc_only(lsl, p2, b - a, root)
         # RSR
         p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
-        tmp = np.arctan2(ca - cb, d - sa + sb)
-        rsr = np.where(p2 >= 0, _mod2pi(a - tmp) + np.sqrt(np.maximum(p2, 0)) + _mod2pi(-b + tmp), inf)
-        rsr = np.where(np.abs(p2) < 1e-12, _mod2pi(a - b) + np.sqrt(np.maximum(p2, 0)), rsr)
+        tmp_rsr = np.arctan2(ca - cb, d - sa + sb)
+        root = np.sqrt(np.maximum(p2, 0))
+        best = np.asarray(_mod2pi(a - tmp_rsr) + root + _mod2pi(-b + tmp_rsr))
+        best[p2 < 0] = inf
+        _arc_only(best, p2, a - b, root)
+        np.minimum(best, lsl, out=best)
         # LSR
         p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
         p = np.sqrt(np.maximum(p2, 0))
         tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-        lsr = np.where(p2 >= 0, _mod2pi(-a + tmp) + p + _mod2pi(-b + tmp), inf)
+        word = np.asarray(_mod2pi(-a + tmp) + p + _mod2pi(-b + tmp))
+        word[p2 < 0] = inf
+        np.minimum(best, word, out=best)
         # RSL
         p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)
         p = np.sqrt(np.maximum(p2, 0))
         tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-        rsl = np.where(p2 >= 0, _mod2pi(a - tmp) + p + _mod2pi(b - tmp), inf)
-        # RLR
-        c = (6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8
-        p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1, 1)))
-        t = _mod2pi(a - np.arctan2(ca - cb, d - sa + sb) + p / 2)
-        rlr = np.where(np.abs(c) <= 1, t + p + _mod2pi(a - b - t + p), inf)
+        word = np.asarray(_mod2pi(a - tmp) + p + _mod2pi(b - tmp))
+        word[p2 < 0] = inf
+        np.minimum(best, word, out=best)
+        # RLR, on the points where it exists (|c| ≤ 1)
+        c = np.broadcast_to((6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8, shape)
+        on = np.abs(c) <= 1
+        if on.any():
+            at = [np.broadcast_to(x, shape)[on] for x in (a, b, tmp_rsr)]
+            p = _mod2pi(_TWO_PI - np.arccos(c[on]))
+            t = _mod2pi(at[0] - at[2] + p / 2)
+            best[on] = np.minimum(best[on], t + p + _mod2pi(at[0] - at[1] - t + p))
         # LRL
-        c = (6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8
-        p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1, 1)))
-        t = _mod2pi(-a - np.arctan2(ca - cb, d + sa - sb) + p / 2)
-        lrl = np.where(np.abs(c) <= 1, t + p + _mod2pi(b - a - t + p), inf)
-    best = np.minimum.reduce([lsl, rsr, lsr, rsl, rlr, lrl])
+        c = np.broadcast_to((6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8, shape)
+        on = np.abs(c) <= 1
+        if on.any():
+            at = [np.broadcast_to(x, shape)[on] for x in (a, b, ca - cb, d + sa - sb)]
+            p = _mod2pi(_TWO_PI - np.arccos(c[on]))
+            t = _mod2pi(-at[0] - np.arctan2(at[2], at[3]) + p / 2)
+            best[on] = np.minimum(best[on], t + p + _mod2pi(at[1] - at[0] - t + p))
     return best * r
+
+
+def _arc_only(word: np.ndarray, p2: np.ndarray, turn: np.ndarray, root: np.ndarray) -> None:
+    """Where a CSC word has no straight part (|p²| < 1e-12), it is the one arc ``turn`` (mod 2π)."""
+    near = np.abs(p2) < 1e-12
+    if near.any():
+        word[near] = _mod2pi(np.broadcast_to(turn, near.shape)[near]) + np.broadcast_to(root, near.shape)[near]
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,18 @@ def test_dubins_is_at_least_the_chord_and_symmetric_under_reversal(x0, y0, h0, x
     assert d <= chord + 4 * math.pi * r + 1e-6
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(coord, coord, angle, coord, coord, angle, st.floats(1, 300)), min_size=1, max_size=40))
+@example([(0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 300.0), (0.0, 0.0, 0.0, 4000.0, 0.0, 1.0, 50.0), (0.0, 0.0, 0.0, 30.0, 0.0, math.pi, 10.0)])
+def test_dubins_on_an_array_is_each_point_alone(points):
+    # The three-arc words are evaluated only on the points where they exist: a point's length must
+    # not depend on which others share its array.
+    cols = [np.array(c) for c in zip(*points, strict=True)]
+    together = dubins_length(*cols)
+    alone = [float(dubins_length(*p)) for p in points]
+    assert together.tolist() == alone
+
+
 def test_surrogate_ranks_the_papers_integrated_split_above_the_euclidean_one():
     pb = problem_from_scenario(load_scenario("paper-two-uav-12-sites-deterministic"))
     est = RouteEstimator(pb)
