@@ -157,6 +157,8 @@ def plan_problem(
                 "coarse_history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.coarse_history if ctx else [])],
             }
         )
+        if best is not None:
+            search.setdefault("plan_k", final_options.k)
         if progress is not None:
             progress(
                 ProgressEvent(1.0, best.makespan_s if best else None, search["exact_solves"], f"done: {status.value}")
@@ -196,9 +198,20 @@ def plan_problem(
                 why, stop = f"a solve overran the time budget by {overrun_s:g} s and was abandoned", "budget"
             else:
                 why, stop = "cancelled", "cancelled"
-            if best is None:
+            if best is not None:
+                return finish(PlanStatus.FEASIBLE, f"{why}; best plan found so far", best, stop, ctx)
+            coarse = ctx.best_coarse_solution
+            if coarse is None:
                 return finish(PlanStatus.INFEASIBLE, f"{why} before an admissible plan was found", None, stop, ctx)
-            return finish(PlanStatus.FEASIBLE, f"{why}; best plan found so far", best, stop, ctx)
+            # Most of a large search runs at the coarse K, where the default-K re-solve comes last: its
+            # best is a plan (each route solved, checked and flyable at its own K), only a little longer.
+            search["plan_k"] = ctx.coarse_options.k  # the routes' own K; the options keep the K asked for
+            return finish(
+                PlanStatus.FEASIBLE,
+                f"{why}; best plan found so far, solved at the search's coarse K = {ctx.coarse_options.k} "
+                f"(not yet re-solved at K = {ctx.final_options.k})",
+                coarse, stop, ctx,
+            )
     search["rounds"] = outcome.rounds
     search["perturbations"] = outcome.kicks
     search["stop_detail"] = outcome.detail or outcome.stop_reason

@@ -54,6 +54,10 @@ def test_a_cancel_while_kicks_run_inline_ends_the_search():
 
     plan = plan_problem(pb, in_flight_options(executor="inline"), scenario=sc, progress=progress, cancel=cancel)
     assert cancel.is_set()
-    # no default-K solution exists yet while the kicks run: nothing to hand back as the best so far
+    # no default-K solution exists yet while the kicks run: the best so far is the coarse best, as solved
     assert plan.search["stop_reason"] == "cancelled", plan.search
-    assert plan.status is PlanStatus.INFEASIBLE and plan.reason == "cancelled before an admissible plan was found"
+    assert plan.status is PlanStatus.FEASIBLE and "coarse K = 6 (not yet re-solved at K = 12)" in plan.reason, plan.reason
+    assert plan.search["plan_k"] == 6 and plan.search["exact_solves"] == 0
+    assert plan.makespan_s == pytest.approx(plan.search["coarse_history"][-1]["makespan_s"])
+    assert not assignment_problems(build_instance(pb), tuple(v.sequence for v in plan.vehicles))
+    assert all(v.route.ok and v.route.trajectory is not None for v in plan.vehicles)

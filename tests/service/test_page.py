@@ -133,17 +133,20 @@ def test_at_900_px_symbols_scale_history_cancel_and_template_switch(tmp_path, tw
             expect(page.locator("#uavs tbody tr")).to_have_count(0)
             expect(page.locator("#plan-summary")).to_have_text("")
             expect(page.locator("#exports a")).to_have_count(0)
-            # a cancelled job is shown as cancelled where it stopped: no full bar, no plan, no export links
-            page.select_option("#template", "paper-two-uav-12-sites")
+            # a job cancelled once it has a best makespan is shown as cancelled where it stopped (no
+            # full bar) with its best plan so far, flyable, and its exports
+            page.select_option("#template", "relief-8-uav-48-sites")
             page.click("#load-template")
             page.fill("#opt-budget", "600")
             page.click("#plan")
-            expect(page.locator("#job-status")).to_contain_text("running", timeout=60_000)
+            expect(page.locator("#job-status")).to_contain_text("best makespan", timeout=120_000)
             page.click("#cancel")
             expect(page.locator("#job-status")).to_contain_text("cancelled at", timeout=120_000)
             assert float(page.locator("#progress").get_attribute("value") or "1") < 1.0
-            expect(page.locator("#plan-summary")).not_to_contain_text("demand 0.00")
-            expect(page.locator("#exports a")).to_have_count(0)
+            expect(page.locator("#plan-summary")).to_contain_text("best plan found so far", timeout=30_000)
+            expect(page.locator("#plan-summary")).to_contain_text("FEASIBLE")
+            expect(page.locator("#exports a").first).to_be_visible()
+            expect(page.locator("polyline.trajectory").first).to_be_visible()
             expect(page.locator("#job-list li")).to_have_count(1)
             ARTIFACTS.mkdir(exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "service-page-900.png"), full_page=True)
