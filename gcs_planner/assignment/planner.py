@@ -193,25 +193,10 @@ def plan_problem(
             if outcome.best is not None and not outcome.exhaustive and outcome.stop_reason != "fixed":
                 outcome.best, search["idle"] = settle_idle(ctx, outcome.best, repair=options.method == "bilevel")
         except Cancelled as exc:
-            best = _best_so_far(ctx)
-            if isinstance(exc, BudgetOverrun):
-                why, stop = f"a solve overran the time budget by {overrun_s:g} s and was abandoned", "budget"
-            else:
-                why, stop = "cancelled", "cancelled"
-            if best is not None:
-                return finish(PlanStatus.FEASIBLE, f"{why}; best plan found so far", best, stop, ctx)
-            coarse = ctx.best_coarse_solution
-            if coarse is None:
-                return finish(PlanStatus.INFEASIBLE, f"{why} before an admissible plan was found", None, stop, ctx)
-            # Most of a large search runs at the coarse K, where the default-K re-solve comes last: its
-            # best is a plan (each route solved, checked and flyable at its own K), only a little longer.
-            search["plan_k"] = ctx.coarse_options.k  # the routes' own K; the options keep the K asked for
-            return finish(
-                PlanStatus.FEASIBLE,
-                f"{why}; best plan found so far, solved at the search's coarse K = {ctx.coarse_options.k} "
-                f"(not yet re-solved at K = {ctx.final_options.k})",
-                coarse, stop, ctx,
-            )
+            status, reason, best, stop = _stopped(ctx, exc, overrun_s)
+            if best is not None and best is ctx.best_coarse_solution:
+                search["plan_k"] = ctx.coarse_options.k  # the routes' own K; the options keep the K asked for
+            return finish(status, reason, best, stop, ctx)
     search["rounds"] = outcome.rounds
     search["perturbations"] = outcome.kicks
     search["stop_detail"] = outcome.detail or outcome.stop_reason
@@ -318,6 +303,27 @@ def _ortools(ctx: SearchContext) -> SearchOutcome:
         return SearchOutcome(None, "infeasible", 0, [], detail=note)
     [ev] = ctx.evaluate([routes], ctx.final_options)
     return SearchOutcome(ev if ev.ok else None, "budget", 1, [ev], detail=note + ", then our lower level on its routes")
+
+
+def _stopped(ctx: SearchContext, exc: Cancelled, overrun_s: float) -> tuple[PlanStatus, str, Evaluated | None, str]:
+    """A cancelled or overrun search's answer: (status, reason, best so far, stop reason)."""
+    if isinstance(exc, BudgetOverrun):
+        why, stop = f"a solve overran the time budget by {overrun_s:g} s and was abandoned", "budget"
+    else:
+        why, stop = "cancelled", "cancelled"
+    best = _best_so_far(ctx)
+    if best is not None:
+        return PlanStatus.FEASIBLE, f"{why}; best plan found so far", best, stop
+    coarse = ctx.best_coarse_solution
+    if coarse is None:
+        return PlanStatus.INFEASIBLE, f"{why} before an admissible plan was found", None, stop
+    # Most of a large search runs at the coarse K, where the default-K re-solve comes last: its best
+    # is a plan (each route solved, checked and flyable at its own K), only a little longer.
+    reason = (
+        f"{why}; best plan found so far, solved at the search's coarse K = {ctx.coarse_options.k} "
+        f"(not yet re-solved at K = {ctx.final_options.k})"
+    )
+    return PlanStatus.FEASIBLE, reason, coarse, stop
 
 
 def _best_so_far(ctx: SearchContext) -> Evaluated | None:
