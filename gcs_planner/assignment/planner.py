@@ -157,8 +157,8 @@ def plan_problem(
                 "coarse_history": [{"wall_time_s": t, "makespan_s": v} for t, v in (ctx.coarse_history if ctx else [])],
             }
         )
-        if best is not None:
-            search.setdefault("plan_k", final_options.k)
+        if best is not None:  # the routes' own K (each records it); the options keep the K asked for
+            search["plan_k"] = max(r.solver.segments_k for r in best.results)
         if progress is not None:
             progress(
                 ProgressEvent(1.0, best.makespan_s if best else None, search["exact_solves"], f"done: {status.value}")
@@ -193,10 +193,7 @@ def plan_problem(
             if outcome.best is not None and not outcome.exhaustive and outcome.stop_reason != "fixed":
                 outcome.best, search["idle"] = settle_idle(ctx, outcome.best, repair=options.method == "bilevel")
         except Cancelled as exc:
-            status, reason, best, stop = _stopped(ctx, exc, overrun_s)
-            if best is not None and best is ctx.best_coarse_solution:
-                search["plan_k"] = ctx.coarse_options.k  # the routes' own K; the options keep the K asked for
-            return finish(status, reason, best, stop, ctx)
+            return finish(*_stopped(ctx, exc, overrun_s), ctx)
     search["rounds"] = outcome.rounds
     search["perturbations"] = outcome.kicks
     search["stop_detail"] = outcome.detail or outcome.stop_reason
