@@ -58,7 +58,7 @@ from gcs_planner.assignment.search import (
     scored_changes,
     solution_key,
 )
-from gcs_planner.assignment.surrogate import RouteEstimator, SurrogateOptions
+from gcs_planner.assignment.surrogate import RouteEstimator, SharedLegs, SurrogateOptions
 from gcs_planner.trajectory import RouteResult, TrajectoryOptions
 from gcs_planner.trajectory.result import SolverStats
 
@@ -126,6 +126,11 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     nb = Neighbourhood(inst)
     if len(inst.free_sites) > settings.screen_max_sites:
         settings = replace(settings, screen_tol=None, first_screen_tol=None)
+    in_tasks = settings.parallel_kicks > 1 and nb.granular and len(inst.free_sites) >= settings.parallel_kicks_sites
+    if in_tasks:
+        # every task's worker reads most of the leg table: filled once here, on every core, and
+        # shared with the workers of this machine (_KickTasks)
+        ctx.estimator.fill_site_legs()
     ctx.report("seeding on the surrogate")
     seeds = _seeds(ctx, settings, rng, nb)
     coarse = ctx.coarse_options
@@ -146,7 +151,6 @@ def bilevel(ctx: SearchContext, settings: BilevelSettings, rng: np.random.Genera
     # taken out) and repaired (regret insertion and a descent on the surrogate corrected by every
     # solve so far), then descended again; the search ends when that many kicks in a row bring
     # nothing, or on the budget.
-    in_tasks = settings.parallel_kicks > 1 and nb.granular and len(inst.free_sites) >= settings.parallel_kicks_sites
     if in_tasks and best is not None and stop == "local optimum":
         best, stop, kicks, r = _kicks_as_tasks(ctx, settings, nb, best, seen, rng)
         rounds += r
@@ -486,7 +490,9 @@ def exhaustive(ctx: SearchContext, solutions: list[Routes], settings: BilevelSet
 # reads of the search: the incumbent, every coarse solve so far (without trajectories: the search
 # reads status and time) and the solutions seen; the worker keeps what it builds from the instance
 # (the neighbourhood, the surrogate's tables) per search and thread, so each search builds them once
-# per worker. The answers are merged in task order, so the plan is the same on any executor.
+# per worker, starting from the driver's leg rows where it shares the driver's machine (read, not
+# computed again: the same values). The answers are merged in task order, so the plan is the same on
+# any executor.
 
 
 @dataclass(frozen=True)
@@ -502,6 +508,7 @@ class _KickTask:
     seen: frozenset[Routes]
     seed: int
     deadline_unix_s: float  # the search's own deadline (time.time(): the same clock in every process of a machine)
+    legs: SharedLegs | None  # the driver's leg rows, for a worker on its machine to read rather than compute
 
 
 @dataclass(frozen=True)
@@ -525,9 +532,12 @@ class _KickTasks:
         self._slim: dict[tuple[str, tuple[str, ...]], RouteResult] = {}
         # inline, the tasks run in this thread on the search's own instance, neighbourhood and surrogate
         _worker_state()[self.token] = (ctx.inst, nb, ctx.estimator)
+        self.legs = ctx.estimator.share_site_legs() if ctx.evaluator.executor is not None else None
 
     def close(self) -> None:
         _worker_state().pop(self.token, None)
+        if self.legs is not None:
+            self.legs.close()
 
     def submit(self, best: Evaluated, seen: dict[Routes, Evaluated], rng: np.random.Generator) -> Future[_KickAnswer]:
         """A perturbation of ``best`` from what the search knows now, started on the executor."""
@@ -539,7 +549,7 @@ class _KickTasks:
         task = _KickTask(
             self.token, self.bare, ctx.estimator.options, ctx.final_options, coarse, self.settings, best.routes,
             tuple((vid, seq, res) for (vid, seq), res in self._slim.items()), frozenset(seen),
-            int(rng.integers(0, 2**63 - 1)), deadline,
+            int(rng.integers(0, 2**63 - 1)), deadline, self.legs,
         )
         return ctx.evaluator.submit_task(_run_kick, task)
 
@@ -655,7 +665,10 @@ def _run_kick(task: _KickTask, cancel: threading.Event | None = None) -> _KickAn
     if task.token not in state:
         while len(state) >= _KEPT_SEARCHES:
             del state[next(iter(state))]
-        state[task.token] = (task.inst, Neighbourhood(task.inst), RouteEstimator(task.inst.problem, task.surrogate))
+        estimator = RouteEstimator(task.inst.problem, task.surrogate)
+        if task.legs is not None:
+            estimator.adopt_site_legs(task.legs)
+        state[task.token] = (task.inst, Neighbourhood(task.inst), estimator)
     inst, nb, estimator = state[task.token]
     evaluator = _TaskEvaluator(inst.problem, None, cancel)
     for vid, seq, res in task.solved:

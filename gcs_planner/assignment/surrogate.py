@@ -15,9 +15,13 @@ Shkel & Lumelsky (2001).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import threading
+import uuid
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,6 +148,10 @@ class SurrogateOptions:
     # size once the process has paid that (a large plan, or warm_compiled_dp at a service's start).
     compiled: bool | None = None
     compiled_above: int = 16
+    # RouteEstimator.fill_site_legs fills every UAV kind's site-to-site legs at once (in threads: numpy
+    # lets go of the GIL in the Dubins arithmetic) only while they take at most this much memory; past
+    # it a search's lazily filled rows are fewer than the whole (200 sites: 184 MB a kind)
+    fill_all_max_mb: float = 128.0
 
 
 class RouteEstimator:
@@ -289,6 +297,76 @@ class RouteEstimator:
         legs[a] = np.moveaxis(self._row(g, self._xy_all[a]), -1, 0)
         filled.add(a)
 
+    def fill_site_legs(self, threads: int | None = None) -> bool:
+        """Fill every UAV kind's site-to-site legs now, ``threads`` rows at a time (default: the
+        cores this process may use, at most 4), if they take at most ``fill_all_max_mb``; whether it did.
+
+        For a search whose workers each need the whole table (:meth:`share_site_legs`): the rows
+        are the ones a lazy fill would compute, bit for bit, in half the time on two cores.
+        """
+        kinds = {g.kind: g for g in self._veh.values()}
+        n = len(self._ids)
+        size = sum(n * n * len(g.heads) ** 2 * len(g.speeds) * 8 for g in kinds.values())
+        if not self.compiled or size > self.options.fill_all_max_mb * 1e6:
+            return False
+        todo = []
+        for g in kinds.values():
+            legs, filled = self._kind_legs.get(g.kind) or self._new_kind(g)
+            todo += [(g, a, legs, filled) for a in range(n) if a not in filled]
+        workers = threads or min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+        with ThreadPoolExecutor(max(1, workers), thread_name_prefix="legs") as pool:
+            for _ in pool.map(lambda job: self._fill_row(*job), todo):
+                pass
+        return True
+
+    def share_site_legs(self) -> SharedLegs | None:
+        """The site-to-site leg rows filled so far, in an anonymous memory file that other processes
+        of this machine read (:meth:`adopt_site_legs`) instead of computing them again; None where the
+        system has no such files. The file lives until :meth:`SharedLegs.close` or this process's end."""
+        if not hasattr(os, "memfd_create"):
+            return None
+        tag = uuid.uuid4().bytes
+        fd = os.memfd_create("gcs-planner-legs", os.MFD_CLOEXEC)
+        kinds = []
+        with os.fdopen(os.dup(fd), "wb") as f:
+            f.write(tag)
+            for kind, (legs, filled) in self._kind_legs.items():
+                rows = tuple(sorted(filled))
+                for a in rows:
+                    f.write(memoryview(legs[a]).cast("B"))
+                kinds.append((kind, legs.shape, rows))
+        return SharedLegs(os.getpid(), fd, tag, tuple(kinds))
+
+    def adopt_site_legs(self, shared: SharedLegs) -> int:
+        """Take the rows of ``shared`` (another process's :meth:`share_site_legs`) as filled: how many.
+
+        0 when its file is not reachable from here (another machine, its process gone, no access):
+        the rows are then computed when first read, as without it. Only kinds of this problem's UAVs
+        with the same table shape are taken.
+        """
+        grids = {g.kind: g for g in self._veh.values()}
+        path = f"/proc/{shared.owner_pid}/fd/{shared.fd}"
+        taken = 0
+        try:
+            with open(path, "rb", buffering=0) as f:
+                if f.read(len(shared.tag)) != shared.tag:
+                    return 0  # another process's file under that number (a reused pid, another machine's)
+                for kind, shape, rows in shared.kinds:
+                    g = grids.get(kind)
+                    legs, filled = (self._kind_legs.get(kind) or self._new_kind(g)) if g is not None else (None, set())
+                    if legs is None or legs.shape != shape:
+                        f.seek(len(rows) * math.prod(shape[1:]) * 8, os.SEEK_CUR)
+                        continue
+                    for a in rows:
+                        row = memoryview(legs[a]).cast("B")
+                        if f.readinto(row) != row.nbytes:
+                            return taken
+                        filled.add(a)
+                        taken += 1
+        except OSError:
+            return taken
+        return taken
+
     def _vehicle_legs(self, vid: str) -> tuple[np.ndarray, np.ndarray]:
         """Start → every site (N, H, S) and every site → start (N, H, H_end, S), as the numpy DP reads them."""
         out = np.stack([self._start_leg(vid, sid, True) for sid in self._ids])
@@ -344,6 +422,22 @@ class RouteEstimator:
         out = leg_lower_bound_s(chord, rad[:, None] + rad[None, :], g.speeds[-1], self.problem.disturbance.mu)
         self._bounds[vehicle_id] = out
         return out
+
+
+@dataclass(frozen=True)
+class SharedLegs:
+    """Where a process's leg rows can be read by others of its machine (small: it goes in a task)."""
+
+    owner_pid: int
+    fd: int
+    tag: bytes  # the file's first bytes: a file found under the same pid and number that is not it never matches
+    kinds: tuple[tuple[tuple[float, ...], tuple[int, ...], tuple[int, ...]], ...]  # (kind, table shape, rows in file order)
+
+    def close(self) -> None:
+        """Release the file (in its owner only; a copy elsewhere does nothing)."""
+        if os.getpid() == self.owner_pid:
+            with contextlib.suppress(OSError):
+                os.close(self.fd)
 
 
 def warm_compiled_dp() -> None:

@@ -152,3 +152,53 @@ def test_the_dp_is_compiled_above_the_size_where_it_pays_and_at_any_size_once_lo
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True).stdout.split()
     # numba's one-off cost exceeds a 12-site search's DP, so not before it is paid; after, yes
     assert out == ["False", "True", "True", "False"]
+
+
+def _routes(pb, n: int, seed: int) -> list[tuple[str, tuple[str, ...]]]:
+    rng = np.random.default_rng(seed)
+    ids = [s.id for s in pb.sites]
+    return [(str(rng.choice([v.id for v in pb.vehicles])), tuple(rng.permutation(ids)[: rng.integers(1, 9)])) for _ in range(n)]
+
+
+def test_every_leg_filled_at_once_in_threads_is_the_leg_filled_when_first_read():
+    eager, lazy = RouteEstimator(_PB48, SurrogateOptions(compiled=True)), RouteEstimator(_PB48, SurrogateOptions(compiled=True))
+    assert eager.fill_site_legs(threads=2)
+    for kind, (_legs, filled) in eager._kind_legs.items():
+        assert filled == set(range(len(_PB48.sites))), kind
+    for vid, seq in _routes(_PB48, 60, 1):
+        assert eager.estimate(vid, seq) == lazy.estimate(vid, seq)
+    for kind, (legs, filled) in lazy._kind_legs.items():  # bit for bit, row by row
+        assert filled and all(np.array_equal(legs[a], eager._kind_legs[kind][0][a]) for a in filled)
+    # past the size limit nothing is filled ahead; the legs come when read, as before
+    small = RouteEstimator(_PB48, SurrogateOptions(compiled=True, fill_all_max_mb=1.0))
+    assert not small.fill_site_legs() and not small._kind_legs
+
+
+def _adopt_and_estimate(pb, shared, routes):
+    """In another process: a fresh estimator takes the shared rows, then estimates ``routes``."""
+    est = RouteEstimator(pb, SurrogateOptions(compiled=True))
+    taken = est.adopt_site_legs(shared)
+    return taken, [est.estimate(vid, seq) for vid, seq in routes]
+
+
+def test_leg_rows_shared_with_another_process_give_it_the_estimates_it_would_compute():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    owner = RouteEstimator(_PB48, SurrogateOptions(compiled=True))
+    first = _routes(_PB48, 30, 2)
+    for vid, seq in first:
+        owner.estimate(vid, seq)  # fills some rows only, as a search's start does
+    rows = sum(len(filled) for _, filled in owner._kind_legs.values())
+    assert 0 < rows < len(owner._kind_legs) * len(_PB48.sites)
+    later = first + _routes(_PB48, 30, 3)  # rows it did not fill too: those are computed there
+    fresh = RouteEstimator(_PB48, SurrogateOptions(compiled=True))
+    expected = [fresh.estimate(vid, seq) for vid, seq in later]
+    shared = owner.share_site_legs()
+    assert shared is not None
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_adopt_and_estimate, _PB48, shared, later).result(timeout=120) == (rows, expected)
+        shared.close()
+        # once the owner let go of the file, a worker finds nothing (or another file: the tag tells)
+        # and computes every row itself, with the same values
+        assert pool.submit(_adopt_and_estimate, _PB48, shared, later).result(timeout=120) == (0, expected)
