@@ -26,12 +26,14 @@ pruned by a valid lower bound, and reported OPTIMAL.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import math
 import threading
 import time
 import uuid
 from collections import Counter, deque
+from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -329,14 +331,11 @@ def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSett
     """Re-solve the best coarse solutions at the default K until one is admissible there."""
     start = 0
     while start < len(ranked):
-        chunk = [e.routes for e in ranked[start : start + settings.final_candidates]]
-        if start == 0 and settings.final_gap is not None:
-            # the coarse solve is within about 0.3 % of the default K's: a solution further behind
-            # the best than final_gap cannot overtake it there
-            limit = ranked[0].makespan_s * (1.0 + settings.final_gap)
-            chunk = [e.routes for e in ranked[: settings.final_candidates] if e.makespan_s <= limit]
-            start = len(chunk)
+        if start == 0:
+            chunk = _first_finals(ranked, settings)
+            start = len(chunk) if settings.final_gap is not None else settings.final_candidates
         else:
+            chunk = [e.routes for e in ranked[start : start + settings.final_candidates]]
             start += settings.final_candidates
         ctx.report(f"re-solving {len(chunk)} best at K = {ctx.final_options.k}")
         results = ctx.evaluate(chunk, ctx.final_options)
@@ -347,6 +346,17 @@ def _finalise(ctx: SearchContext, ranked: list[Evaluated], settings: BilevelSett
             return
         if start >= 4 * settings.final_candidates and ctx.out_of_budget:
             return
+
+
+def _first_finals(ranked: Sequence[Evaluated], settings: BilevelSettings) -> list[Routes]:
+    """The solutions re-solved first at the default K, of ``ranked`` (admissible ones, best first)."""
+    head = ranked[: settings.final_candidates]
+    if settings.final_gap is None or not head:
+        return [e.routes for e in head]
+    # the coarse solve is within about 0.3 % of the default K's: a solution further behind the best
+    # than final_gap cannot overtake it there
+    limit = head[0].makespan_s * (1.0 + settings.final_gap)
+    return [e.routes for e in head if e.makespan_s <= limit]
 
 
 def _best(evaluated: list[Evaluated]) -> Evaluated | None:
@@ -554,9 +564,13 @@ class _KickTasks:
         return ctx.evaluator.submit_task(_run_kick, task)
 
     def merge(self, future: Future[_KickAnswer], seen: dict[Routes, Evaluated]) -> tuple[Evaluated, str, int]:
-        """Wait for a perturbation and take in what it learnt: (what it found, its stop, its rounds)."""
+        """Wait for a perturbation and take in what it learnt: (what it found, its stop, its rounds).
+
+        A worker left idle meanwhile (the others wait behind this one) starts on the routes of the
+        best solutions so far at the default K, which the search's end re-solves (_finalise).
+        """
         ctx, coarse = self.ctx, self.ctx.coarse_options
-        a = ctx.evaluator.task_result(future)
+        a = ctx.evaluator.task_result(future, idle_work=lambda: self._final_keys(seen))
         for key, res, cpu in a.solved:
             ctx.evaluator.absorb(key, res, cpu)
         ctx.evaluator.stats.batches.extend(a.batches)
@@ -564,6 +578,12 @@ class _KickTasks:
         seen.update({e.routes: e for e in new})
         ctx.note(new, coarse)
         return seen[a.found], a.stop, a.rounds
+
+    def _final_keys(self, seen: dict[Routes, Evaluated]) -> list[RouteKey]:
+        """The routes the search's end would re-solve first if it ended now (_finalise), best first."""
+        ctx = self.ctx
+        ranked = heapq.nsmallest(self.settings.final_candidates, (e for e in seen.values() if e.ok), key=lambda e: (e.key, e.routes))
+        return [ctx.route_key(m, r, ctx.final_options) for routes in _first_finals(ranked, self.settings) for m, r in enumerate(routes)]
 
 
 def _kicks_as_tasks(

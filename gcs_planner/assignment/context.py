@@ -122,11 +122,11 @@ class SearchContext:
     def surrogate(self, m: int, seq: tuple[str, ...]) -> float:
         return self.estimator.estimate(self.inst.vehicle_ids[m], seq)
 
-    def _key(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteKey:
+    def route_key(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteKey:
         return (self.inst.vehicle_ids[m], seq, options)
 
     def known(self, m: int, seq: tuple[str, ...], options: TrajectoryOptions) -> RouteResult | None:
-        return self.evaluator.known(self._key(m, seq, options))
+        return self.evaluator.known(self.route_key(m, seq, options))
 
     def evaluate(
         self, solutions: Sequence[Routes], options: TrajectoryOptions, *, ahead: Sequence[Routes] = ()
@@ -136,8 +136,8 @@ class SearchContext:
         ``ahead``: solutions the search may evaluate next, whose routes idle workers may start on
         (:meth:`RouteEvaluator.evaluate`); nothing the search sees depends on them.
         """
-        keys = [self._key(m, r, options) for routes in solutions for m, r in enumerate(routes)]
-        later = [self._key(m, r, options) for routes in ahead for m, r in enumerate(routes)]
+        keys = [self.route_key(m, r, options) for routes in solutions for m, r in enumerate(routes)]
+        later = [self.route_key(m, r, options) for routes in ahead for m, r in enumerate(routes)]
         self.evaluator.evaluate(keys, ahead=later)
         out = [self.score(routes, options) for routes in solutions]
         self.note(out, options)
@@ -160,10 +160,10 @@ class SearchContext:
     def prefetch(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> None:
         """Have the workers start on ``solutions``' routes while this process works on, before the
         :meth:`evaluate` that asks for them (:meth:`RouteEvaluator.prefetch`)."""
-        self.evaluator.prefetch([self._key(m, r, options) for routes in solutions for m, r in enumerate(routes)])
+        self.evaluator.prefetch([self.route_key(m, r, options) for routes in solutions for m, r in enumerate(routes)])
 
     def score(self, routes: Routes, options: TrajectoryOptions) -> Evaluated:
-        results = tuple(self.evaluator.cache[self._key(m, r, options)] for m, r in enumerate(routes))
+        results = tuple(self.evaluator.cache[self.route_key(m, r, options)] for m, r in enumerate(routes))
         problems = list(assignment_problems(self.inst, routes))
         for res in results:
             if not res.ok:

@@ -20,7 +20,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -375,6 +375,7 @@ class RouteEvaluator:
         # Solves started ahead of a request (prefetch): their answers reach the cache only when asked
         self._ahead: dict[RouteKey, Future[tuple[RouteResult, float]]] = {}
         self._workers_seen: int | None = None  # RouteEvaluator.workers
+        self._tasks: list[Future[Any]] = []  # submit_task's, until seen done: what holds the workers
         self._dask = _is_dask(executor)
 
     def known(self, key: RouteKey) -> RouteResult | None:
@@ -551,15 +552,38 @@ class RouteEvaluator:
                 self.stats.wait_s += time.perf_counter() - started
             return done
         self.drop_ahead()  # speculative solves must not hold the workers the task waits for
-        return self.executor.submit(fn, item)
+        task = self.executor.submit(fn, item)
+        self._tasks = [t for t in self._tasks if not t.done()] + [task]
+        return task
 
-    def task_result(self, future: Future[_R]) -> _R:
-        """The answer of a :meth:`submit_task`, waited for as a batch of solves is (cancel, deadline)."""
+    def task_result(self, future: Future[_R], *, idle_work: Callable[[], Sequence[RouteKey]] | None = None) -> _R:
+        """The answer of a :meth:`submit_task`, waited for as a batch of solves is (cancel, deadline).
+
+        ``idle_work``: the solves the search will ask for later, best first (read only when a worker
+        is idle): while ``future`` runs, every worker that neither a task nor such a solve holds
+        starts the next of them. As with ``ahead``, an answer reaches the cache only when asked for.
+        """
         started = time.perf_counter()
         try:
+            if idle_work is not None and self.executor is not None:
+                self._fill_idle(future, idle_work)
             return next(self._gather([future]))
         finally:
             self.stats.wait_s += time.perf_counter() - started
+
+    def _fill_idle(self, future: Future[Any], idle_work: Callable[[], Sequence[RouteKey]]) -> None:
+        workers, exhausted = self.workers or 0, False
+        while not future.done():
+            self._check_cancel()
+            busy = [f for f in (*self._tasks, *self._ahead.values()) if not f.done()]
+            if not exhausted and len(busy) < workers:
+                todo = [k for k in dict.fromkeys(idle_work()) if k not in self.cache and k not in self._ahead]
+                for key in todo[: workers - len(busy)]:
+                    self._ahead[key] = fut = self._submit(key, ahead=True)
+                    self.stats.prefetched += 1
+                    busy.append(fut)
+                exhausted = not todo  # nothing left to start until the search learns more
+            wait([future, *busy], timeout=0.2, return_when=FIRST_COMPLETED)
 
     def cancel_tasks(self, futures: Sequence[Future[Any]]) -> None:
         """Cancel tasks whose answers will not be read (one running is left to finish)."""

@@ -80,3 +80,30 @@ def test_longest_routes_are_sent_first_and_stored_in_request_order() -> None:
         ev.evaluate([LATER, ASKED])
         assert pool.sent == [("1", "2"), ("3",)]  # the two-site route first
         assert list(ev.cache) == [LATER, ASKED]
+
+
+OTHER = ("uav1", ("4",), OPTIONS)
+
+
+def test_a_worker_idle_behind_a_task_starts_what_the_search_asks_for_later_one_at_a_time() -> None:
+    import threading
+
+    gate, calls = threading.Event(), []
+
+    def later() -> list:
+        calls.append(len(calls))
+        if len(calls) == 3:  # both started and solved: let the task end
+            gate.set()
+        return [LATER, OTHER]
+
+    with ThreadPoolExecutor(2) as pool, RouteEvaluator(PROBLEM, pool) as ev:
+        assert ev.task_result(ev.submit_task(gate.wait, 60.0), idle_work=later) is True
+        # one worker was idle: it took LATER, then OTHER; neither is the search's until asked for
+        assert len(calls) == 3 and ev.stats.prefetched == 2 and ev.cache == {} and ev.stats.solves == {}
+        ev.evaluate([LATER, OTHER])
+        assert ev.stats.ahead_used == 2 and ev.stats.solves == {4: 2} and list(ev.cache) == [LATER, OTHER]
+    with ThreadPoolExecutor(1) as pool, RouteEvaluator(PROBLEM, pool) as ev:
+        # the one worker runs the task (0.3 s): no worker is idle, nothing is started or even asked
+        shut = threading.Event()
+        assert ev.task_result(ev.submit_task(shut.wait, 0.3), idle_work=lambda: calls.append("no") or [LATER]) is False
+        assert calls == [0, 1, 2] and ev.stats.prefetched == 0
