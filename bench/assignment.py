@@ -8,6 +8,7 @@
     python bench/assignment.py --kicks-cost 48,96x16 [--executor dask://HOST:PORT]   # perturbations one at a time / in flight
     python bench/assignment.py --scaling 24x4,48x8,96x16 [--plot docs/assignment-scaling.png]
     python bench/assignment.py --small-cost 12 [--repeats 3]   # the small-instance search before / after, inline and pool
+    python bench/assignment.py --leg-tables 48,96x16,200x24 [--repeats 3]   # leg rows: one thread / threads / read from the driver
 
 ``--vs-ortools`` plans each case with the bi-level search (its default budget), then gives the
 OR-Tools pipeline (``--method ortools``) that wall time as its budget, and prints both makespans and
@@ -40,7 +41,7 @@ from rich.table import Table
 
 from gcs_planner.assignment import BilevelSettings, GASettings, PlannerOptions, plan_problem
 from gcs_planner.assignment.executor import local_pool, solve_route
-from gcs_planner.assignment.surrogate import SurrogateOptions, warm_compiled_dp
+from gcs_planner.assignment.surrogate import RouteEstimator, SurrogateOptions, warm_compiled_dp
 from gcs_planner.model import problem_from_scenario
 from gcs_planner.scenario import load_scenario, parse_scenario
 from gcs_planner.trajectory import TrajectoryOptions
@@ -145,6 +146,7 @@ def main() -> None:
     ap.add_argument("--layout", choices=["spread", "reachable"], default="spread", help="generated cases: bench/instances.py's site layout")
     ap.add_argument("--search-cost", metavar="CASES", help="e.g. 12: the screened search against the unscreened one")
     ap.add_argument("--executor", help="with --search-cost / --lower-level: inline, local, dask://HOST:PORT (default: the planner's)")
+    ap.add_argument("--leg-tables", metavar="CASES", help="e.g. 96x16: every leg row filled on one thread, in threads, and read from a shared file")
     ap.add_argument("--small-cost", metavar="CASES", help="e.g. 12: the seeding of before (3 random starts) against today's, inline and on the warm pool")
     ap.add_argument("--driver-cost", metavar="CASES", help="e.g. 96x16,200x24: the search's own serial work of before against today's")
     ap.add_argument("--kicks-cost", metavar="CASES", help="e.g. 48,96x16: one perturbation after another (parallel_kicks=1) against today's in flight")
@@ -158,6 +160,8 @@ def main() -> None:
         return search_cost(console, args.search_cost.split(","), args.executor)
     if args.small_cost:
         return small_cost(console, args.small_cost.split(","), args.repeats)
+    if args.leg_tables:
+        return leg_tables(console, args.leg_tables.split(","), args.repeats)
     if args.driver_cost:
         return driver_cost(console, args.driver_cost.split(","), args.executor, args.budget, args.layout)
     if args.kicks_cost:
@@ -349,6 +353,43 @@ def small_cost(console: Console, labels: list[str], repeats: int) -> None:
         before = walls[("inline", "3 random starts (before)")]
         for executor in ("inline", "local"):
             console.print(f"{label}: wall before (inline) / today's ({executor}) = {before / walls[(executor, 'none (default)')]:.2f}")
+    console.print(table)
+    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+
+
+def leg_tables(console: Console, labels: list[str], repeats: int) -> None:
+    """Every UAV kind's site-to-site leg rows: filled on one thread (what a worker did in its first
+    tasks, and the driver as the search read them), in threads (the driver at scale today), and read
+    by another estimator from the driver's shared file (a worker today); medians over ``repeats``.
+    Sizes past ``fill_all_max_mb`` are filled here all the same, to show the cost."""
+    table = Table("case", "kinds", "MB", "one thread s", "threads s", "ratio", "shared file written s", "read by a worker s", "ratio to one thread")
+    for label in labels:
+        pb = problem_from_scenario(case_scenario(label))
+        opts = SurrogateOptions(compiled=True, fill_all_max_mb=float("inf"))
+        times: dict[str, list[float]] = {"one": [], "threads": [], "share": [], "adopt": []}
+        for _ in range(repeats):
+            for name, threads in (("one", 1), ("threads", None)):
+                est = RouteEstimator(pb, opts)
+                t = time.perf_counter()
+                est.fill_site_legs(threads)
+                times[name].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            shared = est.share_site_legs()
+            times["share"].append(time.perf_counter() - t)
+            assert shared is not None, "no memfd on this system"
+            worker = RouteEstimator(pb, opts)
+            t = time.perf_counter()
+            rows = worker.adopt_site_legs(shared)
+            times["adopt"].append(time.perf_counter() - t)
+            shared.close()
+        med = {k: statistics.median(v) for k, v in times.items()}
+        kinds = len(est._kind_legs)
+        mb = sum(legs.nbytes for legs, _ in est._kind_legs.values()) / 1e6
+        assert rows == kinds * len(pb.sites)
+        table.add_row(
+            label, str(kinds), f"{mb:.0f}", f"{med['one']:.2f}", f"{med['threads']:.2f}", f"{med['one'] / med['threads']:.2f}",
+            f"{med['share']:.3f}", f"{med['adopt']:.3f}", f"{med['one'] / med['adopt']:.0f}",
+        )
     console.print(table)
     console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
 
