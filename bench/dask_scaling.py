@@ -18,8 +18,11 @@ this process even when it is SIGKILLed). Printed per run:
   predicted from the run's own batches: (driver + solves) / (driver + the batches' span on two
   workers), which adds the workers' idling at the end of each batch.
 
-Then the measured ratio wall(1 worker) / wall(2 workers). On a shared machine read the CPU columns
-and the predictions; the wall ratio holds only on a quiet one. The workers build their NLPs in
+Then the measured ratio wall(1 worker) / wall(2 workers), and the workers' CPU against the first
+run's: every run makes the same solves, so at scale, where what two workers duplicate (each its
+own NLPs, solves started ahead) is a few percent, a larger difference is the machine's speed
+changing between the runs (a note says so), and the wall ratio changes with it. On a
+shared machine read the CPU columns and the predictions; the wall ratio holds only on a quiet one. The workers build their NLPs in
 every run (no warm-up plan), as a fresh deployment does.
 """
 
@@ -46,6 +49,9 @@ from gcs_planner.assignment.dask_deployment import DaskDeployment  # noqa: E402
 from gcs_planner.model import problem_from_scenario  # noqa: E402
 
 ROOT = str(Path(__file__).resolve().parents[1])
+# Two runs of a case do the same solves: their workers' CPU differing by more than this says the
+# machine's speed changed between them (on a quiet machine two workers burn about 5 % more, shared caches)
+CPU_DRIFT = 0.08
 
 
 def _cpu(pids: list[int]) -> float:
@@ -112,8 +118,10 @@ def main() -> None:
     counts = [int(n) for n in args.workers.split(",")]
     table = Table(
         "case", "workers", "wall s", "driver CPU s", "workers CPU s", "solve CPU s", "waited s", "batches",
-        "p", "Amdahl 2×", "predicted 2×", "ahead used / sent", "makespan s", "same plan", "coarse / exact", "stop", "wall ratio",
+        "p", "Amdahl 2×", "predicted 2×", "ahead used / sent", "makespan s", "same plan", "coarse / exact", "stop",
+        "workers CPU / first", "wall ratio",
     )
+    drifted: list[str] = []
     for label in args.cases.split(","):
         runs = []
         for n in counts:
@@ -128,14 +136,23 @@ def main() -> None:
                 r["case"], str(n), f"{r['wall']:.1f}", f"{r['driver']:.1f}", f"{r['worker_cpu']:.1f}", f"{r['solves']:.1f}",
                 f"{r['wait']:.1f}", str(r["batches"]), f"{r['p']:.3f}", f"{r['amdahl2']:.2f}", f"{r['pred2']:.2f}", r["ahead"],
                 f"{r['makespan']:.2f}", "yes" if (r["routes"], r["makespan"]) == (base["routes"], base["makespan"]) else "NO",
-                f"{r['coarse']} / {r['exact']}", str(r["stop"]), f"{base['wall'] / r['wall']:.2f}",
+                f"{r['coarse']} / {r['exact']}", str(r["stop"]), f"{r['worker_cpu'] / base['worker_cpu']:.2f}",
+                f"{base['wall'] / r['wall']:.2f}",
             )
+            if abs(r["worker_cpu"] / base["worker_cpu"] - 1.0) > CPU_DRIFT:
+                drifted.append(f"{label} sites, {n} worker(s)")
             console.print(
                 f"  wall {r['wall']:.1f} s, driver {r['driver']:.1f} s CPU, solves {r['solves']:.1f} s CPU, "
                 f"p = {r['p']:.3f}, predicted 2-worker speed-up {r['pred2']:.2f} (Amdahl {r['amdahl2']:.2f}), "
                 f"makespan {r['makespan']:.2f} s, load {_load()}"
             )
     console.print(table)
+    if drifted:
+        console.print(
+            f"note: the workers' CPU differs from the first run's by more than {CPU_DRIFT:.0%} ({', '.join(drifted)}). "
+            "The runs make the same solves, so that is the machine's speed changing between them, or work two workers "
+            "duplicate (each its own NLPs, solves started ahead: a large share on a small case); the wall ratio is not the code's alone"
+        )
     if environ:
         console.print(f"workers' environment: {' '.join(f'{k}={v}' for k, v in environ.items())}")
     console.print(f"load average {_load()} (1 / 5 / 15 min) on {os.cpu_count()} cores")
