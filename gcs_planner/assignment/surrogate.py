@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import stat
 import threading
 import uuid
 from collections.abc import Callable, Sequence
@@ -326,15 +327,22 @@ class RouteEstimator:
         if not hasattr(os, "memfd_create"):
             return None
         tag = uuid.uuid4().bytes
-        fd = os.memfd_create("gcs-planner-legs", os.MFD_CLOEXEC)
         kinds = []
-        with os.fdopen(os.dup(fd), "wb") as f:
-            f.write(tag)
-            for kind, (legs, filled) in self._kind_legs.items():
-                rows = tuple(sorted(filled))
-                for a in rows:
-                    f.write(memoryview(legs[a]).cast("B"))
-                kinds.append((kind, legs.shape, rows))
+        try:
+            fd = os.memfd_create("gcs-planner-legs", os.MFD_CLOEXEC)
+        except OSError:
+            return None
+        try:
+            with os.fdopen(os.dup(fd), "wb") as f:
+                f.write(tag)
+                for kind, (legs, filled) in self._kind_legs.items():
+                    rows = tuple(sorted(filled))
+                    for a in rows:
+                        f.write(memoryview(legs[a]).cast("B"))
+                    kinds.append((kind, legs.shape, rows))
+        except OSError:  # no memory for it (a container's limit): the workers compute their rows
+            os.close(fd)
+            return None
         return SharedLegs(os.getpid(), fd, tag, tuple(kinds))
 
     def adopt_site_legs(self, shared: SharedLegs) -> int:
@@ -345,11 +353,13 @@ class RouteEstimator:
         with the same table shape are taken.
         """
         grids = {g.kind: g for g in self._veh.values()}
-        path = f"/proc/{shared.owner_pid}/fd/{shared.fd}"
         taken = 0
         try:
-            with open(path, "rb", buffering=0) as f:
-                if f.read(len(shared.tag)) != shared.tag:
+            # Non-blocking, and only a regular file is read: once the owner has closed the file its
+            # number may name a pipe or a socket of the owner's, which must be neither waited on nor read
+            fd = os.open(f"/proc/{shared.owner_pid}/fd/{shared.fd}", os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+            with open(fd, "rb", buffering=0) as f:
+                if not stat.S_ISREG(os.fstat(fd).st_mode) or f.read(len(shared.tag)) != shared.tag:
                     return 0  # another process's file under that number (a reused pid, another machine's)
                 for kind, shape, rows in shared.kinds:
                     g = grids.get(kind)

@@ -202,3 +202,28 @@ def test_leg_rows_shared_with_another_process_give_it_the_estimates_it_would_com
         # once the owner let go of the file, a worker finds nothing (or another file: the tag tells)
         # and computes every row itself, with the same values
         assert pool.submit(_adopt_and_estimate, _PB48, shared, later).result(timeout=120) == (0, expected)
+
+
+def test_a_shared_file_number_that_now_names_a_pipe_or_another_file_is_neither_waited_on_nor_taken():
+    import os
+    import tempfile
+
+    owner = RouteEstimator(_PB48, SurrogateOptions(compiled=True))
+    for vid, seq in _routes(_PB48, 5, 4):
+        owner.estimate(vid, seq)
+    shared = owner.share_site_legs()
+    assert shared is not None
+    shared.close()
+    r, w = os.pipe()  # the owner's closed number reused by a pipe with data waiting in it
+    with tempfile.TemporaryFile() as other:
+        other.write(b"\0" * 4096)
+        other.flush()
+        try:
+            os.write(w, b"the owner's own bytes")
+            for fd in (r, w, other.fileno()):
+                moved = type(shared)(shared.owner_pid, fd, shared.tag, shared.kinds)
+                assert RouteEstimator(_PB48, SurrogateOptions(compiled=True)).adopt_site_legs(moved) == 0
+            assert os.read(r, 100) == b"the owner's own bytes"  # nothing read from it
+        finally:
+            os.close(r)
+            os.close(w)
