@@ -56,11 +56,15 @@ class SearchContext:
     history: list[tuple[float, float]] = field(default_factory=list)  # (wall s, best default-K makespan)
     coarse_history: list[tuple[float, float]] = field(default_factory=list)
     best_exact: float = math.inf
-    best_coarse: float = math.inf
-    # the admissible solution of best_coarse: a cancelled search's plan when none was solved at the default K yet
+    # the best admissible solution at the coarse K: a cancelled search's plan when none was solved at the default K yet
     best_coarse_solution: Evaluated | None = None
     warm: tuple[tuple[str, ...], ...] | None = None  # routes to start the search from (a replan's)
     final_solutions: int = 3  # solutions the search re-solves at the default K when it ends (0: none)
+
+    @property
+    def best_coarse(self) -> float:
+        """The best admissible makespan at the coarse K so far (inf before any)."""
+        return math.inf if self.best_coarse_solution is None else self.best_coarse_solution.makespan_s
 
     @property
     def out_of_budget(self) -> bool:
@@ -154,7 +158,7 @@ class SearchContext:
                     self.best_exact = ev.makespan_s
                     self.history.append((now, ev.makespan_s))
             elif ev.makespan_s < self.best_coarse:
-                self.best_coarse, self.best_coarse_solution = ev.makespan_s, ev
+                self.best_coarse_solution = ev
                 self.coarse_history.append((now, ev.makespan_s))
 
     def prefetch(self, solutions: Sequence[Routes], options: TrajectoryOptions) -> None:
