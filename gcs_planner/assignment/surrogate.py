@@ -288,9 +288,13 @@ class RouteEstimator:
             back = self._back_legs[vid]
         return float(route_dp(out, legs, back, idx, g.penalty, g.start_penalty, g.end_penalty, self._state))
 
+    def _kind_shape(self, g: _VehicleGrid) -> tuple[int, int, int, int, int]:
+        """A UAV kind's site-to-site leg table: [a, b, h_a, h_b, s]."""
+        n, h = len(self._ids), len(g.heads)
+        return (n, n, h, h, len(g.speeds))
+
     def _new_kind(self, g: _VehicleGrid) -> tuple[np.ndarray, set[int]]:
-        n, h, sp = len(self._ids), len(g.heads), len(g.speeds)
-        got = (np.empty((n, n, h, h, sp)), set[int]())
+        got = (np.empty(self._kind_shape(g)), set[int]())
         self._kind_legs[g.kind] = got
         return got
 
@@ -305,17 +309,17 @@ class RouteEstimator:
         For a search whose workers each need the whole table (:meth:`share_site_legs`): the rows
         are the ones a lazy fill would compute, bit for bit, in half the time on two cores.
         """
+        from gcs_planner.assignment.executor import default_workers  # loaded wherever a search runs
+
         kinds = {g.kind: g for g in self._veh.values()}
-        n = len(self._ids)
-        size = sum(n * n * len(g.heads) ** 2 * len(g.speeds) * 8 for g in kinds.values())
+        size = sum(math.prod(self._kind_shape(g)) * 8 for g in kinds.values())
         if not self.compiled or size > self.options.fill_all_max_mb * 1e6:
             return False
         todo = []
         for g in kinds.values():
             legs, filled = self._kind_legs.get(g.kind) or self._new_kind(g)
-            todo += [(g, a, legs, filled) for a in range(n) if a not in filled]
-        workers = threads or min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-        with ThreadPoolExecutor(max(1, workers), thread_name_prefix="legs") as pool:
+            todo += [(g, a, legs, filled) for a in range(len(self._ids)) if a not in filled]
+        with ThreadPoolExecutor(threads or min(4, default_workers()), thread_name_prefix="legs") as pool:
             for _ in pool.map(lambda job: self._fill_row(*job), todo):
                 pass
         return True
