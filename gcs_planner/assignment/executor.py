@@ -426,8 +426,7 @@ class RouteEvaluator:
             return
         for key in dict.fromkeys(keys):
             if key not in self.cache and key not in self._ahead:
-                self._ahead[key] = self._submit(key)
-                self.stats.prefetched += 1
+                self._start_ahead(key, ahead=False)
 
     def drop_ahead(self, keep: frozenset[RouteKey] = frozenset()) -> None:
         """Cancel the solves started ahead that have not begun (and are not in ``keep``).
@@ -472,6 +471,12 @@ class RouteEvaluator:
             return self.executor.submit(timed_solve, self.problem, *key, priority=-1 if ahead else 0)  # type: ignore[call-arg]
         return self.executor.submit(timed_solve, self.problem, *key)
 
+    def _start_ahead(self, key: RouteKey, *, ahead: bool = True) -> Future[tuple[RouteResult, float]]:
+        """Start ``key`` before it is asked for (:meth:`_submit`'s ``ahead``: below what is waited for)."""
+        fut = self._ahead[key] = self._submit(key, ahead=ahead)
+        self.stats.prefetched += 1
+        return fut
+
     def _solve(self, todo: list[RouteKey], ahead: list[RouteKey]) -> list[float]:
         """Solve ``todo`` (none of it cached), store each answer; each solve's CPU seconds, in the order sent."""
         cpu: list[float] = []
@@ -502,8 +507,7 @@ class RouteEvaluator:
         self._workers_seen = workers = self._count_workers()  # a worker may have left or joined
         idle = -len(todo) % workers if workers else len(ahead)
         for key in [k for k in ahead if k not in self._ahead and k not in todo][:idle]:
-            self._ahead[key] = self._submit(key, ahead=True)
-            self.stats.prefetched += 1
+            self._start_ahead(key)
         for key, (result, c) in zip(todo, self._gather(futures), strict=True):
             self._store(key, result, c)
             cpu.append(c)
@@ -579,9 +583,7 @@ class RouteEvaluator:
             if not exhausted and len(busy) < workers:
                 todo = [k for k in dict.fromkeys(idle_work()) if k not in self.cache and k not in self._ahead]
                 for key in todo[: workers - len(busy)]:
-                    self._ahead[key] = fut = self._submit(key, ahead=True)
-                    self.stats.prefetched += 1
-                    busy.append(fut)
+                    busy.append(self._start_ahead(key))
                 exhausted = not todo  # nothing left to start until the search learns more
             wait([future, *busy], timeout=0.2, return_when=FIRST_COMPLETED)
 
