@@ -68,6 +68,11 @@ def _scenario(name: str, *, add_demand_rule: bool = False):
     return sc
 
 
+def load_line() -> str:
+    """The machine's load, printed under every table: its figures are read against it."""
+    return f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores"
+
+
 def cpu_s() -> float:
     """CPU seconds (user + system) of this process, its reaped children and its live ones so far.
 
@@ -262,7 +267,7 @@ def vs_ortools(console: Console, labels: list[str], budget_s: float = 300.0, lay
         )
         console.print(f"{sc.name}: ours {ours.makespan_s:.2f} s in {ours_wall:.1f} s; OR-Tools {theirs.makespan_s:.2f} s in {theirs_wall:.1f} s; ratio {ratio:.3f}")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 # The search as it was before the screening (every neighbour the batches reach solved, the best three
@@ -284,7 +289,7 @@ def search_cost(console: Console, labels: list[str], executor: str | None) -> No
             )
             console.print(f"{label} {name}: {wall:.1f} s wall, {LAST_CPU_S[0]:.1f} s CPU, makespan {plan.makespan_s:.2f} s")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 # The lower level before the closed-form step and the warm-started later stages: the baseline the
@@ -316,7 +321,7 @@ def lower_level_cost(console: Console, labels: list[str], executor: str | None, 
         before, after = per_solve.values()
         console.print(f"{label}: CPU per lower-level solve before / after = {before / after:.2f}")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 # The seeding before this round: three random starts (and three Euclidean restarts), each descended on
@@ -354,7 +359,7 @@ def small_cost(console: Console, labels: list[str], repeats: int) -> None:
         for executor in ("inline", "local"):
             console.print(f"{label}: wall before (inline) / today's ({executor}) = {before / walls[(executor, 'none (default)')]:.2f}")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 def leg_tables(console: Console, labels: list[str], repeats: int) -> None:
@@ -391,7 +396,7 @@ def leg_tables(console: Console, labels: list[str], repeats: int) -> None:
             f"{med['share']:.3f}", f"{med['adopt']:.3f}", f"{med['one'] / med['adopt']:.0f}",
         )
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 # The search's serial part as it was before the driver work of issue 14's last round: a repair's
@@ -430,7 +435,7 @@ def driver_cost(
         wall_before, wall_today = walls.values()
         console.print(f"{label}: wall before / today = {wall_before / wall_today:.2f}")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 def scaling(console: Console, labels: list[str], plot: str | None) -> None:
@@ -449,7 +454,7 @@ def scaling(console: Console, labels: list[str], plot: str | None) -> None:
         )
         console.print(f"{label}: {wall:.1f} s, makespan {plan.makespan_s:.2f} s")
     console.print(table)
-    console.print(f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
     if plot:
         import matplotlib
 

@@ -42,7 +42,7 @@ from rich.table import Table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from assignment import case_scenario  # noqa: E402  (bench/assignment.py)
+from assignment import case_scenario, load_line  # noqa: E402  (bench/assignment.py)
 
 from gcs_planner.assignment import BilevelSettings, PlannerOptions, plan_problem  # noqa: E402
 from gcs_planner.assignment.dask_deployment import DaskDeployment  # noqa: E402
@@ -155,7 +155,7 @@ def main() -> None:
         )
     if environ:
         console.print(f"workers' environment: {' '.join(f'{k}={v}' for k, v in environ.items())}")
-    console.print(f"load average {_load()} (1 / 5 / 15 min) on {os.cpu_count()} cores")
+    console.print(load_line())
 
 
 if __name__ == "__main__":
